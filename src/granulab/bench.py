@@ -1,0 +1,87 @@
+"""The engine benchmark protocol (the same one Yade's and LAMMPS's reference inputs run).
+
+A packing file is loaded between six frictionless walls at its box; spheres get Young 200 MPa,
+poisson 0.3, friction 30°, density 2800 kg/m³; damping 0.03; dt = 0.5 × the P-wave step. The two
+z walls move towards each other at 0.05 m/s each (50 %/s axial strain on a 0.2 m sample) and the
+lateral walls stay fixed.
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+from pathlib import Path
+
+import numba
+
+from .engine.model import Material, MaterialTable
+from .engine.simulation import Simulation, critical_time_step
+from .engine.state import SphereState, WallState
+from .errors import SpecError
+from .io.packing import read_packing
+
+PLATEN_SPEED = 0.05  # m/s, each z wall
+GRAINS = Material(young=2e8, poisson=0.3, friction_deg=30.0, density=2800.0, name="grains")
+WALLS = Material(young=2e8, poisson=0.3, friction_deg=0.0, density=0.0, name="walls")
+
+
+def protocol_simulation(packing_path: str | Path, dt: float | None = None, time_step_factor: float = 0.5,
+                        damping: float = 0.03, skin: float | None = None, reorder: bool = True) -> Simulation:
+    """The benchmark set-up on a packing file, ready to run (dt defaults to 0.5 × P-wave step)."""
+    packing = read_packing(packing_path)
+    materials = MaterialTable([GRAINS, WALLS])
+    spheres = SphereState.create(packing.positions, packing.radii, materials, material_index=0)
+    walls = WallState.box(packing.lo, packing.hi, material_index=1)
+    if dt is None:
+        dt = time_step_factor * critical_time_step(spheres, materials)
+    sim = Simulation(spheres, walls, materials, dt=dt, damping=damping, skin=skin, reorder=reorder)
+    sim.walls.vel[sim.walls.index("z-")] = PLATEN_SPEED
+    sim.walls.vel[sim.walls.index("z+")] = -PLATEN_SPEED
+    return sim
+
+
+def set_threads(threads: int | None) -> int:
+    """Use ``threads`` numba threads (default: all available); returns the count in use."""
+    available = numba.config.NUMBA_NUM_THREADS
+    if threads is None:
+        threads = available
+    if not (isinstance(threads, int) and 1 <= threads <= available):
+        raise SpecError("threads", threads, f"a thread count in 1 .. {available} (set NUMBA_NUM_THREADS for more)")
+    numba.set_num_threads(threads)
+    return threads
+
+
+def run_benchmark(packing_path: str | Path, steps: int, threads: int | None = None,
+                  skin: float | None = None) -> dict:
+    """Time ``steps`` steps of the protocol (compilation excluded) and return the figures."""
+    if not (isinstance(steps, int) and steps >= 1):
+        raise SpecError("steps", steps, "a whole number of steps >= 1")
+    threads = set_threads(threads)
+    sim = protocol_simulation(packing_path, skin=skin)
+    sim.run(0)
+    sim._advance(0)  # compile (or load from cache) before timing
+    t0 = time.perf_counter()
+    sim.run(steps)
+    seconds = time.perf_counter() - t0
+    pairs, wall_contacts = sim.contact_count()
+    n = sim.spheres.count
+    return {
+        "engine": "granulab",
+        "protocol": "bench",
+        "packing": str(packing_path),
+        "spheres": n,
+        "steps": steps,
+        "threads": threads,
+        "dt": sim.dt,
+        "seconds": round(seconds, 4),
+        "steps_per_s": round(steps / seconds, 2),
+        "particle_steps_per_s": round(n * steps / seconds, 0),
+        "contacts": pairs + wall_contacts,
+        "sphere_contacts": pairs,
+        "wall_contacts": wall_contacts,
+        "candidate_pairs": sim.neighbors.pairs.size,
+        "rebuilds": sim.neighbors.builds - 1,
+        "skin": sim.neighbors.skin,
+        "engine_bytes_per_sphere": round(sim.state_nbytes() / n, 1),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
+    }

@@ -1,0 +1,66 @@
+"""Command line: ``granulab bench`` (more commands arrive with the laboratory layers).
+
+Thin by design: parse, call the library, print. A SpecError becomes one readable line and exit
+code 2; a SimulationError exit code 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import __version__
+from .errors import SimulationError, SpecError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="granulab",
+        description="granulab: a virtual soil-mechanics laboratory (DEM triaxial and plane-strain tests).")
+    parser.add_argument("--version", action="version", version=f"granulab {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    bench = sub.add_parser("bench", help="time the engine on a packing file (the reference benchmark protocol)",
+                           description="Load a packing ('# box ...' line, then 'x y z r' lines) between six "
+                                       "frictionless walls, compress it along z at 50 %%/s with the lateral "
+                                       "walls fixed, and report the throughput.")
+    bench.add_argument("--packing", required=True, help="packing file (x y z r per line, '# box' first)")
+    bench.add_argument("--steps", type=int, default=3000, help="steps to time (default 3000)")
+    bench.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
+    bench.add_argument("--skin", type=float, default=None, help="Verlet skin in m (default 0.15 × mean radius)")
+    bench.add_argument("--json", action="store_true", help="print one JSON line instead of a table")
+    return parser
+
+
+def _bench(args) -> int:
+    from .bench import run_benchmark
+
+    result = run_benchmark(args.packing, args.steps, args.threads, skin=args.skin)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        width = max(len(k) for k in result)
+        for key, value in result.items():
+            print(f"{key:<{width}}  {value}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return {"bench": _bench}[args.command](args)
+    except SpecError as exc:
+        print(f"granulab: error: {exc}", file=sys.stderr)
+        return 2
+    except SimulationError as exc:
+        print(f"granulab: simulation stopped: {exc}", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

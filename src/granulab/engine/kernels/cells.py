@@ -1,0 +1,137 @@
+"""Broad phase (numba only): counting-sort cell list, CSR half pair list, history carry-over.
+
+A pair (i, j), i < j (slots), is a candidate when |xi − xj| < ri + rj + skin at build time. The
+list stays valid until some sphere has moved more than skin/2 since then (two spheres can close
+the gap by at most the sum of their displacements).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def cell_sort(pos, lo, cell_size, dims):
+    """Counting sort of the spheres into cells of a regular grid.
+
+    Returns (order, cell_start): slot order[k] is the k-th sphere in cell order; the spheres of
+    cell c are order[cell_start[c]:cell_start[c + 1]]. Positions outside the grid are clamped.
+    """
+    n = pos.shape[0]
+    ncell = dims[0] * dims[1] * dims[2]
+    cell = np.empty(n, dtype=np.int64)
+    count = np.zeros(ncell + 1, dtype=np.int64)
+    for i in range(n):
+        c = 0
+        for a in range(3):
+            q = int(math.floor((pos[i, a] - lo[a]) / cell_size))
+            q = min(max(q, 0), dims[a] - 1)
+            c = c * dims[a] + q
+        cell[i] = c
+        count[c + 1] += 1
+    for c in range(ncell):
+        count[c + 1] += count[c]
+    fill = count[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+    return order, count
+
+
+@njit(cache=True, inline="always")
+def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base):
+    """Count (out is None) or write the candidates j > i of sphere i (spheres already in cell order)."""
+    cxyz = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        q = int(math.floor((pos[i, a] - lo[a]) / cell_size))
+        cxyz[a] = min(max(q, 0), dims[a] - 1)
+    found = 0
+    for ox in range(max(cxyz[0] - 1, 0), min(cxyz[0] + 2, dims[0])):
+        for oy in range(max(cxyz[1] - 1, 0), min(cxyz[1] + 2, dims[1])):
+            for oz in range(max(cxyz[2] - 1, 0), min(cxyz[2] + 2, dims[2])):
+                c = (ox * dims[1] + oy) * dims[2] + oz
+                for j in range(max(cell_start[c], i + 1), cell_start[c + 1]):
+                    dx = pos[j, 0] - pos[i, 0]
+                    dy = pos[j, 1] - pos[i, 1]
+                    dz = pos[j, 2] - pos[i, 2]
+                    cut = radius[i] + radius[j] + skin
+                    if dx * dx + dy * dy + dz * dz < cut * cut:
+                        if base >= 0:
+                            out[base + found] = j
+                        found += 1
+    return found
+
+
+@njit(cache=True, parallel=True)
+def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
+    """CSR half list of a cell-ordered packing: (row_start, neighbor), neighbours sorted per row."""
+    n = pos.shape[0]
+    counts = np.zeros(n + 1, dtype=np.int64)
+    dummy = np.empty(0, dtype=np.int32)
+    for i in prange(n):
+        counts[i + 1] = _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, dummy, -1)
+    for i in range(n):
+        counts[i + 1] += counts[i]
+    neighbor = np.empty(counts[n], dtype=np.int32)
+    for i in prange(n):
+        _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, neighbor, counts[i])
+        neighbor[counts[i]:counts[i + 1]].sort()
+    return counts, neighbor
+
+
+@njit(cache=True)
+def transpose_list(n, row_start, neighbor):
+    """For each sphere j, the pair indices k where j is the second member: (col_start, col_pair)."""
+    col_start = np.zeros(n + 1, dtype=np.int64)
+    for k in range(neighbor.shape[0]):
+        col_start[neighbor[k] + 1] += 1
+    for j in range(n):
+        col_start[j + 1] += col_start[j]
+    fill = col_start[:-1].copy()
+    col_pair = np.empty(neighbor.shape[0], dtype=np.int64)
+    for i in range(n):
+        for k in range(row_start[i], row_start[i + 1]):
+            j = neighbor[k]
+            col_pair[fill[j]] = k
+            fill[j] += 1
+    return col_start, col_pair
+
+
+@njit(cache=True)
+def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, old_active,
+                  row_start, neighbor, shear, normal, active):
+    """Move each active contact of the old list to its place in the new one.
+
+    ``new_slot[old]`` maps old slots to new ones. When the order of a pair flips, its normal and
+    shear force flip sign (exactly). Returns the number of active contacts that found no place
+    (they can only be pairs that separated beyond the cut-off, so this is 0 in practice).
+    """
+    lost = 0
+    for i in range(old_row_start.shape[0] - 1):
+        for k in range(old_row_start[i], old_row_start[i + 1]):
+            if not old_active[k]:
+                continue
+            a = new_slot[i]
+            b = new_slot[old_neighbor[k]]
+            sign = 1.0
+            if a > b:
+                a, b = b, a
+                sign = -1.0
+            lo, hi = row_start[a], row_start[a + 1]
+            # rows are sorted: binary search for b
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if neighbor[mid] < b:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo < row_start[a + 1] and neighbor[lo] == b:
+                for c in range(3):
+                    shear[lo, c] = sign * old_shear[k, c]
+                    normal[lo, c] = sign * old_normal[k, c]
+                active[lo] = 1
+            else:
+                lost += 1
+    return lost

@@ -1,0 +1,146 @@
+"""Contact loops: sphere–sphere pairs of the half neighbour list, and one sphere against one wall.
+
+Geometry follows Yade's ``ScGeom`` (``Ig2_Sphere_Sphere_ScGeom``, ``Ig2_Box_Sphere_ScGeom``):
+
+* sphere–sphere: n = (x2 − x1)/|x2 − x1|, un = r1 + r2 − |x2 − x1|, contact iff un ≥ 0. The
+  relative velocity at the contact avoids "granular ratcheting":
+  vrel = (v2 − v1)·α + ω2 × (−r2·n) − ω1 × (r1·n),  α = (r1 + r2)/(r1 + r2 − un).
+* sphere–wall: the wall is body 1, n is the wall normal towards the sphere, un = r − gap, the
+  contact point is halfway through the overlap and vrel = (v + ω × (c − x)) − v_wall.
+
+A contact's history (shear force, last normal, active flag) lives in arrays parallel to the pair
+list; a contact that opens (un < 0) forgets its shear force, as Yade erases the interaction.
+Per-pair results go to a pair buffer and are gathered per sphere afterwards, so the summation
+order, and therefore the result, does not depend on the number of threads.
+"""
+
+import math
+
+from numba import njit, prange
+
+from .laws import coulomb_cap, cross, pair_stiffness, rotate_shear, tangential
+
+
+@njit(cache=True, parallel=True)
+def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+                       row_start, neighbor, shear, normal, active, pair_force, pair_torque1, pair_torque2):
+    """Forces of every candidate pair (i < j) of the half list; fills the pair buffer.
+
+    pair_force[k] is the force on sphere i (sphere j gets its opposite); pair_torque1/2[k] the
+    torques on i and j [N·m]. Returns nothing; ``shear``, ``normal``, ``active`` are updated.
+    """
+    n = pos.shape[0]
+    half_dt = dt * 0.5
+    for i in prange(n):
+        xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+        ri = radius[i]
+        mi = material[i]
+        for k in range(row_start[i], row_start[i + 1]):
+            j = neighbor[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            dz = pos[j, 2] - zi
+            rj = radius[j]
+            rsum = ri + rj
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 > rsum * rsum:
+                active[k] = 0
+                continue
+            dist = math.sqrt(d2)
+            un = rsum - dist
+            if un < 0.0:
+                active[k] = 0
+                continue
+            nx, ny, nz = dx / dist, dy / dist, dz / dist
+            wx = angvel[i, 0] + angvel[j, 0]
+            wy = angvel[i, 1] + angvel[j, 1]
+            wz = angvel[i, 2] + angvel[j, 2]
+            if active[k]:
+                ox0, oy0, oz0 = normal[k, 0], normal[k, 1], normal[k, 2]
+                ax, ay, az = cross(ox0, oy0, oz0, nx, ny, nz)
+                theta = half_dt * (ox0 * wx + oy0 * wy + oz0 * wz)
+                fsx, fsy, fsz = rotate_shear(shear[k, 0], shear[k, 1], shear[k, 2], ax, ay, az,
+                                             theta * ox0, theta * oy0, theta * oz0)
+            else:
+                fsx, fsy, fsz = 0.0, 0.0, 0.0
+            normal[k, 0], normal[k, 1], normal[k, 2] = nx, ny, nz
+
+            alpha = rsum / (rsum - un)
+            b1x, b1y, b1z = cross(angvel[j, 0], angvel[j, 1], angvel[j, 2], -rj * nx, -rj * ny, -rj * nz)
+            b2x, b2y, b2z = cross(angvel[i, 0], angvel[i, 1], angvel[i, 2], ri * nx, ri * ny, ri * nz)
+            vx = (vel[j, 0] - vel[i, 0]) * alpha + b1x - b2x
+            vy = (vel[j, 1] - vel[i, 1]) * alpha + b1y - b2y
+            vz = (vel[j, 2] - vel[i, 2]) * alpha + b1z - b2z
+            vx, vy, vz = tangential(vx, vy, vz, nx, ny, nz)
+
+            mj = material[j]
+            kn, ks = pair_stiffness(young[mi], ri, poisson[mi], young[mj], rj, poisson[mj])
+            fn = kn * un
+            fnx, fny, fnz = fn * nx, fn * ny, fn * nz
+            fsx = fsx - ks * (vx * dt)
+            fsy = fsy - ks * (vy * dt)
+            fsz = fsz - ks * (vz * dt)
+            fsx, fsy, fsz = coulomb_cap(fsx, fsy, fsz, fnx, fny, fnz, tan_friction[mi, mj])
+            shear[k, 0], shear[k, 1], shear[k, 2] = fsx, fsy, fsz
+            active[k] = 1
+
+            fx, fy, fz = -fnx - fsx, -fny - fsy, -fnz - fsz
+            pair_force[k, 0], pair_force[k, 1], pair_force[k, 2] = fx, fy, fz
+            cx, cy, cz = cross(nx, ny, nz, fx, fy, fz)
+            a1 = ri - 0.5 * un
+            a2 = rj - 0.5 * un
+            pair_torque1[k, 0], pair_torque1[k, 1], pair_torque1[k, 2] = a1 * cx, a1 * cy, a1 * cz
+            pair_torque2[k, 0], pair_torque2[k, 1], pair_torque2[k, 2] = a2 * cx, a2 * cy, a2 * cz
+
+
+@njit(cache=True, inline="always")
+def wall_contact(i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+                 wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active):
+    """Contact of sphere i with wall w; updates its history and returns (on, F, T).
+
+    F is the force on the wall (the sphere gets −F) and T the torque on the sphere [N·m].
+    """
+    a = wall_axis[w]
+    s = wall_side[w]
+    r = radius[i]
+    un = r - s * (pos[i, a] - wall_pos[w])
+    if un < 0.0:
+        wall_active[i, w] = 0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    nx = s if a == 0 else 0.0
+    ny = s if a == 1 else 0.0
+    nz = s if a == 2 else 0.0
+    if wall_active[i, w]:
+        # the normal never turns (n0 × n = 0); only the twist about n rotates the shear force
+        theta = (dt * 0.5) * (s * angvel[i, a])
+        fsx, fsy, fsz = rotate_shear(wall_shear[i, w, 0], wall_shear[i, w, 1], wall_shear[i, w, 2],
+                                     0.0, 0.0, 0.0, theta * nx, theta * ny, theta * nz)
+    else:
+        fsx, fsy, fsz = 0.0, 0.0, 0.0
+    # branch arm c − x from the sphere centre to the contact point, along the normal
+    arm = 0.5 * (wall_pos[w] + (pos[i, a] - s * r)) - pos[i, a]
+    cx = arm if a == 0 else 0.0
+    cy = arm if a == 1 else 0.0
+    cz = arm if a == 2 else 0.0
+    bx, by, bz = cross(angvel[i, 0], angvel[i, 1], angvel[i, 2], cx, cy, cz)
+    vx = vel[i, 0] + bx - (wall_vel[w] if a == 0 else 0.0)
+    vy = vel[i, 1] + by - (wall_vel[w] if a == 1 else 0.0)
+    vz = vel[i, 2] + bz - (wall_vel[w] if a == 2 else 0.0)
+    vx, vy, vz = tangential(vx, vy, vz, nx, ny, nz)
+
+    mw = wall_material[w]
+    ms = material[i]
+    kn, ks = pair_stiffness(young[mw], r, poisson[mw], young[ms], r, poisson[ms])
+    fn = kn * un
+    fnx, fny, fnz = fn * nx, fn * ny, fn * nz
+    fsx = fsx - ks * (vx * dt)
+    fsy = fsy - ks * (vy * dt)
+    fsz = fsz - ks * (vz * dt)
+    fsx, fsy, fsz = coulomb_cap(fsx, fsy, fsz, fnx, fny, fnz, tan_friction[mw, ms])
+    wall_shear[i, w, 0], wall_shear[i, w, 1], wall_shear[i, w, 2] = fsx, fsy, fsz
+    wall_active[i, w] = 1
+
+    fx, fy, fz = -fnx - fsx, -fny - fsy, -fnz - fsz
+    tx, ty, tz = cross(nx, ny, nz, fx, fy, fz)
+    lever = r - 0.5 * un
+    return True, fx, fy, fz, lever * tx, lever * ty, lever * tz

@@ -1,0 +1,75 @@
+"""The linear frictional contact law, as small functions the loops inline (numba only).
+
+It is Yade's ``Law2_ScGeom_FrictPhys_CundallStrack`` with ``ScGeom``'s shear-force rotation, in
+Yade's order of floating-point operations, so that both codes give the same forces to round-off:
+
+1. normal force  Fn = kn·max(un, 0)·n                                  [N]
+2. rotation of the stored shear force Fs (old normal n0, new normal n):
+   Fs ← Fs − Fs × (n0 × n);  Fs ← Fs − Fs × (θ·n0),  θ = dt/2·n0·(ω1 + ω2)   (twist term)
+3. increment     Fs ← Fs − ks·Δus, Δus = dt·(vrel − (n·vrel)·n)          (tangential part)
+4. Coulomb cap   if |Fs|² > |Fn|²·tan²φ:  Fs ← Fs·|Fn|·tanφ/|Fs|
+5. the force on body 1 is  F = −Fn − Fs  (body 2 gets −F); both get the torque (r − un/2)·n × F.
+
+Vectors travel as three floats; every function returns tuples so that LLVM keeps them in registers.
+"""
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def cross(ax, ay, az, bx, by, bz):
+    """a × b."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@njit(cache=True, inline="always")
+def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
+    """(kn, ks) [N/m] of a contact by the FrictPhys harmonic-mean rule (see engine.model)."""
+    kna = young1 * radius1
+    knb = young2 * radius2
+    ksa = kna * poisson1
+    ksb = knb * poisson2
+    kn = 2 * kna * knb / (kna + knb)
+    den = ksa + ksb
+    ks = 2 * ksa * ksb / den if den > 0.0 else 0.0
+    return kn, ks
+
+
+@njit(cache=True, inline="always")
+def rotate_shear(fx, fy, fz, ox, oy, oz, tx, ty, tz):
+    """Rotate the shear force with the contact: Fs − Fs×o, then − Fs×t (o = n0×n, t = θ·n0)."""
+    cx, cy, cz = cross(fx, fy, fz, ox, oy, oz)
+    fx, fy, fz = fx - cx, fy - cy, fz - cz
+    cx, cy, cz = cross(fx, fy, fz, tx, ty, tz)
+    return fx - cx, fy - cy, fz - cz
+
+
+@njit(cache=True, inline="always")
+def tangential(vx, vy, vz, nx, ny, nz):
+    """v − (n·v)·n: the part of v in the contact plane."""
+    vn = nx * vx + ny * vy + nz * vz
+    return vx - vn * nx, vy - vn * ny, vz - vn * nz
+
+
+@njit(cache=True, inline="always")
+def coulomb_cap(fx, fy, fz, fnx, fny, fnz, tan_phi):
+    """Scale Fs back onto the Coulomb limit |Fs| ≤ |Fn|·tanφ (sliding keeps the cap)."""
+    max_fs2 = (fnx * fnx + fny * fny + fnz * fnz) * (tan_phi * tan_phi)
+    fs2 = fx * fx + fy * fy + fz * fz
+    if fs2 > max_fs2:
+        ratio = math.sqrt(max_fs2) / math.sqrt(fs2)
+        return fx * ratio, fy * ratio, fz * ratio
+    return fx, fy, fz
+
+
+@njit(cache=True, inline="always")
+def damp(accel, vel, dt, damping):
+    """Cundall's non-viscous damping of one component: a·(1 − λ·sign(a·(v + a·dt/2)))."""
+    p = accel * (vel + 0.5 * dt * accel)
+    if p > 0.0:
+        return accel * (1 - damping)
+    if p < 0.0:
+        return accel * (1 + damping)
+    return accel

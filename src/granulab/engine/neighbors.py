@@ -1,0 +1,119 @@
+"""Verlet half list with skin over a counting-sort cell list, and the contact history it carries.
+
+Rebuild rule: when any sphere has moved more than skin/2 since the last build, or radii changed.
+At each rebuild the spheres are reordered into cell order (``SphereState.permute``), the pair list
+is rebuilt, and every active contact's shear force and normal move to the new pair slots.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import SimulationError
+from .kernels.cells import build_half_list, carry_history, cell_sort, transpose_list
+from .state import SphereState
+
+# A grid of more cells than this many per sphere means the spheres are spread out (a sample
+# that exploded); the cells are then made larger so that memory stays bounded.
+MAX_CELLS_PER_SPHERE = 8
+
+
+class PairList:
+    """Candidate sphere pairs (i < j) in CSR form, with per-pair contact history and force buffer."""
+
+    def __init__(self, n: int, row_start: np.ndarray, neighbor: np.ndarray):
+        self.row_start = row_start
+        self.neighbor = neighbor
+        self.col_start, self.col_pair = transpose_list(n, row_start, neighbor)
+        p = neighbor.shape[0]
+        self.shear = np.zeros((p, 3))      # shear force [N], contact history
+        self.normal = np.zeros((p, 3))     # last contact normal, for the rotation of the shear force
+        self.active = np.zeros(p, dtype=np.uint8)
+        self.force = np.zeros((p, 3))      # force on the first sphere, last step [N]
+        self.torque1 = np.zeros((p, 3))    # torques on the first and second sphere, last step [N·m]
+        self.torque2 = np.zeros((p, 3))
+
+    @property
+    def size(self) -> int:
+        return self.neighbor.shape[0]
+
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in (self.row_start, self.neighbor, self.col_start, self.col_pair, self.shear,
+                                      self.normal, self.active, self.force, self.torque1, self.torque2))
+
+    def first_of_pair(self) -> np.ndarray:
+        """Slot of the first sphere of every pair."""
+        return np.repeat(np.arange(self.row_start.shape[0] - 1), np.diff(self.row_start))
+
+
+class NeighborList:
+    """Builds and rebuilds the pair list of a SphereState; owns the rebuild rule."""
+
+    def __init__(self, skin: float, reorder: bool = True):
+        if not skin > 0:
+            raise SimulationError(f"neighbour-list skin must be > 0 m, got {skin!r}")
+        self.skin = float(skin)
+        self.reorder = reorder
+        self.pairs: PairList | None = None
+        self.pos_at_build: np.ndarray | None = None
+        self.builds = 0
+
+    @property
+    def half_skin_sq(self) -> float:
+        return (0.5 * self.skin) ** 2
+
+    def _grid(self, spheres: SphereState):
+        lo = spheres.pos.min(axis=0)
+        hi = spheres.pos.max(axis=0)
+        cell = 2.0 * float(spheres.radius.max()) + self.skin
+        extent = np.maximum(hi - lo, cell)
+        while np.prod(np.floor(extent / cell) + 1) > MAX_CELLS_PER_SPHERE * spheres.count + 27:
+            cell *= 2.0
+        dims = (np.floor(extent / cell).astype(np.int64) + 1)
+        return lo, cell, dims
+
+    def build(self, spheres: SphereState, wall_history: list[np.ndarray]) -> np.ndarray:
+        """(Re)build the list; reorders ``spheres`` and the per-sphere ``wall_history`` arrays in place.
+
+        Returns the permutation applied (new slot k held old slot order[k]).
+        """
+        if not np.all(np.isfinite(spheres.pos)):
+            bad = int(np.flatnonzero(~np.isfinite(spheres.pos).all(axis=1))[0])
+            raise SimulationError(f"sphere {spheres.ids[bad]} has a non-finite position: the run is unstable "
+                                  "(time step too large?)")
+        lo, cell, dims = self._grid(spheres)
+        old = self.pairs
+        if self.reorder:
+            order, cell_start = cell_sort(spheres.pos, lo, cell, dims)
+            spheres.permute(order)
+            for k, arr in enumerate(wall_history):
+                wall_history[k] = np.ascontiguousarray(arr[order])
+            row_start, neighbor = build_half_list(spheres.pos, spheres.radius, self.skin, lo, cell, dims, cell_start)
+        else:
+            order = np.arange(spheres.count)
+            row_start, neighbor = self._build_unordered(spheres, lo, cell, dims)
+        new = PairList(spheres.count, row_start, neighbor)
+        if old is not None:
+            new_slot = np.empty_like(order)
+            new_slot[order] = np.arange(order.shape[0])
+            carry_history(new_slot, old.row_start, old.neighbor, old.shear, old.normal, old.active,
+                          new.row_start, new.neighbor, new.shear, new.normal, new.active)
+        self.pairs = new
+        self.pos_at_build = spheres.pos.copy()
+        self.builds += 1
+        return order
+
+    def _build_unordered(self, spheres: SphereState, lo, cell, dims):
+        """The half list in the current slot order (used when reordering is switched off)."""
+        order, cell_start = cell_sort(spheres.pos, lo, cell, dims)
+        rows, nbrs = build_half_list(spheres.pos[order], spheres.radius[order], self.skin, lo, cell, dims, cell_start)
+        # map the list of the sorted copy back to original slots, keeping i < j and sorted rows
+        first = order[np.repeat(np.arange(order.shape[0]), np.diff(rows))]
+        second = order[nbrs]
+        i = np.minimum(first, second)
+        j = np.maximum(first, second)
+        key = np.lexsort((j, i))
+        i, j = i[key], j[key]
+        row_start = np.zeros(spheres.count + 1, dtype=np.int64)
+        np.add.at(row_start, i + 1, 1)
+        return np.cumsum(row_start), j.astype(np.int32)

@@ -1,0 +1,177 @@
+"""Simulation: owns the state, the neighbour list and the updaters, and runs the step loop.
+
+Each call to :meth:`Simulation.run` advances the compiled loop by as many steps as it can (until
+the next updater is due, a neighbour-list rebuild is needed, or the run ends). Updaters are plain
+Python callables ``fn(sim)`` run after every ``every``-th step: wall servos set ``sim.walls.vel``
+or ``sim.walls.pos``; recorders read ``sim.walls.force``, ``sim.unbalanced_force()`` and so on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..errors import SimulationError, SpecError
+from .kernels.measure import kinetic_energy, unbalanced_force
+from .kernels.step import advance
+from .model import MaterialTable
+from .neighbors import NeighborList
+from .state import SphereState, WallState, check_inside_walls
+
+
+def critical_time_step(spheres: SphereState, materials: MaterialTable) -> float:
+    """P-wave estimate dt_cr = min_i r_i·sqrt(ρ_i/E_i) [s], ρ from the actual mass (density scaling counts)."""
+    volume = (4.0 / 3) * math.pi * spheres.radius ** 3
+    density = spheres.mass / volume
+    young = materials.young[spheres.material]
+    return float(np.min(spheres.radius / np.sqrt(young / density)))
+
+
+@dataclass
+class Updater:
+    """A Python callback ``fn(sim)`` run after every ``every``-th step."""
+
+    fn: Callable[["Simulation"], None]
+    every: int
+    next_due: int
+    name: str = ""
+
+
+class Simulation:
+    """A DEM simulation of spheres between planar walls.
+
+    dt: time step [s] (must not exceed the P-wave critical step); damping: Cundall ratio λ [-] in
+    [0, 1); gravity: acceleration vector [m/s²]; skin: Verlet skin [m] (default 0.15 × mean radius).
+    """
+
+    def __init__(self, spheres: SphereState, walls: WallState, materials: MaterialTable, dt: float,
+                 damping: float = 0.0, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
+                 reorder: bool = True):
+        self.spheres = spheres
+        self.walls = walls
+        self.materials = materials
+        self.dt_critical = critical_time_step(spheres, materials)
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise SpecError("dt", dt, "a finite time step > 0 s")
+        if dt > self.dt_critical:
+            raise SpecError("dt", dt, f"at most the critical time step {self.dt_critical:.6g} s "
+                                      f"(P-wave estimate min r·sqrt(ρ/E)); use a safety factor such as 0.5")
+        if not (math.isfinite(damping) and 0 <= damping < 1):
+            raise SpecError("damping", damping, "a Cundall damping ratio in [0, 1)")
+        self.gravity = np.asarray(gravity, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(self.gravity)):
+            raise SpecError("gravity", gravity, "three finite components in m/s²")
+        for name, idx in (("sphere material", spheres.material), ("wall material", walls.material)):
+            if idx.size and (idx.min() < 0 or idx.max() >= len(materials)):
+                raise SpecError(name, int(idx.max()), f"an index in 0 .. {len(materials) - 1}")
+        check_inside_walls(spheres, walls)
+        self.dt = float(dt)
+        self.damping = float(damping)
+        if skin is None:
+            skin = 0.15 * float(spheres.radius.mean())
+        if not (math.isfinite(skin) and skin > 0):
+            raise SpecError("skin", skin, "a finite Verlet skin > 0 m")
+        n, w = spheres.count, walls.count
+        self.wall_history = [np.zeros((n, w, 3)), np.zeros((n, w), dtype=np.uint8), np.zeros((n, w, 3))]
+        self.neighbors = NeighborList(skin, reorder=reorder)
+        self.neighbors.build(spheres, self.wall_history)
+        self.step = 0
+        self.time = 0.0
+        self.updaters: list[Updater] = []
+
+    # --- wall-contact history arrays (per sphere slot and wall), reordered with the spheres
+    @property
+    def wall_shear(self) -> np.ndarray:
+        return self.wall_history[0]
+
+    @property
+    def wall_active(self) -> np.ndarray:
+        return self.wall_history[1]
+
+    @property
+    def wall_contact_force(self) -> np.ndarray:
+        """Force of each sphere on each wall in the last step [N] (valid where ``wall_active``)."""
+        return self.wall_history[2]
+
+    def add_updater(self, fn: Callable[["Simulation"], None], every: int = 1, name: str = "") -> Updater:
+        """Run ``fn(sim)`` after every ``every``-th step from now on."""
+        if not (isinstance(every, (int, np.integer)) and every >= 1):
+            raise SpecError("every", every, "an interval of at least 1 step")
+        u = Updater(fn, int(every), self.step + int(every), name or getattr(fn, "__name__", "updater"))
+        self.updaters.append(u)
+        return u
+
+    def rebuild(self) -> None:
+        """Rebuild the neighbour list now (call after changing radii or teleporting spheres)."""
+        self.neighbors.build(self.spheres, self.wall_history)
+
+    def run(self, nsteps: int) -> None:
+        """Advance ``nsteps`` steps, calling the updaters when they are due."""
+        if not (isinstance(nsteps, (int, np.integer)) and nsteps >= 0):
+            raise SpecError("nsteps", nsteps, "a whole number of steps >= 0")
+        target = self.step + int(nsteps)
+        while self.step < target:
+            chunk = target - self.step
+            for u in self.updaters:
+                chunk = min(chunk, u.next_due - self.step)
+            done, must_rebuild = self._advance(chunk)
+            self.step += done
+            self.time += done * self.dt
+            if must_rebuild:
+                self.rebuild()
+            for u in self.updaters:
+                if self.step >= u.next_due:
+                    u.fn(self)
+                    u.next_due += u.every
+
+    def _advance(self, nsteps: int) -> tuple[int, bool]:
+        s, w, p, (wshear, wactive, wbuf) = self.spheres, self.walls, self.neighbors.pairs, self.wall_history
+        m = self.materials
+        return advance(nsteps, self.dt, self.damping, self.gravity,
+                       s.pos, s.vel, s.angvel, s.ori, s.radius, s.mass, s.inertia, s.material, s.fixed,
+                       s.force, s.torque, self.neighbors.pos_at_build, self.neighbors.half_skin_sq,
+                       m.young, m.poisson, m.tan_friction,
+                       p.row_start, p.neighbor, p.col_start, p.col_pair, p.shear, p.normal, p.active,
+                       p.force, p.torque1, p.torque2,
+                       w.axis, w.side, w.pos, w.vel, w.material, w.force, w.contacts,
+                       wshear, wactive, wbuf)
+
+    # --- measures
+    def unbalanced_force(self) -> float:
+        """Mean |resultant force| of free spheres / mean |contact force| [-] (SPEC section 1)."""
+        p, s = self.neighbors.pairs, self.spheres
+        return float(unbalanced_force(s.force, s.mass, s.fixed, self.gravity, p.force, p.active,
+                                      self.wall_contact_force, self.wall_active))
+
+    def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy of the free spheres [J]."""
+        s = self.spheres
+        return float(kinetic_energy(s.vel, s.angvel, s.mass, s.inertia, s.fixed))
+
+    def contact_count(self) -> tuple[int, int]:
+        """(sphere–sphere contacts, sphere–wall contacts) of the last step."""
+        return int(np.count_nonzero(self.neighbors.pairs.active)), int(np.count_nonzero(self.wall_active))
+
+    def coordination_number(self) -> float:
+        """Mean number of contacts per free sphere, walls included [-]."""
+        pairs, walls = self.contact_count()
+        free = int(np.count_nonzero(~self.spheres.fixed))
+        return (2 * pairs + walls) / free if free else math.nan
+
+    def state_nbytes(self) -> int:
+        """Bytes held by the engine's arrays (state, pair list, history, buffers)."""
+        s = sum(getattr(self.spheres, n).nbytes for n in SphereState.PER_SPHERE)
+        return s + self.neighbors.pairs.nbytes() + self.neighbors.pos_at_build.nbytes + \
+            sum(a.nbytes for a in self.wall_history)
+
+    def check_finite(self) -> None:
+        """SimulationError if any position or velocity is NaN or infinite."""
+        for name in ("pos", "vel", "angvel"):
+            arr = getattr(self.spheres, name)
+            bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+            if bad.size:
+                raise SimulationError(f"step {self.step}: sphere {self.spheres.ids[bad[0]]} has a non-finite "
+                                      f"{name}; the run is unstable (reduce dt)")

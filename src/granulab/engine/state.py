@@ -1,0 +1,180 @@
+"""Dynamic state of a simulation as structure-of-arrays, float64, C-contiguous.
+
+Spheres are stored in *slots*. At every neighbour-list rebuild the slots are reordered into cell
+order for cache locality; ``ids[slot]`` is the sphere's permanent id (its index in the input), and
+:meth:`SphereState.by_id` returns any per-sphere array in id order.
+
+Walls are infinite axis-aligned planes. Wall ``w`` lies at coordinate ``pos[w]`` on axis
+``axis[w]`` and pushes towards ``side[w]`` (+1: the wall is the low side of the box and its
+normal points to +axis; -1: the high side). Per step the engine sums the contact forces on each
+wall into ``force[w]`` (the force the spheres exert on the wall, N) and counts its contacts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SpecError
+from .model import Material, MaterialTable
+
+AXES = "xyz"
+
+
+def sphere_mass_inertia(radius: np.ndarray, density: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mass m = (4/3)·π·r³·ρ [kg] and moment of inertia I = (2/5)·V·r²·ρ [kg·m²] of solid spheres.
+
+    Evaluated in the same order as Yade's ``utils.sphere`` so that loaded packings agree bit for bit.
+    """
+    r = np.asarray(radius, dtype=np.float64)
+    volume = (4.0 / 3) * math.pi * r ** 3
+    mass = volume * density
+    inertia = ((2.0 / 5.0) * volume * r ** 2) * density
+    return mass, inertia
+
+
+@dataclass
+class SphereState:
+    """Per-sphere arrays (N elements; vectors are (N, 3), quaternions (N, 4) as w, x, y, z)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    angvel: np.ndarray
+    ori: np.ndarray
+    radius: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+    material: np.ndarray
+    fixed: np.ndarray
+    ids: np.ndarray
+    force: np.ndarray = field(default=None)
+    torque: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        if self.force is None:
+            self.force = np.zeros_like(self.pos)
+        if self.torque is None:
+            self.torque = np.zeros_like(self.pos)
+
+    @property
+    def count(self) -> int:
+        return self.pos.shape[0]
+
+    PER_SPHERE = ("pos", "vel", "angvel", "ori", "radius", "mass", "inertia", "material", "fixed", "ids",
+                  "force", "torque")
+
+    def permute(self, order: np.ndarray) -> None:
+        """Reorder every per-sphere array: new slot k holds old slot order[k]."""
+        for name in self.PER_SPHERE:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+
+    def by_id(self, name: str) -> np.ndarray:
+        """A copy of per-sphere array ``name`` in id order (the order of the input)."""
+        out = np.empty_like(getattr(self, name))
+        out[self.ids] = getattr(self, name)
+        return out
+
+    @classmethod
+    def create(cls, positions, radii, materials: MaterialTable, material_index=0,
+               density_scaling: float = 1.0) -> "SphereState":
+        """Spheres at rest from centres (N, 3) [m] and radii (N,) [m], checked for bad values.
+
+        ``density_scaling`` multiplies every particle density (mass and inertia) by that factor, to
+        raise the critical time step; it is an explicit option and must be reported by the caller.
+        """
+        pos = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).reshape(-1, 3))
+        radius = np.ascontiguousarray(np.asarray(radii, dtype=np.float64).reshape(-1))
+        n = pos.shape[0]
+        if radius.shape[0] != n:
+            raise SpecError("radii", f"{radius.shape[0]} values", f"one radius per sphere ({n} spheres)")
+        if n == 0:
+            raise SpecError("spheres", 0, "at least one sphere")
+        bad = np.flatnonzero(~np.isfinite(pos).all(axis=1))
+        if bad.size:
+            raise SpecError(f"position of sphere {bad[0]}", pos[bad[0]].tolist(), "finite coordinates in metres")
+        bad = np.flatnonzero(~(np.isfinite(radius) & (radius > 0)))
+        if bad.size:
+            raise SpecError(f"radius of sphere {bad[0]}", float(radius[bad[0]]), "a finite radius > 0 m")
+        if not (math.isfinite(density_scaling) and density_scaling > 0):
+            raise SpecError("density_scaling", density_scaling, "a finite factor > 0")
+        mat = np.broadcast_to(np.asarray(material_index, dtype=np.int64), (n,)).copy()
+        if mat.min() < 0 or mat.max() >= len(materials):
+            raise SpecError("material index", int(mat.max()), f"0 .. {len(materials) - 1}")
+        density = np.array([materials.materials[m].density for m in range(len(materials))])[mat] * density_scaling
+        bad = np.flatnonzero(density <= 0)
+        if bad.size:
+            raise SpecError("density", float(density[bad[0]]), "particles need a material density > 0 kg/m³",
+                            f"material '{materials.materials[mat[bad[0]]].name}'")
+        mass, inertia = sphere_mass_inertia(radius, density)
+        ori = np.zeros((n, 4))
+        ori[:, 0] = 1.0
+        return cls(pos=pos, vel=np.zeros((n, 3)), angvel=np.zeros((n, 3)), ori=ori, radius=radius,
+                   mass=mass, inertia=inertia, material=mat, fixed=np.zeros(n, dtype=np.bool_),
+                   ids=np.arange(n, dtype=np.int64))
+
+
+@dataclass
+class WallState:
+    """Axis-aligned planar walls (W elements)."""
+
+    axis: np.ndarray      # int64, 0/1/2
+    side: np.ndarray      # float64, +1 (low wall, normal +axis) or -1 (high wall, normal -axis)
+    pos: np.ndarray       # float64 [m]
+    vel: np.ndarray       # float64 [m/s] along the axis
+    material: np.ndarray  # int64
+    force: np.ndarray = field(default=None)   # (W, 3) [N], force of the spheres on the wall, last step
+    contacts: np.ndarray = field(default=None)  # (W,) int64, contacts in the last step
+
+    def __post_init__(self):
+        w = self.axis.shape[0]
+        if self.force is None:
+            self.force = np.zeros((w, 3))
+        if self.contacts is None:
+            self.contacts = np.zeros(w, dtype=np.int64)
+
+    @property
+    def count(self) -> int:
+        return self.axis.shape[0]
+
+    @classmethod
+    def box(cls, lo, hi, material_index: int = 0) -> "WallState":
+        """The six walls of the box [lo, hi], in the order x-, x+, y-, y+, z-, z+."""
+        lo = np.asarray(lo, dtype=np.float64)
+        hi = np.asarray(hi, dtype=np.float64)
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(lo)) or not np.all(np.isfinite(hi)):
+            raise SpecError("box", (lo.tolist(), hi.tolist()), "two finite corners (xmin, ymin, zmin), (xmax, ymax, zmax)")
+        if np.any(hi <= lo):
+            raise SpecError("box", (lo.tolist(), hi.tolist()), "every max coordinate greater than its min")
+        axis = np.repeat(np.arange(3, dtype=np.int64), 2)
+        side = np.tile(np.array([1.0, -1.0]), 3)
+        pos = np.array([lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]])
+        return cls(axis=axis, side=side, pos=pos, vel=np.zeros(6),
+                   material=np.full(6, material_index, dtype=np.int64))
+
+    def index(self, name: str) -> int:
+        """Index of wall 'x-', 'x+', 'y-', 'y+', 'z-' or 'z+'."""
+        if len(name) != 2 or name[0] not in AXES or name[1] not in "-+":
+            raise SpecError("wall", name, "one of x-, x+, y-, y+, z-, z+")
+        a = AXES.index(name[0])
+        s = 1.0 if name[1] == "-" else -1.0
+        hits = np.flatnonzero((self.axis == a) & (self.side == s))
+        if hits.size == 0:
+            raise SpecError("wall", name, "a wall that exists in this simulation")
+        return int(hits[0])
+
+
+def check_inside_walls(spheres: SphereState, walls: WallState) -> None:
+    """Every sphere centre must lie on the inner side of every wall (SpecError otherwise)."""
+    for w in range(walls.count):
+        gap = walls.side[w] * (spheres.pos[:, walls.axis[w]] - walls.pos[w])
+        bad = np.flatnonzero(gap <= 0)
+        if bad.size:
+            i = bad[0]
+            name = AXES[walls.axis[w]] + ("-" if walls.side[w] > 0 else "+")
+            raise SpecError(f"position of sphere {spheres.ids[i]}", spheres.pos[i].tolist(),
+                            f"a centre inside wall {name} at {AXES[walls.axis[w]]} = {walls.pos[w]:g} m")
+
+
+__all__ = ["Material", "MaterialTable", "SphereState", "WallState", "check_inside_walls", "sphere_mass_inertia"]

@@ -1,0 +1,26 @@
+"""The errors granulab raises on purpose.
+
+Bad input of any kind (a spec value, a packing file, a time step) is a :class:`SpecError` whose
+message names the key, the value and what is allowed. A simulation that goes wrong while running is
+a :class:`SimulationError`.
+"""
+
+
+class GranulabError(Exception):
+    """Base class of the errors granulab raises on purpose."""
+
+
+class SpecError(GranulabError, ValueError):
+    """Invalid input: the message names the key, the offending value and what is allowed."""
+
+    def __init__(self, key: str, value, allowed: str, where: str | None = None):
+        self.key = key
+        self.value = value
+        self.allowed = allowed
+        self.where = where
+        prefix = f"{where}: " if where else ""
+        super().__init__(f"{prefix}{key} = {value!r} is invalid: {allowed}")
+
+
+class SimulationError(GranulabError, RuntimeError):
+    """A run that cannot go on (unstable, NaN, particles escaping); the message says what happened."""
