@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from .kernels.cells import build_half_list, carry_history, cell_sort, transpose_list
-from .state import SphereState
+from .state import SphereState, WallState
 
 # A grid of more cells than this many per sphere means the spheres are spread out (a sample
 # that exploded); the cells are then made larger so that memory stays bounded.
@@ -29,9 +29,11 @@ class PairList:
         self.shear = np.zeros((p, 3))      # shear force [N], contact history
         self.normal = np.zeros((p, 3))     # last contact normal, for the rotation of the shear force
         self.active = np.zeros(p, dtype=np.uint8)
-        self.force = np.zeros((p, 3))      # force on the first sphere, last step [N]
-        self.torque1 = np.zeros((p, 3))    # torques on the first and second sphere, last step [N·m]
-        self.torque2 = np.zeros((p, 3))
+        self.stiffness = np.zeros((p, 2))  # (kn, ks) [N/m], set when the contact forms
+        self.force = np.zeros((p, 3))      # force F on the first sphere, last step [N]; 0 out of contact
+        self.moment = np.zeros((p, 3))     # n × F [N], for the torques; 0 out of contact
+        self.overlap = np.zeros(p)         # overlap un, last step [m]; 0 out of contact
+        self.touching = np.zeros(p, dtype=np.uint32)  # scratch of the pair kernel
 
     @property
     def size(self) -> int:
@@ -39,7 +41,8 @@ class PairList:
 
     def nbytes(self) -> int:
         return sum(a.nbytes for a in (self.row_start, self.neighbor, self.col_start, self.col_pair, self.shear,
-                                      self.normal, self.active, self.force, self.torque1, self.torque2))
+                                      self.normal, self.active, self.stiffness, self.force, self.moment, self.overlap,
+                                      self.touching))
 
     def first_of_pair(self) -> np.ndarray:
         """Slot of the first sphere of every pair."""
@@ -57,6 +60,9 @@ class NeighborList:
         self.pairs: PairList | None = None
         self.pos_at_build: np.ndarray | None = None
         self.builds = 0
+        self.wall_start: np.ndarray | None = None
+        self.wall_list: np.ndarray | None = None
+        self.wall_pos_at_build: np.ndarray | None = None
 
     @property
     def half_skin_sq(self) -> float:
@@ -72,8 +78,8 @@ class NeighborList:
         dims = (np.floor(extent / cell).astype(np.int64) + 1)
         return lo, cell, dims
 
-    def build(self, spheres: SphereState, wall_history: list[np.ndarray]) -> np.ndarray:
-        """(Re)build the list; reorders ``spheres`` and the per-sphere ``wall_history`` arrays in place.
+    def build(self, spheres: SphereState, walls: WallState, wall_history: list[np.ndarray]) -> np.ndarray:
+        """(Re)build the lists; reorders ``spheres`` and the per-sphere ``wall_history`` arrays in place.
 
         Returns the permutation applied (new slot k held old slot order[k]).
         """
@@ -96,12 +102,25 @@ class NeighborList:
         if old is not None:
             new_slot = np.empty_like(order)
             new_slot[order] = np.arange(order.shape[0])
-            carry_history(new_slot, old.row_start, old.neighbor, old.shear, old.normal, old.active,
-                          new.row_start, new.neighbor, new.shear, new.normal, new.active)
+            carry_history(new_slot, old.row_start, old.neighbor, old.shear, old.normal, old.active, old.stiffness,
+                          new.row_start, new.neighbor, new.shear, new.normal, new.active, new.stiffness)
         self.pairs = new
         self.pos_at_build = spheres.pos.copy()
+        self._build_wall_candidates(spheres, walls)
         self.builds += 1
         return order
+
+    def _build_wall_candidates(self, spheres: SphereState, walls: WallState) -> None:
+        """CSR list of the walls each sphere may touch before the next build (surface gap < skin)."""
+        gap = walls.side[None, :] * (spheres.pos[:, walls.axis] - walls.pos[None, :]) - spheres.radius[:, None]
+        near = gap < self.skin
+        self.wall_start = np.concatenate(([0], np.cumsum(near.sum(axis=1)))).astype(np.int64)
+        self.wall_list = np.nonzero(near)[1].astype(np.int64)
+        self.wall_pos_at_build = walls.pos.copy()
+
+    def walls_moved_far(self, walls: WallState) -> bool:
+        """True if a wall moved more than half a skin since the last build."""
+        return bool(np.any((walls.pos - self.wall_pos_at_build) ** 2 > self.half_skin_sq))
 
     def _build_unordered(self, spheres: SphereState, lo, cell, dims):
         """The half list in the current slot order (used when reordering is switched off)."""
@@ -116,4 +135,4 @@ class NeighborList:
         i, j = i[key], j[key]
         row_start = np.zeros(spheres.count + 1, dtype=np.int64)
         np.add.at(row_start, i + 1, 1)
-        return np.cumsum(row_start), j.astype(np.int32)
+        return np.cumsum(row_start), j.astype(np.uint32)

@@ -77,7 +77,7 @@ class Simulation:
         n, w = spheres.count, walls.count
         self.wall_history = [np.zeros((n, w, 3)), np.zeros((n, w), dtype=np.uint8), np.zeros((n, w, 3))]
         self.neighbors = NeighborList(skin, reorder=reorder)
-        self.neighbors.build(spheres, self.wall_history)
+        self.neighbors.build(spheres, walls, self.wall_history)
         self.step = 0
         self.time = 0.0
         self.updaters: list[Updater] = []
@@ -93,7 +93,7 @@ class Simulation:
 
     @property
     def wall_contact_force(self) -> np.ndarray:
-        """Force of each sphere on each wall in the last step [N] (valid where ``wall_active``)."""
+        """Force of each sphere on each wall in the last step [N] (0 where not in contact)."""
         return self.wall_history[2]
 
     def add_updater(self, fn: Callable[["Simulation"], None], every: int = 1, name: str = "") -> Updater:
@@ -106,7 +106,7 @@ class Simulation:
 
     def rebuild(self) -> None:
         """Rebuild the neighbour list now (call after changing radii or teleporting spheres)."""
-        self.neighbors.build(self.spheres, self.wall_history)
+        self.neighbors.build(self.spheres, self.walls, self.wall_history)
 
     def run(self, nsteps: int) -> None:
         """Advance ``nsteps`` steps, calling the updaters when they are due."""
@@ -117,6 +117,8 @@ class Simulation:
             chunk = target - self.step
             for u in self.updaters:
                 chunk = min(chunk, u.next_due - self.step)
+            if self.neighbors.walls_moved_far(self.walls):  # an updater moved a wall by position
+                self.rebuild()
             done, must_rebuild = self._advance(chunk)
             self.step += done
             self.time += done * self.dt
@@ -129,15 +131,16 @@ class Simulation:
 
     def _advance(self, nsteps: int) -> tuple[int, bool]:
         s, w, p, (wshear, wactive, wbuf) = self.spheres, self.walls, self.neighbors.pairs, self.wall_history
+        nb = self.neighbors
         m = self.materials
         return advance(nsteps, self.dt, self.damping, self.gravity,
                        s.pos, s.vel, s.angvel, s.ori, s.radius, s.mass, s.inertia, s.material, s.fixed,
-                       s.force, s.torque, self.neighbors.pos_at_build, self.neighbors.half_skin_sq,
+                       s.force, s.torque, nb.pos_at_build, nb.half_skin_sq,
                        m.young, m.poisson, m.tan_friction,
                        p.row_start, p.neighbor, p.col_start, p.col_pair, p.shear, p.normal, p.active,
-                       p.force, p.torque1, p.torque2,
+                       p.stiffness, p.force, p.moment, p.overlap, p.touching,
                        w.axis, w.side, w.pos, w.vel, w.material, w.force, w.contacts,
-                       wshear, wactive, wbuf)
+                       wshear, wactive, wbuf, nb.wall_start, nb.wall_list, nb.wall_pos_at_build)
 
     # --- measures
     def unbalanced_force(self) -> float:

@@ -25,9 +25,7 @@ def cell_sort(pos, lo, cell_size, dims):
     for i in range(n):
         c = 0
         for a in range(3):
-            q = int(math.floor((pos[i, a] - lo[a]) / cell_size))
-            q = min(max(q, 0), dims[a] - 1)
-            c = c * dims[a] + q
+            c = c * dims[a] + _cell_coordinate(pos[i, a], lo[a], cell_size, dims[a])
         cell[i] = c
         count[c + 1] += 1
     for c in range(ncell):
@@ -41,26 +39,38 @@ def cell_sort(pos, lo, cell_size, dims):
 
 
 @njit(cache=True, inline="always")
+def _cell_coordinate(x, lo, cell_size, dim):
+    q = int(math.floor((x - lo) / cell_size))
+    return min(max(q, 0), dim - 1)
+
+
+@njit(cache=True, inline="always")
 def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base):
-    """Count (out is None) or write the candidates j > i of sphere i (spheres already in cell order)."""
-    cxyz = np.empty(3, dtype=np.int64)
-    for a in range(3):
-        q = int(math.floor((pos[i, a] - lo[a]) / cell_size))
-        cxyz[a] = min(max(q, 0), dims[a] - 1)
+    """Count (base < 0) or write from out[base] the candidates j > i of sphere i.
+
+    The spheres are in cell order and the cells are visited in increasing index, so the
+    candidates come out sorted.
+    """
+    cx = _cell_coordinate(pos[i, 0], lo[0], cell_size, dims[0])
+    cy = _cell_coordinate(pos[i, 1], lo[1], cell_size, dims[1])
+    cz = _cell_coordinate(pos[i, 2], lo[2], cell_size, dims[2])
+    xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i] + skin
     found = 0
-    for ox in range(max(cxyz[0] - 1, 0), min(cxyz[0] + 2, dims[0])):
-        for oy in range(max(cxyz[1] - 1, 0), min(cxyz[1] + 2, dims[1])):
-            for oz in range(max(cxyz[2] - 1, 0), min(cxyz[2] + 2, dims[2])):
-                c = (ox * dims[1] + oy) * dims[2] + oz
-                for j in range(max(cell_start[c], i + 1), cell_start[c + 1]):
-                    dx = pos[j, 0] - pos[i, 0]
-                    dy = pos[j, 1] - pos[i, 1]
-                    dz = pos[j, 2] - pos[i, 2]
-                    cut = radius[i] + radius[j] + skin
-                    if dx * dx + dy * dy + dz * dz < cut * cut:
-                        if base >= 0:
-                            out[base + found] = j
-                        found += 1
+    for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+        for oy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+            row = (ox * dims[1] + oy) * dims[2]
+            # the cells oz-1 .. oz+1 of one (ox, oy) column are contiguous in the sorted order
+            first = max(cell_start[row + max(cz - 1, 0)], i + 1)
+            last = cell_start[row + min(cz + 2, dims[2])]
+            for j in range(first, last):
+                dx = pos[j, 0] - xi
+                dy = pos[j, 1] - yi
+                dz = pos[j, 2] - zi
+                cut = ri + radius[j]
+                if dx * dx + dy * dy + dz * dz < cut * cut:
+                    if base >= 0:
+                        out[base + found] = j
+                    found += 1
     return found
 
 
@@ -69,15 +79,14 @@ def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
     """CSR half list of a cell-ordered packing: (row_start, neighbor), neighbours sorted per row."""
     n = pos.shape[0]
     counts = np.zeros(n + 1, dtype=np.int64)
-    dummy = np.empty(0, dtype=np.int32)
+    dummy = np.empty(0, dtype=np.uint32)
     for i in prange(n):
         counts[i + 1] = _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, dummy, -1)
     for i in range(n):
         counts[i + 1] += counts[i]
-    neighbor = np.empty(counts[n], dtype=np.int32)
+    neighbor = np.empty(counts[n], dtype=np.uint32)
     for i in prange(n):
         _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, neighbor, counts[i])
-        neighbor[counts[i]:counts[i + 1]].sort()
     return counts, neighbor
 
 
@@ -90,7 +99,7 @@ def transpose_list(n, row_start, neighbor):
     for j in range(n):
         col_start[j + 1] += col_start[j]
     fill = col_start[:-1].copy()
-    col_pair = np.empty(neighbor.shape[0], dtype=np.int64)
+    col_pair = np.empty(neighbor.shape[0], dtype=np.uint32)
     for i in range(n):
         for k in range(row_start[i], row_start[i + 1]):
             j = neighbor[k]
@@ -100,9 +109,9 @@ def transpose_list(n, row_start, neighbor):
 
 
 @njit(cache=True)
-def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, old_active,
-                  row_start, neighbor, shear, normal, active):
-    """Move each active contact of the old list to its place in the new one.
+def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, old_active, old_stiffness,
+                  row_start, neighbor, shear, normal, active, stiffness):
+    """Move each active contact (shear force, normal, stiffness) of the old list to its new place.
 
     ``new_slot[old]`` maps old slots to new ones. When the order of a pair flips, its normal and
     shear force flip sign (exactly). Returns the number of active contacts that found no place
@@ -131,6 +140,8 @@ def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, 
                 for c in range(3):
                     shear[lo, c] = sign * old_shear[k, c]
                     normal[lo, c] = sign * old_normal[k, c]
+                stiffness[lo, 0] = old_stiffness[k, 0]
+                stiffness[lo, 1] = old_stiffness[k, 1]
                 active[lo] = 1
             else:
                 lost += 1

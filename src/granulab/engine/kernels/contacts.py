@@ -18,16 +18,34 @@ import math
 
 from numba import njit, prange
 
+from . import FASTMATH
+
 from .laws import coulomb_cap, cross, pair_stiffness, rotate_shear, tangential
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _open_pair(k, active, pair_force, pair_moment, pair_overlap):
+    """Pair k is not in contact: forget its history and zero its buffer entry."""
+    if active[k]:
+        active[k] = 0
+        for c in range(3):
+            pair_force[k, c] = 0.0
+            pair_moment[k, c] = 0.0
+        pair_overlap[k] = 0.0
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                       row_start, neighbor, shear, normal, active, pair_force, pair_torque1, pair_torque2):
+                       row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_moment, pair_overlap,
+                       touching):
     """Forces of every candidate pair (i < j) of the half list; fills the pair buffer.
 
-    pair_force[k] is the force on sphere i (sphere j gets its opposite); pair_torque1/2[k] the
-    torques on i and j [N·m]. Returns nothing; ``shear``, ``normal``, ``active`` are updated.
+    pair_force[k] is the force F on sphere i (sphere j gets −F) [N], pair_moment[k] = n × F [N]
+    and pair_overlap[k] the overlap un [m]; each sphere's torque is (r − un/2)·(n × F). All are 0
+    for a pair not in contact, so the gather needs no branch.
+    ``stiffness[k]`` = (kn, ks) is set when the contact forms (as Yade's FrictPhys).
+    ``shear``, ``normal``, ``active`` are the history and are updated; ``touching`` (uint32, one per
+    pair) is scratch space.
     """
     n = pos.shape[0]
     half_dt = dt * 0.5
@@ -35,34 +53,55 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
         ri = radius[i]
         mi = material[i]
-        for k in range(row_start[i], row_start[i + 1]):
+        # Pass 1, branch-free: which candidates touch. Their indices are packed into the row's own
+        # slice of ``touching`` so that pass 2 runs without mispredicted branches.
+        first = row_start[i]
+        count = 0
+        for k in range(first, row_start[i + 1]):
+            j = neighbor[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            dz = pos[j, 2] - zi
+            rsum = ri + radius[j]
+            touching[first + count] = k
+            count += 1 if dx * dx + dy * dy + dz * dz <= rsum * rsum else 0
+        # contacts that opened: forget their history (rare)
+        c = 0
+        for k in range(first, row_start[i + 1]):
+            if c < count and touching[first + c] == k:
+                c += 1
+            else:
+                _open_pair(k, active, pair_force, pair_moment, pair_overlap)
+        # Pass 2: the law on the touching pairs
+        for c in range(first, first + count):
+            k = touching[c]
             j = neighbor[k]
             dx = pos[j, 0] - xi
             dy = pos[j, 1] - yi
             dz = pos[j, 2] - zi
             rj = radius[j]
             rsum = ri + rj
-            d2 = dx * dx + dy * dy + dz * dz
-            if d2 > rsum * rsum:
-                active[k] = 0
-                continue
-            dist = math.sqrt(d2)
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
             un = rsum - dist
-            if un < 0.0:
-                active[k] = 0
+            if un < 0.0:  # round-off at first touch only
+                _open_pair(k, active, pair_force, pair_moment, pair_overlap)
                 continue
             nx, ny, nz = dx / dist, dy / dist, dz / dist
-            wx = angvel[i, 0] + angvel[j, 0]
-            wy = angvel[i, 1] + angvel[j, 1]
-            wz = angvel[i, 2] + angvel[j, 2]
+            mj = material[j]
             if active[k]:
                 ox0, oy0, oz0 = normal[k, 0], normal[k, 1], normal[k, 2]
                 ax, ay, az = cross(ox0, oy0, oz0, nx, ny, nz)
+                wx = angvel[i, 0] + angvel[j, 0]
+                wy = angvel[i, 1] + angvel[j, 1]
+                wz = angvel[i, 2] + angvel[j, 2]
                 theta = half_dt * (ox0 * wx + oy0 * wy + oz0 * wz)
                 fsx, fsy, fsz = rotate_shear(shear[k, 0], shear[k, 1], shear[k, 2], ax, ay, az,
                                              theta * ox0, theta * oy0, theta * oz0)
+                kn, ks = stiffness[k, 0], stiffness[k, 1]
             else:
                 fsx, fsy, fsz = 0.0, 0.0, 0.0
+                kn, ks = pair_stiffness(young[mi], ri, poisson[mi], young[mj], rj, poisson[mj])
+                stiffness[k, 0], stiffness[k, 1] = kn, ks
             normal[k, 0], normal[k, 1], normal[k, 2] = nx, ny, nz
 
             alpha = rsum / (rsum - un)
@@ -73,8 +112,6 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             vz = (vel[j, 2] - vel[i, 2]) * alpha + b1z - b2z
             vx, vy, vz = tangential(vx, vy, vz, nx, ny, nz)
 
-            mj = material[j]
-            kn, ks = pair_stiffness(young[mi], ri, poisson[mi], young[mj], rj, poisson[mj])
             fn = kn * un
             fnx, fny, fnz = fn * nx, fn * ny, fn * nz
             fsx = fsx - ks * (vx * dt)
@@ -83,17 +120,19 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             fsx, fsy, fsz = coulomb_cap(fsx, fsy, fsz, fnx, fny, fnz, tan_friction[mi, mj])
             shear[k, 0], shear[k, 1], shear[k, 2] = fsx, fsy, fsz
             active[k] = 1
-
             fx, fy, fz = -fnx - fsx, -fny - fsy, -fnz - fsz
             pair_force[k, 0], pair_force[k, 1], pair_force[k, 2] = fx, fy, fz
-            cx, cy, cz = cross(nx, ny, nz, fx, fy, fz)
-            a1 = ri - 0.5 * un
-            a2 = rj - 0.5 * un
-            pair_torque1[k, 0], pair_torque1[k, 1], pair_torque1[k, 2] = a1 * cx, a1 * cy, a1 * cz
-            pair_torque2[k, 0], pair_torque2[k, 1], pair_torque2[k, 2] = a2 * cx, a2 * cy, a2 * cz
+            pair_moment[k, 0], pair_moment[k, 1], pair_moment[k, 2] = cross(nx, ny, nz, fx, fy, fz)
+            pair_overlap[k] = un
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def pair_torque_lever(radius, un):
+    """Lever of a contact force about a sphere centre: r − un/2 [m] (the contact point is mid-overlap)."""
+    return radius - 0.5 * un
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def wall_contact(i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                  wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active):
     """Contact of sphere i with wall w; updates its history and returns (on, F, T).
@@ -142,5 +181,5 @@ def wall_contact(i, w, dt, pos, vel, angvel, radius, material, young, poisson, t
 
     fx, fy, fz = -fnx - fsx, -fny - fsy, -fnz - fsz
     tx, ty, tz = cross(nx, ny, nz, fx, fy, fz)
-    lever = r - 0.5 * un
+    lever = pair_torque_lever(r, un)
     return True, fx, fy, fz, lever * tx, lever * ty, lever * tz

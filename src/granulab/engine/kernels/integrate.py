@@ -12,40 +12,42 @@ import math
 
 from numba import njit
 
+from . import FASTMATH
+
 from .laws import damp
 
 
-@njit(cache=True, inline="always")
-def _sin_cos_half(angle):
-    """(sin(angle/2), cos(angle/2)); Taylor series to full double precision for the tiny angles of
-    a DEM step (|angle| < 2e-2 leaves a remainder below 1e-17), libm otherwise."""
-    h = 0.5 * angle
-    if h < 1e-2:
-        h2 = h * h
-        s = h * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0)))
-        c = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0)))
-        return s, c
-    return math.sin(h), math.cos(h)
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def rotate_orientation(ori, i, wx, wy, wz, dt):
-    """q ← rot(|ω|·dt about ω)·q, then normalise q (w, x, y, z order)."""
+    """q ← rot(|ω|·dt about ω/|ω|)·q, then renormalise q (w, x, y, z order).
+
+    The rotation quaternion is (cos h, sin h·ω/|ω|) with h = |ω|·dt/2. For the tiny angles of a
+    DEM step (h < 1e-2) sin h/|ω| and cos h come from their Taylor series, which is exact to double
+    precision there (the remainder is below 1e-17) and needs neither sqrt nor division.
+    """
     w2 = wx * wx + wy * wy + wz * wz
     qw, qx, qy, qz = ori[i, 0], ori[i, 1], ori[i, 2], ori[i, 3]
     if w2 != 0.0:
-        w = math.sqrt(w2)
-        s, c = _sin_cos_half(w * dt)
-        ux, uy, uz = s * (wx / w), s * (wy / w), s * (wz / w)
+        h2 = 0.25 * dt * dt * w2
+        if h2 < 1e-4:
+            # sin(h)/|ω| and cos(h); constants as reciprocals (a division by 6 is not a multiplication)
+            k = 0.5 * dt * (1.0 - h2 * (1 / 6) * (1.0 - h2 * (1 / 20) * (1.0 - h2 * (1 / 42))))
+            c = 1.0 - h2 * 0.5 * (1.0 - h2 * (1 / 12) * (1.0 - h2 * (1 / 30) * (1.0 - h2 * (1 / 56))))
+        else:
+            w = math.sqrt(w2)
+            k = math.sin(0.5 * w * dt) / w
+            c = math.cos(0.5 * w * dt)
+        ux, uy, uz = k * wx, k * wy, k * wz
         qw, qx, qy, qz = (c * qw - ux * qx - uy * qy - uz * qz,
                           c * qx + ux * qw + uy * qz - uz * qy,
                           c * qy - ux * qz + uy * qw + uz * qx,
                           c * qz + ux * qy - uy * qx + uz * qw)
-    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    ori[i, 0], ori[i, 1], ori[i, 2], ori[i, 3] = qw / norm, qx / norm, qy / norm, qz / norm
+    # |q|² stays within round-off of 1, where one Newton step 1/sqrt(x) ≈ (3 − x)/2 is exact to 1e-30
+    inv_norm = 0.5 * (3.0 - (qw * qw + qx * qx + qy * qy + qz * qz))
+    ori[i, 0], ori[i, 1], ori[i, 2], ori[i, 3] = qw * inv_norm, qx * inv_norm, qy * inv_norm, qz * inv_norm
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
                     pos, vel, angvel, ori, mass, inertia, fixed):
     """Advance sphere i by one step from its force (fx, fy, fz) and torque (tx, ty, tz)."""

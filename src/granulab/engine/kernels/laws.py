@@ -17,14 +17,16 @@ import math
 
 from numba import njit
 
+from . import FASTMATH
 
-@njit(cache=True, inline="always")
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def cross(ax, ay, az, bx, by, bz):
     """a × b."""
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
     """(kn, ks) [N/m] of a contact by the FrictPhys harmonic-mean rule (see engine.model)."""
     kna = young1 * radius1
@@ -37,7 +39,7 @@ def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
     return kn, ks
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def rotate_shear(fx, fy, fz, ox, oy, oz, tx, ty, tz):
     """Rotate the shear force with the contact: Fs − Fs×o, then − Fs×t (o = n0×n, t = θ·n0)."""
     cx, cy, cz = cross(fx, fy, fz, ox, oy, oz)
@@ -46,30 +48,34 @@ def rotate_shear(fx, fy, fz, ox, oy, oz, tx, ty, tz):
     return fx - cx, fy - cy, fz - cz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def tangential(vx, vy, vz, nx, ny, nz):
     """v − (n·v)·n: the part of v in the contact plane."""
     vn = nx * vx + ny * vy + nz * vz
     return vx - vn * nx, vy - vn * ny, vz - vn * nz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def coulomb_cap(fx, fy, fz, fnx, fny, fnz, tan_phi):
-    """Scale Fs back onto the Coulomb limit |Fs| ≤ |Fn|·tanφ (sliding keeps the cap)."""
+    """Scale Fs back onto the Coulomb limit |Fs| ≤ |Fn|·tanφ (sliding keeps the cap).
+
+    Branch-free (sticking and sliding contacts are mixed at random): the ratio is computed always
+    and replaced by 1 (an exact no-op) for sticking contacts.
+    """
     max_fs2 = (fnx * fnx + fny * fny + fnz * fnz) * (tan_phi * tan_phi)
     fs2 = fx * fx + fy * fy + fz * fz
-    if fs2 > max_fs2:
-        ratio = math.sqrt(max_fs2) / math.sqrt(fs2)
-        return fx * ratio, fy * ratio, fz * ratio
-    return fx, fy, fz
+    ratio = math.sqrt(max_fs2) / math.sqrt(fs2 if fs2 > 0.0 else 1.0)
+    ratio = ratio if fs2 > max_fs2 else 1.0
+    return fx * ratio, fy * ratio, fz * ratio
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def damp(accel, vel, dt, damping):
-    """Cundall's non-viscous damping of one component: a·(1 − λ·sign(a·(v + a·dt/2)))."""
+    """Cundall's non-viscous damping of one component: a·(1 − λ·sign(a·(v + a·dt/2))).
+
+    Branch-free: the sign is random from body to body, so a branch would be mispredicted half the
+    time, and that costs more than the arithmetic.
+    """
     p = accel * (vel + 0.5 * dt * accel)
-    if p > 0.0:
-        return accel * (1 - damping)
-    if p < 0.0:
-        return accel * (1 + damping)
-    return accel
+    sign = (1.0 if p > 0.0 else 0.0) - (1.0 if p < 0.0 else 0.0)
+    return accel * (1 - damping * sign)

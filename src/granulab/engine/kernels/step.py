@@ -8,58 +8,69 @@ when a sphere has moved more than half the skin since the last neighbour-list bu
 
 from numba import njit, prange
 
-from .contacts import sphere_pair_forces, wall_contact
+from . import FASTMATH
+
+from .contacts import pair_torque_lever, sphere_pair_forces, wall_contact
 from .integrate import leapfrog_sphere
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def advance(nsteps, dt, damping, gravity,
             pos, vel, angvel, ori, radius, mass, inertia, material, fixed, force, torque,
             pos_at_build, half_skin_sq,
             young, poisson, tan_friction,
-            row_start, neighbor, col_start, col_pair, shear, normal, active,
-            pair_force, pair_torque1, pair_torque2,
+            row_start, neighbor, col_start, col_pair, shear, normal, active, stiffness,
+            pair_force, pair_moment, pair_overlap, touching,
             wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_force, wall_contacts,
-            wall_shear, wall_active, wall_buffer):
-    """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt)."""
+            wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_pos_at_build):
+    """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
+
+    Sphere i is checked only against its candidate walls wall_list[wall_start[i]:wall_start[i+1]]
+    (those within a skin at the last build); a wall that has moved more than half a skin since
+    then triggers a rebuild, like a sphere.
+    """
     n = pos.shape[0]
     nw = wall_axis.shape[0]
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for step in range(nsteps):
         sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                           row_start, neighbor, shear, normal, active, pair_force, pair_torque1, pair_torque2)
+                           row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_moment,
+                           pair_overlap, touching)
         moved_far = 0
         for i in prange(n):
+            ri = radius[i]
             fx = fy = fz = tx = ty = tz = 0.0
+            # pairs where i is first get +F, where i is second −F; both get lever·(n × F).
+            # Pairs out of contact hold F = 0 and add nothing.
             for k in range(row_start[i], row_start[i + 1]):
-                if active[k]:
-                    fx += pair_force[k, 0]
-                    fy += pair_force[k, 1]
-                    fz += pair_force[k, 2]
-                    tx += pair_torque1[k, 0]
-                    ty += pair_torque1[k, 1]
-                    tz += pair_torque1[k, 2]
+                lever = pair_torque_lever(ri, pair_overlap[k])
+                fx += pair_force[k, 0]
+                fy += pair_force[k, 1]
+                fz += pair_force[k, 2]
+                tx += lever * pair_moment[k, 0]
+                ty += lever * pair_moment[k, 1]
+                tz += lever * pair_moment[k, 2]
             for c in range(col_start[i], col_start[i + 1]):
                 k = col_pair[c]
-                if active[k]:
-                    fx -= pair_force[k, 0]
-                    fy -= pair_force[k, 1]
-                    fz -= pair_force[k, 2]
-                    tx += pair_torque2[k, 0]
-                    ty += pair_torque2[k, 1]
-                    tz += pair_torque2[k, 2]
-            for w in range(nw):
+                lever = pair_torque_lever(ri, pair_overlap[k])
+                fx -= pair_force[k, 0]
+                fy -= pair_force[k, 1]
+                fz -= pair_force[k, 2]
+                tx += lever * pair_moment[k, 0]
+                ty += lever * pair_moment[k, 1]
+                tz += lever * pair_moment[k, 2]
+            for c in range(wall_start[i], wall_start[i + 1]):
+                w = wall_list[c]
                 on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
                     i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                     wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active)
-                if on:
-                    fx -= wfx
-                    fy -= wfy
-                    fz -= wfz
-                    tx += wtx
-                    ty += wty
-                    tz += wtz
-                    wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
+                fx -= wfx
+                fy -= wfy
+                fz -= wfz
+                tx += wtx
+                ty += wty
+                tz += wtz
+                wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
             force[i, 0], force[i, 1], force[i, 2] = fx, fy, fz
             torque[i, 0], torque[i, 1], torque[i, 2] = tx, ty, tz
             leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
@@ -69,25 +80,26 @@ def advance(nsteps, dt, damping, gravity,
             ez = pos[i, 2] - pos_at_build[i, 2]
             if ex * ex + ey * ey + ez * ez > half_skin_sq:
                 moved_far += 1
-        sum_wall_forces(wall_active, wall_buffer, wall_force, wall_contacts)
+        sum_wall_forces(wall_start, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
+            if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > half_skin_sq:
+                moved_far += 1
         if moved_far > 0:
             return step + 1, True
     return nsteps, False
 
 
 @njit(cache=True)
-def sum_wall_forces(wall_active, wall_buffer, wall_force, wall_contacts):
+def sum_wall_forces(wall_start, wall_list, wall_active, wall_buffer, wall_force, wall_contacts):
     """Total force of the spheres on each wall [N] and its contact count, summed in slot order."""
-    n, nw = wall_active.shape
-    for w in range(nw):
+    for w in range(wall_force.shape[0]):
         wall_force[w, 0] = wall_force[w, 1] = wall_force[w, 2] = 0.0
         wall_contacts[w] = 0
-    for i in range(n):
-        for w in range(nw):
-            if wall_active[i, w]:
-                wall_force[w, 0] += wall_buffer[i, w, 0]
-                wall_force[w, 1] += wall_buffer[i, w, 1]
-                wall_force[w, 2] += wall_buffer[i, w, 2]
-                wall_contacts[w] += 1
+    for i in range(wall_start.shape[0] - 1):
+        for c in range(wall_start[i], wall_start[i + 1]):
+            w = wall_list[c]
+            wall_force[w, 0] += wall_buffer[i, w, 0]
+            wall_force[w, 1] += wall_buffer[i, w, 1]
+            wall_force[w, 2] += wall_buffer[i, w, 2]
+            wall_contacts[w] += wall_active[i, w]
