@@ -85,7 +85,9 @@ class MaterialTable:
 
 def pair_stiffness(young1: float, radius1: float, poisson1: float,
                    young2: float, radius2: float, poisson2: float) -> tuple[float, float]:
-    """(kn, ks) of a contact by the FrictPhys rule [N/m]; Python twin of the kernel function."""
+    """(kn, ks) of a contact by the FrictPhys rule [N/m] (scalars or arrays); twin of the kernel's."""
     kna, knb = young1 * radius1, young2 * radius2
     ksa, ksb = kna * poisson1, knb * poisson2
-    return 2 * kna * knb / (kna + knb), 2 * ksa * ksb / (ksa + ksb)
+    den = ksa + ksb
+    ks = 2 * ksa * ksb / np.where(den > 0, den, 1.0) if np.ndim(den) else (2 * ksa * ksb / den if den > 0 else 0.0)
+    return 2 * kna * knb / (kna + knb), ks

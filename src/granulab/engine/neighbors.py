@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SimulationError
-from .kernels.cells import build_half_list, carry_history, cell_sort, transpose_list
+from .kernels.cells import bounds, build_half_list, carry_history, cell_sort, transpose_list, wall_candidates
 from .state import SphereState, WallState
 
 # A grid of more cells than this many per sphere means the spheres are spread out (a sample
@@ -69,8 +69,7 @@ class NeighborList:
         return (0.5 * self.skin) ** 2
 
     def _grid(self, spheres: SphereState):
-        lo = spheres.pos.min(axis=0)
-        hi = spheres.pos.max(axis=0)
+        lo, hi = bounds(spheres.pos)
         cell = 2.0 * float(spheres.radius.max()) + self.skin
         extent = np.maximum(hi - lo, cell)
         while np.prod(np.floor(extent / cell) + 1) > MAX_CELLS_PER_SPHERE * spheres.count + 27:
@@ -83,17 +82,19 @@ class NeighborList:
 
         Returns the permutation applied (new slot k held old slot order[k]).
         """
-        if not np.all(np.isfinite(spheres.pos)):
-            bad = int(np.flatnonzero(~np.isfinite(spheres.pos).all(axis=1))[0])
-            raise SimulationError(f"sphere {spheres.ids[bad]} has a non-finite position: the run is unstable "
-                                  "(time step too large?)")
+        for name in ("pos", "vel"):
+            values = getattr(spheres, name)
+            if not np.all(np.isfinite(values)):
+                bad = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
+                raise SimulationError(f"sphere {spheres.ids[bad]} has a non-finite {'position' if name == 'pos' else 'velocity'}: "
+                                      "the run is unstable (reduce the time step, or check the input)")
         lo, cell, dims = self._grid(spheres)
         old = self.pairs
         if self.reorder:
             order, cell_start = cell_sort(spheres.pos, lo, cell, dims)
             spheres.permute(order)
             for k, arr in enumerate(wall_history):
-                wall_history[k] = np.ascontiguousarray(arr[order])
+                wall_history[k] = np.take(arr, order, axis=0)
             row_start, neighbor = build_half_list(spheres.pos, spheres.radius, self.skin, lo, cell, dims, cell_start)
         else:
             order = np.arange(spheres.count)
@@ -112,10 +113,8 @@ class NeighborList:
 
     def _build_wall_candidates(self, spheres: SphereState, walls: WallState) -> None:
         """CSR list of the walls each sphere may touch before the next build (surface gap < skin)."""
-        gap = walls.side[None, :] * (spheres.pos[:, walls.axis] - walls.pos[None, :]) - spheres.radius[:, None]
-        near = gap < self.skin
-        self.wall_start = np.concatenate(([0], np.cumsum(near.sum(axis=1)))).astype(np.int64)
-        self.wall_list = np.nonzero(near)[1].astype(np.int64)
+        self.wall_start, self.wall_list = wall_candidates(spheres.pos, spheres.radius, walls.axis, walls.side,
+                                                          walls.pos, self.skin)
         self.wall_pos_at_build = walls.pos.copy()
 
     def walls_moved_far(self, walls: WallState) -> bool:

@@ -15,9 +15,9 @@ from typing import Callable
 import numpy as np
 
 from ..errors import SimulationError, SpecError
-from .kernels.measure import kinetic_energy, unbalanced_force
+from .kernels.measure import elastic_energy, kinetic_energy, unbalanced_force
 from .kernels.step import advance
-from .model import MaterialTable
+from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
 from .state import SphereState, WallState, check_inside_walls
 
@@ -123,7 +123,10 @@ class Simulation:
             self.step += done
             self.time += done * self.dt
             if must_rebuild:
-                self.rebuild()
+                try:
+                    self.rebuild()
+                except SimulationError as exc:
+                    raise SimulationError(f"step {self.step}: {exc}") from None
             for u in self.updaters:
                 if self.step >= u.next_due:
                     u.fn(self)
@@ -154,6 +157,24 @@ class Simulation:
         s = self.spheres
         return float(kinetic_energy(s.vel, s.angvel, s.mass, s.inertia, s.fixed))
 
+    def elastic_energy(self) -> float:
+        """Energy stored in the contact springs of the last step, walls included [J]:
+        Σ ½·kn·un² + ½·|Fs|²/ks (normal and shear springs of the linear law)."""
+        p, s, w, m = self.neighbors.pairs, self.spheres, self.walls, self.materials
+        wall_part = 0.0
+        for wi in range(w.count):
+            on = self.wall_active[:, wi].astype(bool)
+            if not on.any():
+                continue
+            r, ms, mw = s.radius[on], s.material[on], w.material[wi]
+            kn, ks = pair_stiffness(m.young[mw], r, m.poisson[mw], m.young[ms], r, m.poisson[ms])
+            force = self.wall_contact_force[on, wi]
+            fn = force[:, w.axis[wi]]
+            ft2 = np.sum(force ** 2, axis=1) - fn ** 2
+            wall_part += float(np.sum(0.5 * fn ** 2 / kn) + np.sum(np.where(ks > 0, 0.5 * ft2 / np.where(ks > 0, ks, 1), 0)))
+        return float(elastic_energy(p.force, p.overlap, p.normal, p.stiffness, p.active,
+                                    self.wall_contact_force, wall_part))
+
     def contact_count(self) -> tuple[int, int]:
         """(sphere–sphere contacts, sphere–wall contacts) of the last step."""
         return int(np.count_nonzero(self.neighbors.pairs.active)), int(np.count_nonzero(self.wall_active))
@@ -169,12 +190,3 @@ class Simulation:
         s = sum(getattr(self.spheres, n).nbytes for n in SphereState.PER_SPHERE)
         return s + self.neighbors.pairs.nbytes() + self.neighbors.pos_at_build.nbytes + \
             sum(a.nbytes for a in self.wall_history)
-
-    def check_finite(self) -> None:
-        """SimulationError if any position or velocity is NaN or infinite."""
-        for name in ("pos", "vel", "angvel"):
-            arr = getattr(self.spheres, name)
-            bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
-            if bad.size:
-                raise SimulationError(f"step {self.step}: sphere {self.spheres.ids[bad[0]]} has a non-finite "
-                                      f"{name}; the run is unstable (reduce dt)")

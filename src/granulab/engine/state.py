@@ -68,7 +68,7 @@ class SphereState:
     def permute(self, order: np.ndarray) -> None:
         """Reorder every per-sphere array: new slot k holds old slot order[k]."""
         for name in self.PER_SPHERE:
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+            setattr(self, name, np.take(getattr(self, name), order, axis=0))
 
     def by_id(self, name: str) -> np.ndarray:
         """A copy of per-sphere array ``name`` in id order (the order of the input)."""

@@ -12,6 +12,34 @@ from numba import njit, prange
 
 
 @njit(cache=True)
+def bounds(pos):
+    """(lo, hi): the corners of the bounding box of the points (N, 3)."""
+    lo = pos[0].copy()
+    hi = pos[0].copy()
+    for i in range(1, pos.shape[0]):
+        for a in range(3):
+            lo[a] = min(lo[a], pos[i, a])
+            hi[a] = max(hi[a], pos[i, a])
+    return lo, hi
+
+
+@njit(cache=True)
+def wall_candidates(pos, radius, wall_axis, wall_side, wall_pos, skin):
+    """CSR (start, wall) of the walls each sphere may touch: surface gap s·(x − p) − r < skin."""
+    n, nw = pos.shape[0], wall_axis.shape[0]
+    start = np.zeros(n + 1, dtype=np.int64)
+    walls = np.empty(n * nw, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        for w in range(nw):
+            if wall_side[w] * (pos[i, wall_axis[w]] - wall_pos[w]) - radius[i] < skin:
+                walls[m] = w
+                m += 1
+        start[i + 1] = m
+    return start, walls[:m].copy()
+
+
+@njit(cache=True)
 def cell_sort(pos, lo, cell_size, dims):
     """Counting sort of the spheres into cells of a regular grid.
 
@@ -45,8 +73,8 @@ def _cell_coordinate(x, lo, cell_size, dim):
 
 
 @njit(cache=True, inline="always")
-def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base):
-    """Count (base < 0) or write from out[base] the candidates j > i of sphere i.
+def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base, room):
+    """Count the candidates j > i of sphere i and write the first ``room`` of them from out[base].
 
     The spheres are in cell order and the cells are visited in increasing index, so the
     candidates come out sorted.
@@ -68,7 +96,7 @@ def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base
                 dz = pos[j, 2] - zi
                 cut = ri + radius[j]
                 if dx * dx + dy * dy + dz * dz < cut * cut:
-                    if base >= 0:
+                    if found < room:
                         out[base + found] = j
                     found += 1
     return found
@@ -76,17 +104,29 @@ def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base
 
 @njit(cache=True, parallel=True)
 def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
-    """CSR half list of a cell-ordered packing: (row_start, neighbor), neighbours sorted per row."""
+    """CSR half list of a cell-ordered packing: (row_start, neighbor), neighbours sorted per row.
+
+    One scan per sphere into rows of a fixed capacity, then a compaction; a row that overflows
+    the capacity (rare: very unequal radii) is scanned again with the exact count.
+    """
     n = pos.shape[0]
+    capacity = 48
+    scratch = np.empty(n * capacity, dtype=np.uint32)
     counts = np.zeros(n + 1, dtype=np.int64)
-    dummy = np.empty(0, dtype=np.uint32)
     for i in prange(n):
-        counts[i + 1] = _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, dummy, -1)
+        counts[i + 1] = _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, scratch, i * capacity,
+                                    capacity)
     for i in range(n):
         counts[i + 1] += counts[i]
     neighbor = np.empty(counts[n], dtype=np.uint32)
     for i in prange(n):
-        _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, neighbor, counts[i])
+        first = counts[i]
+        count = counts[i + 1] - first
+        if count <= capacity:
+            for c in range(count):
+                neighbor[first + c] = scratch[i * capacity + c]
+        else:
+            _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, neighbor, first, count)
     return counts, neighbor
 
 

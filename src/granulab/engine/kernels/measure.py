@@ -48,3 +48,26 @@ def kinetic_energy(vel, angvel, mass, inertia, fixed):
         w2 = angvel[i, 0] ** 2 + angvel[i, 1] ** 2 + angvel[i, 2] ** 2
         e += 0.5 * mass[i] * v2 + 0.5 * inertia[i] * w2
     return e
+
+
+@njit(cache=True)
+def elastic_energy(pair_force, pair_overlap, normal, stiffness, active, wall_buffer, wall_overlap_kn):
+    """Energy stored in the contact springs, Σ ½·kn·un² + ½·|Fs|²/ks [J], sphere–sphere pairs.
+
+    Wall contacts are added by the caller from ``wall_overlap_kn`` = ½·kn·un² per wall contact.
+    """
+    e = 0.0
+    for k in range(active.shape[0]):
+        if not active[k]:
+            continue
+        kn, ks = stiffness[k, 0], stiffness[k, 1]
+        un = pair_overlap[k]
+        fn = kn * un
+        # shear part = total force minus its normal part (F = −Fn·n − Fs)
+        fx = pair_force[k, 0] + fn * normal[k, 0]
+        fy = pair_force[k, 1] + fn * normal[k, 1]
+        fz = pair_force[k, 2] + fn * normal[k, 2]
+        e += 0.5 * kn * un * un
+        if ks > 0.0:
+            e += 0.5 * (fx * fx + fy * fy + fz * fz) / ks
+    return e + wall_overlap_kn

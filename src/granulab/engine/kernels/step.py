@@ -78,7 +78,7 @@ def advance(nsteps, dt, damping, gravity,
             ex = pos[i, 0] - pos_at_build[i, 0]
             ey = pos[i, 1] - pos_at_build[i, 1]
             ez = pos[i, 2] - pos_at_build[i, 2]
-            if ex * ex + ey * ey + ez * ez > half_skin_sq:
+            if not ex * ex + ey * ey + ez * ez <= half_skin_sq:  # also true for NaN: the rebuild reports it
                 moved_far += 1
         sum_wall_forces(wall_start, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
