@@ -104,17 +104,20 @@ class NeighborList:
             new_slot = np.empty_like(order)
             new_slot[order] = np.arange(order.shape[0])
             carry_history(new_slot, old.row_start, old.neighbor, old.shear, old.normal, old.active, old.stiffness,
-                          new.row_start, new.neighbor, new.shear, new.normal, new.active, new.stiffness)
+                          old.force, old.moment, old.overlap,
+                          new.row_start, new.neighbor, new.shear, new.normal, new.active, new.stiffness,
+                          new.force, new.moment, new.overlap)
         self.pairs = new
         self.pos_at_build = spheres.pos.copy()
-        self._build_wall_candidates(spheres, walls)
+        self._build_wall_candidates(spheres, walls, wall_history)
         self.builds += 1
         return order
 
-    def _build_wall_candidates(self, spheres: SphereState, walls: WallState) -> None:
+    def _build_wall_candidates(self, spheres: SphereState, walls: WallState, wall_history) -> None:
         """CSR list of the walls each sphere may touch before the next build (surface gap < skin)."""
+        shear, active, buffer = wall_history
         self.wall_start, self.wall_list = wall_candidates(spheres.pos, spheres.radius, walls.axis, walls.side,
-                                                          walls.pos, self.skin)
+                                                          walls.pos, self.skin, shear, active, buffer)
         self.wall_pos_at_build = walls.pos.copy()
 
     def walls_moved_far(self, walls: WallState) -> bool:

@@ -24,8 +24,12 @@ def bounds(pos):
 
 
 @njit(cache=True)
-def wall_candidates(pos, radius, wall_axis, wall_side, wall_pos, skin):
-    """CSR (start, wall) of the walls each sphere may touch: surface gap s·(x − p) − r < skin."""
+def wall_candidates(pos, radius, wall_axis, wall_side, wall_pos, skin, wall_shear, wall_active, wall_buffer):
+    """CSR (start, wall) of the walls each sphere may touch: surface gap s·(x − p) − r < skin.
+
+    A (sphere, wall) pair that is no candidate is apart by more than the skin, so it is not in
+    contact: its history and force entry are cleared (it may have been in contact a step ago).
+    """
     n, nw = pos.shape[0], wall_axis.shape[0]
     start = np.zeros(n + 1, dtype=np.int64)
     walls = np.empty(n * nw, dtype=np.int64)
@@ -35,6 +39,11 @@ def wall_candidates(pos, radius, wall_axis, wall_side, wall_pos, skin):
             if wall_side[w] * (pos[i, wall_axis[w]] - wall_pos[w]) - radius[i] < skin:
                 walls[m] = w
                 m += 1
+            elif wall_active[i, w]:
+                wall_active[i, w] = 0
+                for c in range(3):
+                    wall_shear[i, w, c] = 0.0
+                    wall_buffer[i, w, c] = 0.0
         start[i + 1] = m
     return start, walls[:m].copy()
 
@@ -150,11 +159,14 @@ def transpose_list(n, row_start, neighbor):
 
 @njit(cache=True)
 def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, old_active, old_stiffness,
-                  row_start, neighbor, shear, normal, active, stiffness):
-    """Move each active contact (shear force, normal, stiffness) of the old list to its new place.
+                  old_force, old_moment, old_overlap,
+                  row_start, neighbor, shear, normal, active, stiffness, force, moment, overlap):
+    """Move each active contact of the old list to its new place: its history (shear force, normal,
+    stiffness) and its last force, moment n × F and overlap, so that measures read after a rebuild
+    still see the contact forces of the last step.
 
-    ``new_slot[old]`` maps old slots to new ones. When the order of a pair flips, its normal and
-    shear force flip sign (exactly). Returns the number of active contacts that found no place
+    ``new_slot[old]`` maps old slots to new ones. When the order of a pair flips, its normal, shear
+    force and force flip sign (exactly); n × F does not change. Returns the number of active contacts that found no place
     (they can only be pairs that separated beyond the cut-off, so this is 0 in practice).
     """
     lost = 0
@@ -180,6 +192,9 @@ def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, 
                 for c in range(3):
                     shear[lo, c] = sign * old_shear[k, c]
                     normal[lo, c] = sign * old_normal[k, c]
+                    force[lo, c] = sign * old_force[k, c]
+                    moment[lo, c] = old_moment[k, c]
+                overlap[lo] = old_overlap[k]
                 stiffness[lo, 0] = old_stiffness[k, 0]
                 stiffness[lo, 1] = old_stiffness[k, 1]
                 active[lo] = 1

@@ -1,0 +1,62 @@
+"""granulab against Yade 2023.02a on the benchmark protocol (213 spheres, 100 steps).
+
+Reference data: tests/data/yade_small_packing.txt (spheres of the big reference packing inside a
+0.035 × 0.035 × 0.05 m box) and tests/data/yade_small_wall_forces.txt, written by
+validation/yade_wall_forces.py with RECORD=1 (see tests/data/make_yade_reference.py).
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from granulab.bench import protocol_simulation
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+PACKING = DATA / "yade_small_packing.txt"
+YADE = DATA / "yade_small_wall_forces.txt"
+NAMES = ("x-", "x+", "y-", "y+", "z-", "z+")
+
+
+@pytest.fixture(scope="module")
+def runs():
+    with open(YADE) as f:
+        header = f.readline().split()
+    dt = float(header[header.index("dt") + 1])
+    data = np.loadtxt(YADE, comments="#")
+    assert data.shape == (100, 20)
+    yade, yade_contacts = data[:, 1:19].reshape(-1, 6, 3), data[:, 19].astype(int)
+    sim = protocol_simulation(PACKING, dt=dt)
+    order = [sim.walls.index(n) for n in NAMES]
+    ours = np.empty_like(yade)
+    contacts = np.empty(len(yade), dtype=int)
+
+    def record(s):
+        ours[s.step - 1] = s.walls.force[order]
+        contacts[s.step - 1] = sum(s.contact_count())
+
+    sim.add_updater(record, every=1)
+    sim.run(len(yade))
+    return ours, contacts, yade, yade_contacts
+
+
+def relative_difference(ours, yade):
+    """|F − F_yade| / |F_yade| per step and wall; a wall Yade sees without contacts must get 0 too."""
+    diff = np.linalg.norm(ours - yade, axis=2)
+    norm = np.linalg.norm(yade, axis=2)
+    return np.where(norm > 0, diff / np.where(norm > 0, norm, 1.0), np.where(diff == 0, 0.0, np.inf))
+
+
+def test_wall_forces_match_yade(runs):
+    ours, contacts, yade, _ = runs
+    rel = relative_difference(ours, yade)
+    assert np.all(np.linalg.norm(yade[0], axis=1) > 0)  # every wall is loaded at the start
+    assert rel[:10].max() <= 1e-8
+    assert rel[:50].max() <= 1e-5
+    assert rel.max() <= 5e-3
+
+
+def test_contact_counts_match_yade(runs):
+    _, contacts, _, yade_contacts = runs
+    assert contacts[0] == yade_contacts[0] and contacts[9] == yade_contacts[9]
+    assert contacts[0] > 300
