@@ -21,7 +21,8 @@ def energy_history(dt_factor, duration_cr=400.0):
     pos, radii, lo, hi = lattice_packing(6, 6, 5, radius=0.01, spread=0.002, overlap=0.001, seed=3)
     rng = np.random.default_rng(7)
     vel = rng.normal(0.0, 0.1, pos.shape)
-    sim = make_sim(pos, radii, materials=[FRICTIONLESS], box=(lo, hi), dt_factor=dt_factor, vel=vel)
+    # a small skin so that the run crosses neighbour-list rebuilds
+    sim = make_sim(pos, radii, materials=[FRICTIONLESS], box=(lo, hi), dt_factor=dt_factor, vel=vel, skin=2e-5)
     kin, el, contacts, builds = [sim.kinetic_energy()], [np.nan], [], [sim.neighbors.builds]
 
     def record(s):
