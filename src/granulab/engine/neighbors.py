@@ -31,7 +31,7 @@ class PairList:
         self.active = np.zeros(p, dtype=np.uint8)
         self.stiffness = np.zeros((p, 2))  # (kn, ks) [N/m], set when the contact forms
         self.force = np.zeros((p, 3))      # force F on the first sphere, last step [N]; 0 out of contact
-        self.moment = np.zeros((p, 3))     # n × F [N], for the torques; 0 out of contact
+        self.torque2 = np.zeros((p, 3))    # torque on the second sphere, last step [N·m]; 0 out of contact
         self.overlap = np.zeros(p)         # overlap un, last step [m]; 0 out of contact
         self.touching = np.zeros(p, dtype=np.uint32)  # scratch of the pair kernel
 
@@ -41,7 +41,7 @@ class PairList:
 
     def nbytes(self) -> int:
         return sum(a.nbytes for a in (self.row_start, self.neighbor, self.col_start, self.col_pair, self.shear,
-                                      self.normal, self.active, self.stiffness, self.force, self.moment, self.overlap,
+                                      self.normal, self.active, self.stiffness, self.force, self.torque2, self.overlap,
                                       self.touching))
 
     def first_of_pair(self) -> np.ndarray:
@@ -104,9 +104,9 @@ class NeighborList:
             new_slot = np.empty_like(order)
             new_slot[order] = np.arange(order.shape[0])
             carry_history(new_slot, old.row_start, old.neighbor, old.shear, old.normal, old.active, old.stiffness,
-                          old.force, old.moment, old.overlap,
+                          old.force, old.overlap,
                           new.row_start, new.neighbor, new.shear, new.normal, new.active, new.stiffness,
-                          new.force, new.moment, new.overlap)
+                          new.force, new.overlap)
         self.pairs = new
         self.pos_at_build = spheres.pos.copy()
         self._build_wall_candidates(spheres, walls, wall_history)

@@ -141,7 +141,7 @@ class Simulation:
                        s.force, s.torque, nb.pos_at_build, nb.half_skin_sq,
                        m.young, m.poisson, m.tan_friction,
                        p.row_start, p.neighbor, p.col_start, p.col_pair, p.shear, p.normal, p.active,
-                       p.stiffness, p.force, p.moment, p.overlap, p.touching,
+                       p.stiffness, p.force, p.torque2, p.overlap, p.touching,
                        w.axis, w.side, w.pos, w.vel, w.material, w.force, w.contacts,
                        wshear, wactive, wbuf, nb.wall_start, nb.wall_list, nb.wall_pos_at_build)
 

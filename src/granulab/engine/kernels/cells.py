@@ -159,14 +159,14 @@ def transpose_list(n, row_start, neighbor):
 
 @njit(cache=True)
 def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, old_active, old_stiffness,
-                  old_force, old_moment, old_overlap,
-                  row_start, neighbor, shear, normal, active, stiffness, force, moment, overlap):
+                  old_force, old_overlap,
+                  row_start, neighbor, shear, normal, active, stiffness, force, overlap):
     """Move each active contact of the old list to its new place: its history (shear force, normal,
-    stiffness) and its last force, moment n × F and overlap, so that measures read after a rebuild
-    still see the contact forces of the last step.
+    stiffness) and its last force and overlap, so that measures read after a rebuild still see the
+    contact forces of the last step (the torque buffer is recomputed before it is read).
 
     ``new_slot[old]`` maps old slots to new ones. When the order of a pair flips, its normal, shear
-    force and force flip sign (exactly); n × F does not change. Returns the number of active contacts that found no place
+    force and force flip sign (exactly). Returns the number of active contacts that found no place
     (they can only be pairs that separated beyond the cut-off, so this is 0 in practice).
     """
     lost = 0
@@ -193,7 +193,6 @@ def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, 
                     shear[lo, c] = sign * old_shear[k, c]
                     normal[lo, c] = sign * old_normal[k, c]
                     force[lo, c] = sign * old_force[k, c]
-                    moment[lo, c] = old_moment[k, c]
                 overlap[lo] = old_overlap[k]
                 stiffness[lo, 0] = old_stiffness[k, 0]
                 stiffness[lo, 1] = old_stiffness[k, 1]

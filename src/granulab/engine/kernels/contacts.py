@@ -24,24 +24,32 @@ from .laws import coulomb_cap, cross, pair_stiffness, rotate_shear, tangential
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _open_pair(k, active, pair_force, pair_moment, pair_overlap):
+def pair_torque_lever(radius, un):
+    """Lever of a contact force about a sphere centre: r − un/2 [m] (the contact point is mid-overlap)."""
+    return radius - 0.5 * un
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _open_pair(k, active, pair_force, pair_torque2, pair_overlap):
     """Pair k is not in contact: forget its history and zero its buffer entry."""
     if active[k]:
         active[k] = 0
         for c in range(3):
             pair_force[k, c] = 0.0
-            pair_moment[k, c] = 0.0
+            pair_torque2[k, c] = 0.0
         pair_overlap[k] = 0.0
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                       row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_moment, pair_overlap,
-                       touching):
-    """Forces of every candidate pair (i < j) of the half list; fills the pair buffer.
+                       row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_torque2, pair_overlap,
+                       touching, force, torque):
+    """Forces of every candidate pair (i < j) of the half list.
 
-    pair_force[k] is the force F on sphere i (sphere j gets −F) [N], pair_moment[k] = n × F [N]
-    and pair_overlap[k] the overlap un [m]; each sphere's torque is (r − un/2)·(n × F). All are 0
+    The row owner i adds its pairs' forces and torques to force[i], torque[i] directly (each row
+    belongs to one thread). For the second sphere j the pair buffer keeps pair_force[k], the
+    force F on i (j gets −F) [N], and pair_torque2[k] = (rj − un/2)·(n × F), the torque on j
+    [N·m], to be gathered per sphere afterwards; pair_overlap[k] is the overlap un [m]. All are 0
     for a pair not in contact, so the gather needs no branch.
     ``stiffness[k]`` = (kn, ks) is set when the contact forms (as Yade's FrictPhys).
     ``shear``, ``normal``, ``active`` are the history and are updated; ``touching`` (uint32, one per
@@ -71,8 +79,9 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             if c < count and touching[first + c] == k:
                 c += 1
             else:
-                _open_pair(k, active, pair_force, pair_moment, pair_overlap)
+                _open_pair(k, active, pair_force, pair_torque2, pair_overlap)
         # Pass 2: the law on the touching pairs
+        sfx = sfy = sfz = stx = sty = stz = 0.0
         for c in range(first, first + count):
             k = touching[c]
             j = neighbor[k]
@@ -84,7 +93,7 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             dist = math.sqrt(dx * dx + dy * dy + dz * dz)
             un = rsum - dist
             if un < 0.0:  # round-off at first touch only
-                _open_pair(k, active, pair_force, pair_moment, pair_overlap)
+                _open_pair(k, active, pair_force, pair_torque2, pair_overlap)
                 continue
             nx, ny, nz = dx / dist, dy / dist, dz / dist
             mj = material[j]
@@ -122,14 +131,23 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             active[k] = 1
             fx, fy, fz = -fnx - fsx, -fny - fsy, -fnz - fsz
             pair_force[k, 0], pair_force[k, 1], pair_force[k, 2] = fx, fy, fz
-            pair_moment[k, 0], pair_moment[k, 1], pair_moment[k, 2] = cross(nx, ny, nz, fx, fy, fz)
             pair_overlap[k] = un
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def pair_torque_lever(radius, un):
-    """Lever of a contact force about a sphere centre: r − un/2 [m] (the contact point is mid-overlap)."""
-    return radius - 0.5 * un
+            mx, my, mz = cross(nx, ny, nz, fx, fy, fz)
+            lever_i = pair_torque_lever(ri, un)
+            lever_j = pair_torque_lever(rj, un)
+            pair_torque2[k, 0], pair_torque2[k, 1], pair_torque2[k, 2] = lever_j * mx, lever_j * my, lever_j * mz
+            sfx += fx
+            sfy += fy
+            sfz += fz
+            stx += lever_i * mx
+            sty += lever_i * my
+            stz += lever_i * mz
+        force[i, 0] += sfx
+        force[i, 1] += sfy
+        force[i, 2] += sfz
+        torque[i, 0] += stx
+        torque[i, 1] += sty
+        torque[i, 2] += stz
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)

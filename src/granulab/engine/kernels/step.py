@@ -10,7 +10,7 @@ from numba import njit, prange
 
 from . import FASTMATH
 
-from .contacts import pair_torque_lever, sphere_pair_forces, wall_contact
+from .contacts import sphere_pair_forces, wall_contact
 from .integrate import leapfrog_sphere
 
 
@@ -20,7 +20,7 @@ def advance(nsteps, dt, damping, gravity,
             pos_at_build, half_skin_sq,
             young, poisson, tan_friction,
             row_start, neighbor, col_start, col_pair, shear, normal, active, stiffness,
-            pair_force, pair_moment, pair_overlap, touching,
+            pair_force, pair_torque2, pair_overlap, touching,
             wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_force, wall_contacts,
             wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_pos_at_build):
     """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
@@ -33,44 +33,27 @@ def advance(nsteps, dt, damping, gravity,
     nw = wall_axis.shape[0]
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for step in range(nsteps):
+        # walls first (they set force and torque), then the pairs' row owners add theirs, then
+        # each sphere gathers what it gets as the second sphere of a pair
+        sphere_wall_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+                           wall_axis, wall_side, wall_pos, wall_vel, wall_material,
+                           wall_shear, wall_active, wall_buffer, wall_start, wall_list, force, torque)
         sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                           row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_moment,
-                           pair_overlap, touching)
+                           row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_torque2,
+                           pair_overlap, touching, force, torque)
         moved_far = 0
         for i in prange(n):
-            ri = radius[i]
-            fx = fy = fz = tx = ty = tz = 0.0
-            # pairs where i is first get +F, where i is second −F; both get lever·(n × F).
-            # Pairs out of contact hold F = 0 and add nothing.
-            for k in range(row_start[i], row_start[i + 1]):
-                lever = pair_torque_lever(ri, pair_overlap[k])
-                fx += pair_force[k, 0]
-                fy += pair_force[k, 1]
-                fz += pair_force[k, 2]
-                tx += lever * pair_moment[k, 0]
-                ty += lever * pair_moment[k, 1]
-                tz += lever * pair_moment[k, 2]
+            fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
+            tx, ty, tz = torque[i, 0], torque[i, 1], torque[i, 2]
+            # pairs out of contact hold 0 and add nothing
             for c in range(col_start[i], col_start[i + 1]):
                 k = col_pair[c]
-                lever = pair_torque_lever(ri, pair_overlap[k])
                 fx -= pair_force[k, 0]
                 fy -= pair_force[k, 1]
                 fz -= pair_force[k, 2]
-                tx += lever * pair_moment[k, 0]
-                ty += lever * pair_moment[k, 1]
-                tz += lever * pair_moment[k, 2]
-            for c in range(wall_start[i], wall_start[i + 1]):
-                w = wall_list[c]
-                on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
-                    i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                    wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active)
-                fx -= wfx
-                fy -= wfy
-                fz -= wfz
-                tx += wtx
-                ty += wty
-                tz += wtz
-                wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
+                tx += pair_torque2[k, 0]
+                ty += pair_torque2[k, 1]
+                tz += pair_torque2[k, 2]
             force[i, 0], force[i, 1], force[i, 2] = fx, fy, fz
             torque[i, 0], torque[i, 1], torque[i, 2] = tx, ty, tz
             leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
@@ -88,6 +71,33 @@ def advance(nsteps, dt, damping, gravity,
         if moved_far > 0:
             return step + 1, True
     return nsteps, False
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def sphere_wall_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+                       wall_axis, wall_side, wall_pos, wall_vel, wall_material,
+                       wall_shear, wall_active, wall_buffer, wall_start, wall_list, force, torque):
+    """Start each sphere's force and torque with its wall contacts (0 for most spheres).
+
+    A loop of its own: inlined into the sphere loop, the wall code made the whole loop several
+    times slower (the compiled loop body grows past what LLVM optimises well).
+    """
+    for i in prange(pos.shape[0]):
+        fx = fy = fz = tx = ty = tz = 0.0
+        for c in range(wall_start[i], wall_start[i + 1]):
+            w = wall_list[c]
+            on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
+                i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+                wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active)
+            fx -= wfx
+            fy -= wfy
+            fz -= wfz
+            tx += wtx
+            ty += wty
+            tz += wtz
+            wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
+        force[i, 0], force[i, 1], force[i, 2] = fx, fy, fz
+        torque[i, 0], torque[i, 1], torque[i, 2] = tx, ty, tz
 
 
 @njit(cache=True)
