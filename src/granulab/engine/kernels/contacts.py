@@ -62,7 +62,8 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
         ri = radius[i]
         mi = material[i]
         # Pass 1, branch-free: which candidates touch. Their indices are packed into the row's own
-        # slice of ``touching`` so that pass 2 runs without mispredicted branches.
+        # slice of ``touching`` so that pass 2 runs without mispredicted branches. A pair that
+        # stopped touching forgets its history (rare, so that branch is well predicted).
         first = row_start[i]
         count = 0
         for k in range(first, row_start[i + 1]):
@@ -71,14 +72,10 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             dy = pos[j, 1] - yi
             dz = pos[j, 2] - zi
             rsum = ri + radius[j]
+            touches = dx * dx + dy * dy + dz * dz <= rsum * rsum
             touching[first + count] = k
-            count += 1 if dx * dx + dy * dy + dz * dz <= rsum * rsum else 0
-        # contacts that opened: forget their history (rare)
-        c = 0
-        for k in range(first, row_start[i + 1]):
-            if c < count and touching[first + c] == k:
-                c += 1
-            else:
+            count += 1 if touches else 0
+            if (not touches) & (active[k] != 0):
                 _open_pair(k, active, pair_force, pair_torque2, pair_overlap)
         # Pass 2: the law on the touching pairs
         sfx = sfy = sfz = stx = sty = stz = 0.0
