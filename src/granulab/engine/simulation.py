@@ -137,7 +137,7 @@ class Simulation:
         nb = self.neighbors
         m = self.materials
         return advance(nsteps, self.dt, self.damping, self.gravity,
-                       s.pos, s.vel, s.angvel, s.ori, s.radius, s.mass, s.inertia, s.material, s.fixed,
+                       s.pos, s.vel, s.angvel, s.ori, s.radius, 1.0 / s.mass, 1.0 / s.inertia, s.material, s.fixed,
                        s.force, s.torque, nb.pos_at_build, nb.half_skin_sq,
                        m.young, m.poisson, m.tan_friction,
                        p.row_start, p.neighbor, p.col_start, p.col_pair, p.shear, p.normal, p.active,

@@ -10,8 +10,9 @@ Geometry follows Yade's ``ScGeom`` (``Ig2_Sphere_Sphere_ScGeom``, ``Ig2_Box_Sphe
 
 A contact's history (shear force, last normal, active flag) lives in arrays parallel to the pair
 list; a contact that opens (un < 0) forgets its shear force, as Yade erases the interaction.
-Per-pair results go to a pair buffer and are gathered per sphere afterwards, so the summation
-order, and therefore the result, does not depend on the number of threads.
+Each row of the half list belongs to one thread, which adds the row's forces to its first sphere;
+what the second spheres get goes to a pair buffer and is gathered per sphere afterwards. Every sum
+runs in a fixed order, so the result does not depend on the number of threads.
 """
 
 import math
@@ -19,17 +20,16 @@ import math
 from numba import njit, prange
 
 from . import FASTMATH
-
 from .laws import coulomb_cap, cross, pair_stiffness, rotate_shear, tangential
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def pair_torque_lever(radius, un):
     """Lever of a contact force about a sphere centre: r − un/2 [m] (the contact point is mid-overlap)."""
     return radius - 0.5 * un
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def _open_pair(k, active, pair_force, pair_torque2, pair_overlap):
     """Pair k is not in contact: forget its history and zero its buffer entry."""
     if active[k]:
@@ -40,7 +40,7 @@ def _open_pair(k, active, pair_force, pair_torque2, pair_overlap):
         pair_overlap[k] = 0.0
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                        row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_torque2, pair_overlap,
                        touching, force, torque):
@@ -59,6 +59,8 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
     half_dt = dt * 0.5
     for i in prange(n):
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+        vxi, vyi, vzi = vel[i, 0], vel[i, 1], vel[i, 2]
+        wxi, wyi, wzi = angvel[i, 0], angvel[i, 1], angvel[i, 2]
         ri = radius[i]
         mi = material[i]
         # Pass 1, branch-free: which candidates touch. Their indices are packed into the row's own
@@ -97,9 +99,9 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             if active[k]:
                 ox0, oy0, oz0 = normal[k, 0], normal[k, 1], normal[k, 2]
                 ax, ay, az = cross(ox0, oy0, oz0, nx, ny, nz)
-                wx = angvel[i, 0] + angvel[j, 0]
-                wy = angvel[i, 1] + angvel[j, 1]
-                wz = angvel[i, 2] + angvel[j, 2]
+                wx = wxi + angvel[j, 0]
+                wy = wyi + angvel[j, 1]
+                wz = wzi + angvel[j, 2]
                 theta = half_dt * (ox0 * wx + oy0 * wy + oz0 * wz)
                 fsx, fsy, fsz = rotate_shear(shear[k, 0], shear[k, 1], shear[k, 2], ax, ay, az,
                                              theta * ox0, theta * oy0, theta * oz0)
@@ -112,10 +114,10 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
 
             alpha = rsum / (rsum - un)
             b1x, b1y, b1z = cross(angvel[j, 0], angvel[j, 1], angvel[j, 2], -rj * nx, -rj * ny, -rj * nz)
-            b2x, b2y, b2z = cross(angvel[i, 0], angvel[i, 1], angvel[i, 2], ri * nx, ri * ny, ri * nz)
-            vx = (vel[j, 0] - vel[i, 0]) * alpha + b1x - b2x
-            vy = (vel[j, 1] - vel[i, 1]) * alpha + b1y - b2y
-            vz = (vel[j, 2] - vel[i, 2]) * alpha + b1z - b2z
+            b2x, b2y, b2z = cross(wxi, wyi, wzi, ri * nx, ri * ny, ri * nz)
+            vx = (vel[j, 0] - vxi) * alpha + b1x - b2x
+            vy = (vel[j, 1] - vyi) * alpha + b1y - b2y
+            vz = (vel[j, 2] - vzi) * alpha + b1z - b2z
             vx, vy, vz = tangential(vx, vy, vz, nx, ny, nz)
 
             fn = kn * un
@@ -147,7 +149,7 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
         torque[i, 2] += stz
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def wall_contact(i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                  wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active):
     """Contact of sphere i with wall w; updates its history and returns (on, F, T).

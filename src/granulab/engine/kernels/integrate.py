@@ -13,11 +13,10 @@ import math
 from numba import njit
 
 from . import FASTMATH
-
 from .laws import damp
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def rotate_orientation(ori, i, wx, wy, wz, dt):
     """q ← rot(|ω|·dt about ω/|ω|)·q, then renormalise q (w, x, y, z order).
 
@@ -47,22 +46,26 @@ def rotate_orientation(ori, i, wx, wy, wz, dt):
     ori[i, 0], ori[i, 1], ori[i, 2], ori[i, 3] = qw * inv_norm, qx * inv_norm, qy * inv_norm, qz * inv_norm
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
-                    pos, vel, angvel, ori, mass, inertia, fixed):
-    """Advance sphere i by one step from its force (fx, fy, fz) and torque (tx, ty, tz)."""
+                    pos, vel, angvel, ori, inv_mass, inv_inertia, fixed):
+    """Advance sphere i by one step from its force (fx, fy, fz) and torque (tx, ty, tz).
+
+    inv_mass and inv_inertia are 1/m and 1/I per sphere.
+    """
     if not fixed[i]:
-        m = mass[i]
-        ax = damp(fx / m + gx, vel[i, 0], dt, damping)
-        ay = damp(fy / m + gy, vel[i, 1], dt, damping)
-        az = damp(fz / m + gz, vel[i, 2], dt, damping)
+        # F·(1/m) differs from F/m by at most one rounding; the reciprocals are computed per run
+        inv_m = inv_mass[i]
+        ax = damp(fx * inv_m + gx, vel[i, 0], dt, damping)
+        ay = damp(fy * inv_m + gy, vel[i, 1], dt, damping)
+        az = damp(fz * inv_m + gz, vel[i, 2], dt, damping)
         vel[i, 0] += dt * ax
         vel[i, 1] += dt * ay
         vel[i, 2] += dt * az
-        moment = inertia[i]
-        bx = damp(tx / moment, angvel[i, 0], dt, damping)
-        by = damp(ty / moment, angvel[i, 1], dt, damping)
-        bz = damp(tz / moment, angvel[i, 2], dt, damping)
+        inv_i = inv_inertia[i]
+        bx = damp(tx * inv_i, angvel[i, 0], dt, damping)
+        by = damp(ty * inv_i, angvel[i, 1], dt, damping)
+        bz = damp(tz * inv_i, angvel[i, 2], dt, damping)
         angvel[i, 0] += dt * bx
         angvel[i, 1] += dt * by
         angvel[i, 2] += dt * bz

@@ -20,13 +20,13 @@ from numba import njit
 from . import FASTMATH
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def cross(ax, ay, az, bx, by, bz):
     """a × b."""
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
     """(kn, ks) [N/m] of a contact by the FrictPhys harmonic-mean rule (see engine.model)."""
     kna = young1 * radius1
@@ -39,7 +39,7 @@ def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
     return kn, ks
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def rotate_shear(fx, fy, fz, ox, oy, oz, tx, ty, tz):
     """Rotate the shear force with the contact: Fs − Fs×o, then − Fs×t (o = n0×n, t = θ·n0)."""
     cx, cy, cz = cross(fx, fy, fz, ox, oy, oz)
@@ -48,14 +48,14 @@ def rotate_shear(fx, fy, fz, ox, oy, oz, tx, ty, tz):
     return fx - cx, fy - cy, fz - cz
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def tangential(vx, vy, vz, nx, ny, nz):
     """v − (n·v)·n: the part of v in the contact plane."""
     vn = nx * vx + ny * vy + nz * vz
     return vx - vn * nx, vy - vn * ny, vz - vn * nz
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def coulomb_cap(fx, fy, fz, fnx, fny, fnz, tan_phi):
     """Scale Fs back onto the Coulomb limit |Fs| ≤ |Fn|·tanφ (sliding keeps the cap).
 
@@ -69,7 +69,7 @@ def coulomb_cap(fx, fy, fz, fnx, fny, fnz, tan_phi):
     return fx * ratio, fy * ratio, fz * ratio
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def damp(accel, vel, dt, damping):
     """Cundall's non-viscous damping of one component: a·(1 − λ·sign(a·(v + a·dt/2))).
 

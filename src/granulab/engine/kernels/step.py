@@ -1,22 +1,22 @@
 """The compiled step loop: K steps per call, Python never runs per step (numba only).
 
-Per step, in Yade's order: contact forces from the positions of the step (sphere pairs into the
-pair buffer, then per sphere its pairs and walls gathered in a fixed order), the leapfrog update
-of every sphere, the wall totals, and the walls moved by their velocities. The loop returns early
-when a sphere has moved more than half the skin since the last neighbour-list build.
+Per step, in Yade's order: the contact forces from the positions of the step (wall contacts set
+each sphere's force and torque; the owner of each pair row adds that row's pairs; each sphere then
+gathers what it gets as the second sphere of a pair, always in the same order), the leapfrog
+update of every sphere, the wall totals, and the walls moved by their velocities. The loop returns
+early when a sphere or a wall has moved more than half the skin since the last list build.
 """
 
 from numba import njit, prange
 
 from . import FASTMATH
-
 from .contacts import sphere_pair_forces, wall_contact
 from .integrate import leapfrog_sphere
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def advance(nsteps, dt, damping, gravity,
-            pos, vel, angvel, ori, radius, mass, inertia, material, fixed, force, torque,
+            pos, vel, angvel, ori, radius, inv_mass, inv_inertia, material, fixed, force, torque,
             pos_at_build, half_skin_sq,
             young, poisson, tan_friction,
             row_start, neighbor, col_start, col_pair, shear, normal, active, stiffness,
@@ -57,7 +57,7 @@ def advance(nsteps, dt, damping, gravity,
             force[i, 0], force[i, 1], force[i, 2] = fx, fy, fz
             torque[i, 0], torque[i, 1], torque[i, 2] = tx, ty, tz
             leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
-                            pos, vel, angvel, ori, mass, inertia, fixed)
+                            pos, vel, angvel, ori, inv_mass, inv_inertia, fixed)
             ex = pos[i, 0] - pos_at_build[i, 0]
             ey = pos[i, 1] - pos_at_build[i, 1]
             ez = pos[i, 2] - pos_at_build[i, 2]
@@ -73,15 +73,12 @@ def advance(nsteps, dt, damping, gravity,
     return nsteps, False
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def sphere_wall_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                        wall_axis, wall_side, wall_pos, wall_vel, wall_material,
                        wall_shear, wall_active, wall_buffer, wall_start, wall_list, force, torque):
-    """Start each sphere's force and torque with its wall contacts (0 for most spheres).
-
-    A loop of its own: inlined into the sphere loop, the wall code made the whole loop several
-    times slower (the compiled loop body grows past what LLVM optimises well).
-    """
+    """Set each sphere's force and torque to those of its wall contacts (0 for most spheres);
+    wall_buffer[i, w] keeps the force of sphere i on wall w for the wall totals."""
     for i in prange(pos.shape[0]):
         fx = fy = fz = tx = ty = tz = 0.0
         for c in range(wall_start[i], wall_start[i + 1]):
