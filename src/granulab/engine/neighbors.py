@@ -62,6 +62,7 @@ class NeighborList:
         self.builds = 0
         self.wall_start: np.ndarray | None = None
         self.wall_list: np.ndarray | None = None
+        self.wall_owner: np.ndarray | None = None
         self.wall_pos_at_build: np.ndarray | None = None
 
     @property
@@ -118,6 +119,7 @@ class NeighborList:
         shear, active, buffer = wall_history
         self.wall_start, self.wall_list = wall_candidates(spheres.pos, spheres.radius, walls.axis, walls.side,
                                                           walls.pos, self.skin, shear, active, buffer)
+        self.wall_owner = np.repeat(np.arange(spheres.count), np.diff(self.wall_start))
         self.wall_pos_at_build = walls.pos.copy()
 
     def walls_moved_far(self, walls: WallState) -> bool:

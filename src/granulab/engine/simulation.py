@@ -143,7 +143,8 @@ class Simulation:
                        p.row_start, p.neighbor, p.col_start, p.col_pair, p.shear, p.normal, p.active,
                        p.stiffness, p.force, p.torque2, p.overlap, p.touching,
                        w.axis, w.side, w.pos, w.vel, w.material, w.force, w.contacts,
-                       wshear, wactive, wbuf, nb.wall_start, nb.wall_list, nb.wall_pos_at_build)
+                       wshear, wactive, wbuf, nb.wall_start, nb.wall_list, nb.wall_owner,
+                       nb.wall_pos_at_build)
 
     # --- measures
     def unbalanced_force(self) -> float:

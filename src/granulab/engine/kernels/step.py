@@ -22,7 +22,7 @@ def advance(nsteps, dt, damping, gravity,
             row_start, neighbor, col_start, col_pair, shear, normal, active, stiffness,
             pair_force, pair_torque2, pair_overlap, touching,
             wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_force, wall_contacts,
-            wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_pos_at_build):
+            wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build):
     """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
 
     Sphere i is checked only against its candidate walls wall_list[wall_start[i]:wall_start[i+1]]
@@ -63,7 +63,7 @@ def advance(nsteps, dt, damping, gravity,
             ez = pos[i, 2] - pos_at_build[i, 2]
             if not ex * ex + ey * ey + ez * ez <= half_skin_sq:  # also true for NaN: the rebuild reports it
                 moved_far += 1
-        sum_wall_forces(wall_start, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
+        sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
             if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > half_skin_sq:
@@ -98,15 +98,18 @@ def sphere_wall_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
 
 
 @njit(cache=True)
-def sum_wall_forces(wall_start, wall_list, wall_active, wall_buffer, wall_force, wall_contacts):
-    """Total force of the spheres on each wall [N] and its contact count, summed in slot order."""
+def sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts):
+    """Total force of the spheres on each wall [N] and its contact count, summed in slot order.
+
+    (wall_owner[c], wall_list[c]) is the c-th (sphere, wall) candidate, in sphere order.
+    """
     for w in range(wall_force.shape[0]):
         wall_force[w, 0] = wall_force[w, 1] = wall_force[w, 2] = 0.0
         wall_contacts[w] = 0
-    for i in range(wall_start.shape[0] - 1):
-        for c in range(wall_start[i], wall_start[i + 1]):
-            w = wall_list[c]
-            wall_force[w, 0] += wall_buffer[i, w, 0]
-            wall_force[w, 1] += wall_buffer[i, w, 1]
-            wall_force[w, 2] += wall_buffer[i, w, 2]
-            wall_contacts[w] += wall_active[i, w]
+    for c in range(wall_list.shape[0]):
+        i = wall_owner[c]
+        w = wall_list[c]
+        wall_force[w, 0] += wall_buffer[i, w, 0]
+        wall_force[w, 1] += wall_buffer[i, w, 1]
+        wall_force[w, 2] += wall_buffer[i, w, 2]
+        wall_contacts[w] += wall_active[i, w]
