@@ -28,7 +28,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--packing", required=True, help="packing file (x y z r per line, '# box' first)")
     bench.add_argument("--steps", type=int, default=3000, help="steps to time (default 3000)")
     bench.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
-    bench.add_argument("--skin", type=float, default=None, help="Verlet skin in m (default 0.15 × mean radius)")
+    bench.add_argument("--skin", type=float, default=None, help="Verlet skin in m (default 0.1 × mean radius)")
     bench.add_argument("--json", action="store_true", help="print one JSON line instead of a table")
     return parser
 

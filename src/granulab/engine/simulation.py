@@ -44,7 +44,7 @@ class Simulation:
     """A DEM simulation of spheres between planar walls.
 
     dt: time step [s] (must not exceed the P-wave critical step); damping: Cundall ratio λ [-] in
-    [0, 1); gravity: acceleration vector [m/s²]; skin: Verlet skin [m] (default 0.15 × mean radius).
+    [0, 1); gravity: acceleration vector [m/s²]; skin: Verlet skin [m] (default 0.1 × mean radius).
     """
 
     def __init__(self, spheres: SphereState, walls: WallState, materials: MaterialTable, dt: float,
@@ -71,7 +71,7 @@ class Simulation:
         self.dt = float(dt)
         self.damping = float(damping)
         if skin is None:
-            skin = 0.15 * float(spheres.radius.mean())
+            skin = 0.1 * float(spheres.radius.mean())
         if not (math.isfinite(skin) and skin > 0):
             raise SpecError("skin", skin, "a finite Verlet skin > 0 m")
         n, w = spheres.count, walls.count
