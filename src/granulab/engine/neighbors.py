@@ -1,6 +1,7 @@
 """Verlet half list with skin over a counting-sort cell list, and the contact history it carries.
 
-Rebuild rule: when any sphere has moved more than skin/2 since the last build, or radii changed.
+Rebuild rule: when any sphere or wall has moved more than skin/2 since the last build, or radii
+changed.
 At each rebuild the spheres are reordered into cell order (``SphereState.permute``), the pair list
 is rebuilt, and every active contact's shear force and normal move to the new pair slots.
 """
@@ -110,6 +111,7 @@ class NeighborList:
                           new.force, new.overlap)
         self.pairs = new
         self.pos_at_build = spheres.pos.copy()
+        self.radius_at_build = spheres.radius.copy()
         self._build_wall_candidates(spheres, walls, wall_history)
         self.builds += 1
         return order
@@ -121,6 +123,10 @@ class NeighborList:
                                                           walls.pos, self.skin, shear, active, buffer)
         self.wall_owner = np.repeat(np.arange(spheres.count), np.diff(self.wall_start))
         self.wall_pos_at_build = walls.pos.copy()
+
+    def radii_changed(self, spheres: SphereState) -> bool:
+        """True if any radius differs from the one at the last build."""
+        return not np.array_equal(spheres.radius, self.radius_at_build)
 
     def walls_moved_far(self, walls: WallState) -> bool:
         """True if a wall moved more than half a skin since the last build."""

@@ -105,8 +105,25 @@ class Simulation:
         return u
 
     def rebuild(self) -> None:
-        """Rebuild the neighbour list now (call after changing radii or teleporting spheres)."""
+        """Rebuild the neighbour lists now (run() also does it when radii or walls changed)."""
         self.neighbors.build(self.spheres, self.walls, self.wall_history)
+
+    def scale_radii(self, factor: float) -> None:
+        """Grow (factor m > 1) or shrink every sphere about its centre, as internal compaction does:
+        radius ×m, mass ×m³, inertia ×m⁵, and the stiffness of existing contacts ×m (SPEC 2).
+        New contacts take their stiffness from the new radii. The lists are rebuilt."""
+        if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
+            raise SpecError("factor", factor, "a finite radius scale factor > 0")
+        s = self.spheres
+        if self.dt > self.dt_critical * factor:  # dt_cr = r·sqrt(ρ/E) scales with r
+            raise SpecError("factor", factor, f"a factor that keeps dt = {self.dt:.6g} s below the critical "
+                                              f"step {self.dt_critical * factor:.6g} s of the scaled spheres")
+        s.radius *= factor
+        s.mass *= factor ** 3
+        s.inertia *= factor ** 5
+        self.neighbors.pairs.stiffness *= factor
+        self.dt_critical = critical_time_step(s, self.materials)
+        self.rebuild()
 
     def run(self, nsteps: int) -> None:
         """Advance ``nsteps`` steps, calling the updaters when they are due."""
@@ -117,8 +134,8 @@ class Simulation:
             chunk = target - self.step
             for u in self.updaters:
                 chunk = min(chunk, u.next_due - self.step)
-            if self.neighbors.walls_moved_far(self.walls):  # an updater moved a wall by position
-                self.rebuild()
+            if self.neighbors.walls_moved_far(self.walls) or self.neighbors.radii_changed(self.spheres):
+                self.rebuild()  # an updater moved a wall by position, or changed radii
             done, must_rebuild = self._advance(chunk)
             self.step += done
             self.time += done * self.dt
