@@ -25,14 +25,16 @@ class PairList:
     def __init__(self, n: int, row_start: np.ndarray, neighbor: np.ndarray):
         self.row_start = row_start
         self.neighbor = neighbor
-        self.col_start, self.col_pair = transpose_list(n, row_start, neighbor)
+        self.col_start, self.col_slot = transpose_list(n, row_start, neighbor)
         p = neighbor.shape[0]
         self.shear = np.zeros((p, 3))      # shear force [N], contact history
         self.normal = np.zeros((p, 3))     # last contact normal, for the rotation of the shear force
         self.active = np.zeros(p, dtype=np.uint8)
         self.stiffness = np.zeros((p, 2))  # (kn, ks) [N/m], set when the contact forms
         self.force = np.zeros((p, 3))      # force F on the first sphere, last step [N]; 0 out of contact
-        self.torque2 = np.zeros((p, 3))    # torque on the second sphere, last step [N·m]; 0 out of contact
+        # what the second sphere of each pair gets (−F and its torque), in transposed-list order
+        self.col_force = np.zeros((p, 3))
+        self.col_torque = np.zeros((p, 3))
         self.overlap = np.zeros(p)         # overlap un, last step [m]; 0 out of contact
         self.touching = np.zeros(p, dtype=np.uint32)  # scratch of the pair kernel
 
@@ -41,8 +43,8 @@ class PairList:
         return self.neighbor.shape[0]
 
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.row_start, self.neighbor, self.col_start, self.col_pair, self.shear,
-                                      self.normal, self.active, self.stiffness, self.force, self.torque2, self.overlap,
+        return sum(a.nbytes for a in (self.row_start, self.neighbor, self.col_start, self.col_slot, self.shear,
+                                      self.normal, self.active, self.stiffness, self.force, self.overlap, self.col_force, self.col_torque,
                                       self.touching))
 
     def first_of_pair(self) -> np.ndarray:

@@ -157,8 +157,8 @@ class Simulation:
                        s.pos, s.vel, s.angvel, s.ori, s.radius, 1.0 / s.mass, 1.0 / s.inertia, s.material, s.fixed,
                        s.force, s.torque, nb.pos_at_build, nb.half_skin_sq,
                        m.young, m.poisson, m.tan_friction,
-                       p.row_start, p.neighbor, p.col_start, p.col_pair, p.shear, p.normal, p.active,
-                       p.stiffness, p.force, p.torque2, p.overlap, p.touching,
+                       p.row_start, p.neighbor, p.col_start, p.col_slot, p.shear, p.normal, p.active,
+                       p.stiffness, p.force, p.overlap, p.col_force, p.col_torque, p.touching,
                        w.axis, w.side, w.pos, w.vel, w.material, w.force, w.contacts,
                        wshear, wactive, wbuf, nb.wall_start, nb.wall_list, nb.wall_owner,
                        nb.wall_pos_at_build)

@@ -141,20 +141,24 @@ def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
 
 @njit(cache=True)
 def transpose_list(n, row_start, neighbor):
-    """For each sphere j, the pair indices k where j is the second member: (col_start, col_pair)."""
+    """The transposed list: for each sphere j the slots col_start[j] .. col_start[j + 1] − 1, one
+    per pair k in which j is the second member; col_slot[k] is the slot of pair k.
+
+    Returns (col_start, col_slot).
+    """
     col_start = np.zeros(n + 1, dtype=np.int64)
     for k in range(neighbor.shape[0]):
         col_start[neighbor[k] + 1] += 1
     for j in range(n):
         col_start[j + 1] += col_start[j]
     fill = col_start[:-1].copy()
-    col_pair = np.empty(neighbor.shape[0], dtype=np.uint32)
+    col_slot = np.empty(neighbor.shape[0], dtype=np.uint32)
     for i in range(n):
         for k in range(row_start[i], row_start[i + 1]):
             j = neighbor[k]
-            col_pair[fill[j]] = k
+            col_slot[k] = fill[j]
             fill[j] += 1
-    return col_start, col_pair
+    return col_start, col_slot
 
 
 @njit(cache=True)

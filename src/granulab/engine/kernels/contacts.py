@@ -30,27 +30,30 @@ def pair_torque_lever(radius, un):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _open_pair(k, active, pair_force, pair_torque2, pair_overlap):
-    """Pair k is not in contact: forget its history and zero its buffer entry."""
+def _open_pair(k, active, pair_force, pair_overlap, col_slot, col_force, col_torque):
+    """Pair k is not in contact: forget its history and zero its buffer entries."""
     if active[k]:
         active[k] = 0
+        slot = col_slot[k]
         for c in range(3):
             pair_force[k, c] = 0.0
-            pair_torque2[k, c] = 0.0
+            col_force[slot, c] = 0.0
+            col_torque[slot, c] = 0.0
         pair_overlap[k] = 0.0
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                       row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_torque2, pair_overlap,
-                       touching, force, torque):
+                       row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_overlap,
+                       col_slot, col_force, col_torque, touching, force, torque):
     """Forces of every candidate pair (i < j) of the half list.
 
     The row owner i adds its pairs' forces and torques to force[i], torque[i] directly (each row
-    belongs to one thread). For the second sphere j the pair buffer keeps pair_force[k], the
-    force F on i (j gets −F) [N], and pair_torque2[k] = (rj − un/2)·(n × F), the torque on j
-    [N·m], to be gathered per sphere afterwards; pair_overlap[k] is the overlap un [m]. All are 0
-    for a pair not in contact, so the gather needs no branch.
+    belongs to one thread). pair_force[k] is the force F on i [N] and pair_overlap[k] the
+    overlap un [m]. For the second sphere j, F (which j subtracts) and j's torque
+    (rj − un/2)·(n × F) [N·m] go to col_force and col_torque at slot col_slot[k] of the transposed
+    list, so that each sphere's gather afterwards reads one contiguous run. All are 0 for a pair not in
+    contact, so the gather needs no branch.
     ``stiffness[k]`` = (kn, ks) is set when the contact forms (as Yade's FrictPhys).
     ``shear``, ``normal``, ``active`` are the history and are updated; ``touching`` (uint32, one per
     pair) is scratch space.
@@ -78,7 +81,7 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             touching[first + count] = k
             count += 1 if touches else 0
             if (not touches) & (active[k] != 0):
-                _open_pair(k, active, pair_force, pair_torque2, pair_overlap)
+                _open_pair(k, active, pair_force, pair_overlap, col_slot, col_force, col_torque)
         # Pass 2: the law on the touching pairs
         sfx = sfy = sfz = stx = sty = stz = 0.0
         for c in range(first, first + count):
@@ -92,7 +95,7 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             dist = math.sqrt(dx * dx + dy * dy + dz * dz)
             un = rsum - dist
             if un < 0.0:  # round-off at first touch only
-                _open_pair(k, active, pair_force, pair_torque2, pair_overlap)
+                _open_pair(k, active, pair_force, pair_overlap, col_slot, col_force, col_torque)
                 continue
             nx, ny, nz = dx / dist, dy / dist, dz / dist
             mj = material[j]
@@ -134,7 +137,9 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             mx, my, mz = cross(nx, ny, nz, fx, fy, fz)
             lever_i = pair_torque_lever(ri, un)
             lever_j = pair_torque_lever(rj, un)
-            pair_torque2[k, 0], pair_torque2[k, 1], pair_torque2[k, 2] = lever_j * mx, lever_j * my, lever_j * mz
+            slot = col_slot[k]
+            col_force[slot, 0], col_force[slot, 1], col_force[slot, 2] = fx, fy, fz
+            col_torque[slot, 0], col_torque[slot, 1], col_torque[slot, 2] = lever_j * mx, lever_j * my, lever_j * mz
             sfx += fx
             sfy += fy
             sfz += fz

@@ -19,8 +19,8 @@ def advance(nsteps, dt, damping, gravity,
             pos, vel, angvel, ori, radius, inv_mass, inv_inertia, material, fixed, force, torque,
             pos_at_build, half_skin_sq,
             young, poisson, tan_friction,
-            row_start, neighbor, col_start, col_pair, shear, normal, active, stiffness,
-            pair_force, pair_torque2, pair_overlap, touching,
+            row_start, neighbor, col_start, col_slot, shear, normal, active, stiffness,
+            pair_force, pair_overlap, col_force, col_torque, touching,
             wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_force, wall_contacts,
             wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build):
     """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
@@ -39,21 +39,20 @@ def advance(nsteps, dt, damping, gravity,
                            wall_axis, wall_side, wall_pos, wall_vel, wall_material,
                            wall_shear, wall_active, wall_buffer, wall_start, wall_list, force, torque)
         sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                           row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_torque2,
-                           pair_overlap, touching, force, torque)
+                           row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_overlap,
+                           col_slot, col_force, col_torque, touching, force, torque)
         moved_far = 0
         for i in prange(n):
             fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
             tx, ty, tz = torque[i, 0], torque[i, 1], torque[i, 2]
             # pairs out of contact hold 0 and add nothing
             for c in range(col_start[i], col_start[i + 1]):
-                k = col_pair[c]
-                fx -= pair_force[k, 0]
-                fy -= pair_force[k, 1]
-                fz -= pair_force[k, 2]
-                tx += pair_torque2[k, 0]
-                ty += pair_torque2[k, 1]
-                tz += pair_torque2[k, 2]
+                fx -= col_force[c, 0]
+                fy -= col_force[c, 1]
+                fz -= col_force[c, 2]
+                tx += col_torque[c, 0]
+                ty += col_torque[c, 1]
+                tz += col_torque[c, 2]
             force[i, 0], force[i, 1], force[i, 2] = fx, fy, fz
             torque[i, 0], torque[i, 1], torque[i, 2] = tx, ty, tz
             leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
