@@ -32,7 +32,8 @@ class PairList:
         self.active = np.zeros(p, dtype=np.uint8)
         self.stiffness = np.zeros((p, 2))  # (kn, ks) [N/m], set when the contact forms
         self.force = np.zeros((p, 3))      # force F on the first sphere, last step [N]; 0 out of contact
-        # what the second sphere of each pair gets (−F and its torque), in transposed-list order
+        # what the second sphere of each pair gets (F, which it subtracts, and its torque), in
+        # transposed-list order
         self.col_force = np.zeros((p, 3))
         self.col_torque = np.zeros((p, 3))
         self.overlap = np.zeros(p)         # overlap un, last step [m]; 0 out of contact
