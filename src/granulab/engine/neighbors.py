@@ -27,17 +27,18 @@ class PairList:
         self.neighbor = neighbor
         self.col_start, self.col_slot = transpose_list(n, row_start, neighbor)
         p = neighbor.shape[0]
-        self.shear = np.zeros((p, 3))      # shear force [N], contact history
-        self.normal = np.zeros((p, 3))     # last contact normal, for the rotation of the shear force
+        # contact history; shear, normal and stiffness are read only where active
+        self.shear = np.empty((p, 3))      # shear force [N]
+        self.normal = np.empty((p, 3))     # last contact normal, for the rotation of the shear force
         self.active = np.zeros(p, dtype=np.uint8)
-        self.stiffness = np.zeros((p, 2))  # (kn, ks) [N/m], set when the contact forms
+        self.stiffness = np.empty((p, 2))  # (kn, ks) [N/m], set when the contact forms
         self.force = np.zeros((p, 3))      # force F on the first sphere, last step [N]; 0 out of contact
         # what the second sphere of each pair gets (F, which it subtracts, and its torque), in
         # transposed-list order
         self.col_force = np.zeros((p, 3))
         self.col_torque = np.zeros((p, 3))
         self.overlap = np.zeros(p)         # overlap un, last step [m]; 0 out of contact
-        self.touching = np.zeros(p, dtype=np.uint32)  # scratch of the pair kernel
+        self.touching = np.empty(p, dtype=np.uint32)  # scratch of the pair kernel
 
     @property
     def size(self) -> int:
@@ -67,6 +68,7 @@ class NeighborList:
         self.wall_start: np.ndarray | None = None
         self.wall_list: np.ndarray | None = None
         self.wall_owner: np.ndarray | None = None
+        self.wall_spheres: np.ndarray | None = None
         self.wall_pos_at_build: np.ndarray | None = None
 
     @property
@@ -125,6 +127,7 @@ class NeighborList:
         self.wall_start, self.wall_list = wall_candidates(spheres.pos, spheres.radius, walls.axis, walls.side,
                                                           walls.pos, self.skin, shear, active, buffer)
         self.wall_owner = np.repeat(np.arange(spheres.count), np.diff(self.wall_start))
+        self.wall_spheres = np.flatnonzero(np.diff(self.wall_start) > 0)
         self.wall_pos_at_build = walls.pos.copy()
 
     def radii_changed(self, spheres: SphereState) -> bool:

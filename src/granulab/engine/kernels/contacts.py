@@ -48,8 +48,8 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
                        col_slot, col_force, col_torque, touching, force, torque):
     """Forces of every candidate pair (i < j) of the half list.
 
-    The row owner i adds its pairs' forces and torques to force[i], torque[i] directly (each row
-    belongs to one thread). pair_force[k] is the force F on i [N] and pair_overlap[k] the
+    The row owner i sets force[i], torque[i] to the sum over its row's pairs (each row belongs to
+    one thread). pair_force[k] is the force F on i [N] and pair_overlap[k] the
     overlap un [m]. For the second sphere j, F (which j subtracts) and j's torque
     (rj − un/2)·(n × F) [N·m] go to col_force and col_torque at slot col_slot[k] of the transposed
     list, so that each sphere's gather afterwards reads one contiguous run. All are 0 for a pair not in
@@ -146,12 +146,8 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             stx += lever_i * mx
             sty += lever_i * my
             stz += lever_i * mz
-        force[i, 0] += sfx
-        force[i, 1] += sfy
-        force[i, 2] += sfz
-        torque[i, 0] += stx
-        torque[i, 1] += sty
-        torque[i, 2] += stz
+        force[i, 0], force[i, 1], force[i, 2] = sfx, sfy, sfz
+        torque[i, 0], torque[i, 1], torque[i, 2] = stx, sty, stz
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")

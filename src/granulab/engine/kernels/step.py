@@ -22,7 +22,7 @@ def advance(nsteps, dt, damping, gravity,
             row_start, neighbor, col_start, col_slot, shear, normal, active, stiffness,
             pair_force, pair_overlap, col_force, col_torque, touching,
             wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_force, wall_contacts,
-            wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build):
+            wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_spheres, wall_pos_at_build):
     """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
 
     Sphere i is checked only against its candidate walls wall_list[wall_start[i]:wall_start[i+1]]
@@ -33,14 +33,14 @@ def advance(nsteps, dt, damping, gravity,
     nw = wall_axis.shape[0]
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for step in range(nsteps):
-        # walls first (they set force and torque), then the pairs' row owners add theirs, then
-        # each sphere gathers what it gets as the second sphere of a pair
-        sphere_wall_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                           wall_axis, wall_side, wall_pos, wall_vel, wall_material,
-                           wall_shear, wall_active, wall_buffer, wall_start, wall_list, force, torque)
+        # the pairs' row owners set force and torque, the wall contacts add theirs, then each
+        # sphere gathers what it gets as the second sphere of a pair: always in the same order
         sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                            row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_overlap,
                            col_slot, col_force, col_torque, touching, force, torque)
+        sphere_wall_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+                           wall_axis, wall_side, wall_pos, wall_vel, wall_material,
+                           wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_spheres, force, torque)
         moved_far = 0
         for i in prange(n):
             fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
@@ -75,11 +75,13 @@ def advance(nsteps, dt, damping, gravity,
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def sphere_wall_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                        wall_axis, wall_side, wall_pos, wall_vel, wall_material,
-                       wall_shear, wall_active, wall_buffer, wall_start, wall_list, force, torque):
-    """Set each sphere's force and torque to those of its wall contacts (0 for most spheres);
+                       wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_spheres, force, torque):
+    """Add the wall contacts of the spheres near a wall (wall_spheres) to their force and torque;
     wall_buffer[i, w] keeps the force of sphere i on wall w for the wall totals."""
-    for i in prange(pos.shape[0]):
-        fx = fy = fz = tx = ty = tz = 0.0
+    for q in prange(wall_spheres.shape[0]):
+        i = wall_spheres[q]
+        fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
+        tx, ty, tz = torque[i, 0], torque[i, 1], torque[i, 2]
         for c in range(wall_start[i], wall_start[i + 1]):
             w = wall_list[c]
             on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
