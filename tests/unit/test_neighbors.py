@@ -42,6 +42,17 @@ def test_candidate_pairs_equal_brute_force(seed, n, reorder):
     assert list_pairs_by_id(sim) == candidate_pairs_reference(sim)
 
 
+def test_rows_longer_than_the_build_capacity():
+    """A big sphere among small ones has far more candidates than a row's first-scan capacity."""
+    pos, radii = random_packing(600, 9)
+    radii[:] = 0.002
+    pos[0], radii[0] = (0.05, 0.05, 0.05), 0.02
+    sim = make_sim(pos, radii, materials=[GRAIN], box=((0, 0, 0), (0.1, 0.1, 0.1)), skin=0.002)
+    p = sim.neighbors.pairs
+    assert np.diff(p.row_start).max() > 48
+    assert list_pairs_by_id(sim) == candidate_pairs_reference(sim)
+
+
 def test_active_contacts_equal_brute_force_overlaps():
     pos, radii = random_packing(250, 4)
     sim = make_sim(pos, radii, materials=[GRAIN], box=((0, 0, 0), (0.1, 0.1, 0.1)), skin=0.001,

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def bounds(pos):
     """(lo, hi): the corners of the bounding box of the points (N, 3)."""
     lo = pos[0].copy()
@@ -23,7 +23,7 @@ def bounds(pos):
     return lo, hi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wall_candidates(pos, radius, wall_axis, wall_side, wall_pos, skin, wall_shear, wall_active, wall_buffer):
     """CSR (start, wall) of the walls each sphere may touch: surface gap s·(x − p) − r < skin.
 
@@ -48,7 +48,7 @@ def wall_candidates(pos, radius, wall_axis, wall_side, wall_pos, skin, wall_shea
     return start, walls[:m].copy()
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cell_sort(pos, lo, cell_size, dims):
     """Counting sort of the spheres into cells of a regular grid.
 
@@ -75,18 +75,19 @@ def cell_sort(pos, lo, cell_size, dims):
     return order, count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _cell_coordinate(x, lo, cell_size, dim):
     q = int(math.floor((x - lo) / cell_size))
     return min(max(q, 0), dim - 1)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base, room):
     """Count the candidates j > i of sphere i and write the first ``room`` of them from out[base].
 
-    The spheres are in cell order and the cells are visited in increasing index, so the
-    candidates come out sorted.
+    out[base + room] is a slack slot that takes the writes past ``room``: the loop stores every
+    visited j and advances only on a hit, without a branch. The spheres are in cell order and
+    the cells are visited in increasing index, so the candidates come out sorted.
     """
     cx = _cell_coordinate(pos[i, 0], lo[0], cell_size, dims[0])
     cy = _cell_coordinate(pos[i, 1], lo[1], cell_size, dims[1])
@@ -104,14 +105,12 @@ def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base
                 dy = pos[j, 1] - yi
                 dz = pos[j, 2] - zi
                 cut = ri + radius[j]
-                if dx * dx + dy * dy + dz * dz < cut * cut:
-                    if found < room:
-                        out[base + found] = j
-                    found += 1
+                out[base + min(found, room)] = j
+                found += 1 if dx * dx + dy * dy + dz * dz < cut * cut else 0
     return found
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
     """CSR half list of a cell-ordered packing: (row_start, neighbor), neighbours sorted per row.
 
@@ -120,10 +119,11 @@ def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
     """
     n = pos.shape[0]
     capacity = 48
-    scratch = np.empty(n * capacity, dtype=np.uint32)
+    stride = capacity + 1  # one slack slot per row
+    scratch = np.empty(n * stride, dtype=np.uint32)
     counts = np.zeros(n + 1, dtype=np.int64)
     for i in prange(n):
-        counts[i + 1] = _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, scratch, i * capacity,
+        counts[i + 1] = _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, scratch, i * stride,
                                     capacity)
     for i in range(n):
         counts[i + 1] += counts[i]
@@ -133,13 +133,15 @@ def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
         count = counts[i + 1] - first
         if count <= capacity:
             for c in range(count):
-                neighbor[first + c] = scratch[i * capacity + c]
+                neighbor[first + c] = scratch[i * stride + c]
         else:
-            _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, neighbor, first, count)
+            row = np.empty(count + 1, dtype=np.uint32)
+            _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, row, 0, count)
+            neighbor[first:first + count] = row[:count]
     return counts, neighbor
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def transpose_list(n, row_start, neighbor):
     """The transposed list: for each sphere j the slots col_start[j] .. col_start[j + 1] − 1, one
     per pair k in which j is the second member; col_slot[k] is the slot of pair k.
@@ -161,7 +163,7 @@ def transpose_list(n, row_start, neighbor):
     return col_start, col_slot
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, old_active, old_stiffness,
                   old_force, old_overlap,
                   row_start, neighbor, shear, normal, active, stiffness, force, overlap):
