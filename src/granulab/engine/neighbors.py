@@ -68,7 +68,6 @@ class NeighborList:
         self.wall_start: np.ndarray | None = None
         self.wall_list: np.ndarray | None = None
         self.wall_owner: np.ndarray | None = None
-        self.wall_spheres: np.ndarray | None = None
         self.wall_pos_at_build: np.ndarray | None = None
 
     @property
@@ -127,7 +126,6 @@ class NeighborList:
         self.wall_start, self.wall_list = wall_candidates(spheres.pos, spheres.radius, walls.axis, walls.side,
                                                           walls.pos, self.skin, shear, active, buffer)
         self.wall_owner = np.repeat(np.arange(spheres.count), np.diff(self.wall_start))
-        self.wall_spheres = np.flatnonzero(np.diff(self.wall_start) > 0)
         self.wall_pos_at_build = walls.pos.copy()
 
     def radii_changed(self, spheres: SphereState) -> bool:

@@ -161,7 +161,7 @@ class Simulation:
                        p.stiffness, p.force, p.overlap, p.col_force, p.col_torque, p.touching,
                        w.axis, w.side, w.pos, w.vel, w.material, w.force, w.contacts,
                        wshear, wactive, wbuf, nb.wall_start, nb.wall_list, nb.wall_owner,
-                       nb.wall_spheres, nb.wall_pos_at_build)
+                       nb.wall_pos_at_build)
 
     # --- measures
     def unbalanced_force(self) -> float:

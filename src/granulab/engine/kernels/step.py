@@ -1,10 +1,11 @@
 """The compiled step loop: K steps per call, Python never runs per step (numba only).
 
-Per step, in Yade's order: the contact forces from the positions of the step (wall contacts set
-each sphere's force and torque; the owner of each pair row adds that row's pairs; each sphere then
-gathers what it gets as the second sphere of a pair, always in the same order), the leapfrog
-update of every sphere, the wall totals, and the walls moved by their velocities. The loop returns
-early when a sphere or a wall has moved more than half the skin since the last list build.
+Per step, in Yade's order: the contact forces from the positions of the step (the owner of each
+pair row sets its sphere's force and torque to the row's sum; then each sphere adds its wall
+contacts and what it gets as the second sphere of a pair, always in the same order, so the result
+does not depend on the thread count), the leapfrog update of every sphere, the wall totals, and
+the walls moved by their velocities. The loop returns early when a sphere or a wall has moved more
+than half the skin since the last list build.
 """
 
 from numba import njit, prange
@@ -22,7 +23,7 @@ def advance(nsteps, dt, damping, gravity,
             row_start, neighbor, col_start, col_slot, shear, normal, active, stiffness,
             pair_force, pair_overlap, col_force, col_torque, touching,
             wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_force, wall_contacts,
-            wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_spheres, wall_pos_at_build):
+            wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build):
     """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
 
     Sphere i is checked only against its candidate walls wall_list[wall_start[i]:wall_start[i+1]]
@@ -33,18 +34,27 @@ def advance(nsteps, dt, damping, gravity,
     nw = wall_axis.shape[0]
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for step in range(nsteps):
-        # the pairs' row owners set force and torque, the wall contacts add theirs, then each
-        # sphere gathers what it gets as the second sphere of a pair: always in the same order
+        # the pairs' row owners set force and torque; then each sphere adds its wall contacts and
+        # what it gets as the second sphere of a pair, always in the same order
         sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                            row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_overlap,
                            col_slot, col_force, col_torque, touching, force, torque)
-        sphere_wall_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                           wall_axis, wall_side, wall_pos, wall_vel, wall_material,
-                           wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_spheres, force, torque)
         moved_far = 0
         for i in prange(n):
             fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
             tx, ty, tz = torque[i, 0], torque[i, 1], torque[i, 2]
+            for c in range(wall_start[i], wall_start[i + 1]):
+                w = wall_list[c]
+                on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
+                    i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+                    wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active)
+                fx -= wfx
+                fy -= wfy
+                fz -= wfz
+                tx += wtx
+                ty += wty
+                tz += wtz
+                wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
             # pairs out of contact hold 0 and add nothing
             for c in range(col_start[i], col_start[i + 1]):
                 fx -= col_force[c, 0]
@@ -70,32 +80,6 @@ def advance(nsteps, dt, damping, gravity,
         if moved_far > 0:
             return step + 1, True
     return nsteps, False
-
-
-@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def sphere_wall_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                       wall_axis, wall_side, wall_pos, wall_vel, wall_material,
-                       wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_spheres, force, torque):
-    """Add the wall contacts of the spheres near a wall (wall_spheres) to their force and torque;
-    wall_buffer[i, w] keeps the force of sphere i on wall w for the wall totals."""
-    for q in prange(wall_spheres.shape[0]):
-        i = wall_spheres[q]
-        fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
-        tx, ty, tz = torque[i, 0], torque[i, 1], torque[i, 2]
-        for c in range(wall_start[i], wall_start[i + 1]):
-            w = wall_list[c]
-            on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
-                i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active)
-            fx -= wfx
-            fy -= wfy
-            fz -= wfz
-            tx += wtx
-            ty += wty
-            tz += wtz
-            wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
-        force[i, 0], force[i, 1], force[i, 2] = fx, fy, fz
-        torque[i, 0], torque[i, 1], torque[i, 2] = tx, ty, tz
 
 
 @njit(cache=True)
