@@ -20,7 +20,7 @@ import math
 from numba import njit, prange
 
 from . import FASTMATH
-from .laws import coulomb_cap, cross, pair_stiffness, rotate_shear, tangential
+from .laws import contact_force, cross, pair_stiffness, rotate_shear
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -121,17 +121,10 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             vx = (vel[j, 0] - vxi) * alpha + b1x - b2x
             vy = (vel[j, 1] - vyi) * alpha + b1y - b2y
             vz = (vel[j, 2] - vzi) * alpha + b1z - b2z
-            vx, vy, vz = tangential(vx, vy, vz, nx, ny, nz)
-
-            fn = kn * un
-            fnx, fny, fnz = fn * nx, fn * ny, fn * nz
-            fsx = fsx - ks * (vx * dt)
-            fsy = fsy - ks * (vy * dt)
-            fsz = fsz - ks * (vz * dt)
-            fsx, fsy, fsz = coulomb_cap(fsx, fsy, fsz, fnx, fny, fnz, tan_friction[mi, mj])
+            fsx, fsy, fsz, fx, fy, fz = contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks,
+                                                      tan_friction[mi, mj], dt)
             shear[k, 0], shear[k, 1], shear[k, 2] = fsx, fsy, fsz
             active[k] = 1
-            fx, fy, fz = -fnx - fsx, -fny - fsy, -fnz - fsz
             pair_force[k, 0], pair_force[k, 1], pair_force[k, 2] = fx, fy, fz
             pair_overlap[k] = un
             mx, my, mz = cross(nx, ny, nz, fx, fy, fz)
@@ -183,21 +176,13 @@ def wall_contact(i, w, dt, pos, vel, angvel, radius, material, young, poisson, t
     vx = vel[i, 0] + bx - (wall_vel[w] if a == 0 else 0.0)
     vy = vel[i, 1] + by - (wall_vel[w] if a == 1 else 0.0)
     vz = vel[i, 2] + bz - (wall_vel[w] if a == 2 else 0.0)
-    vx, vy, vz = tangential(vx, vy, vz, nx, ny, nz)
-
     mw = wall_material[w]
     ms = material[i]
     kn, ks = pair_stiffness(young[mw], r, poisson[mw], young[ms], r, poisson[ms])
-    fn = kn * un
-    fnx, fny, fnz = fn * nx, fn * ny, fn * nz
-    fsx = fsx - ks * (vx * dt)
-    fsy = fsy - ks * (vy * dt)
-    fsz = fsz - ks * (vz * dt)
-    fsx, fsy, fsz = coulomb_cap(fsx, fsy, fsz, fnx, fny, fnz, tan_friction[mw, ms])
+    fsx, fsy, fsz, fx, fy, fz = contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks,
+                                              tan_friction[mw, ms], dt)
     wall_shear[i, w, 0], wall_shear[i, w, 1], wall_shear[i, w, 2] = fsx, fsy, fsz
     wall_active[i, w] = 1
-
-    fx, fy, fz = -fnx - fsx, -fny - fsy, -fnz - fsz
     tx, ty, tz = cross(nx, ny, nz, fx, fy, fz)
     lever = pair_torque_lever(r, un)
     return True, fx, fy, fz, lever * tx, lever * ty, lever * tz

@@ -70,6 +70,20 @@ def coulomb_cap(fx, fy, fz, fnx, fny, fnz, tan_phi):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks, tan_phi, dt):
+    """Steps 1, 3, 4 and 5 of the law, from the rotated shear force Fs, the normal n, the overlap
+    un and the relative velocity v at the contact: returns (new Fs, F = −Fn − Fs on body 1)."""
+    vx, vy, vz = tangential(vx, vy, vz, nx, ny, nz)
+    fn = kn * un
+    fnx, fny, fnz = fn * nx, fn * ny, fn * nz
+    fsx = fsx - ks * (vx * dt)
+    fsy = fsy - ks * (vy * dt)
+    fsz = fsz - ks * (vz * dt)
+    fsx, fsy, fsz = coulomb_cap(fsx, fsy, fsz, fnx, fny, fnz, tan_phi)
+    return fsx, fsy, fsz, -fnx - fsx, -fny - fsy, -fnz - fsz
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def damp(accel, vel, dt, damping):
     """Cundall's non-viscous damping of one component: a·(1 − λ·sign(a·(v + a·dt/2))).
 
