@@ -70,3 +70,22 @@ def test_bad_box_and_wall_name():
         WallState.box((0, 0, 0), (1, 0, 1))
     with pytest.raises(SpecError, match="'w-'"):
         WallState.box((0, 0, 0), (1, 1, 1)).index("w-")
+
+
+@pytest.mark.parametrize("name, value", [("mass", 0.0), ("mass", -1.0), ("inertia", math.nan), ("radius", -0.01)])
+def test_bad_mass_inertia_radius_given_directly(name, value):
+    """Arrays set by hand after SphereState.create are checked by the Simulation too."""
+    mats = MaterialTable([Material(**GOOD)])
+    spheres = SphereState.create([(0.0, 0.0, 0.0), (0.1, 0.0, 0.0)], [0.01, 0.01], mats)
+    getattr(spheres, name)[1] = value
+    with pytest.raises(SpecError) as info:
+        Simulation(spheres, WallState.box((-1, -1, -1), (1, 1, 1)), mats, dt=1e-6)
+    assert f"{name} of sphere 1" in str(info.value) and repr(float(value)) in str(info.value)
+
+
+def test_non_finite_velocity_given_directly():
+    mats = MaterialTable([Material(**GOOD)])
+    spheres = SphereState.create([(0.0, 0.0, 0.0)], [0.01], mats)
+    spheres.vel[0, 2] = math.inf
+    with pytest.raises(SpecError, match="vel of sphere 0"):
+        Simulation(spheres, WallState.box((-1, -1, -1), (1, 1, 1)), mats, dt=1e-6)

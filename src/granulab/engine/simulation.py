@@ -53,6 +53,20 @@ class Simulation:
         self.spheres = spheres
         self.walls = walls
         self.materials = materials
+        for name in ("mass", "inertia", "radius"):
+            values = getattr(spheres, name)
+            bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
+            if bad.size:
+                raise SpecError(f"{name} of sphere {spheres.ids[bad[0]]}", float(values[bad[0]]),
+                                "a finite value > 0 (mass in kg, inertia in kg·m², radius in m)")
+        for name in ("pos", "vel", "angvel"):
+            values = getattr(spheres, name)
+            bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+            if bad.size:
+                raise SpecError(f"{name} of sphere {spheres.ids[bad[0]]}", values[bad[0]].tolist(), "finite values")
+        for name, idx in (("sphere material", spheres.material), ("wall material", walls.material)):
+            if idx.size and (idx.min() < 0 or idx.max() >= len(materials)):
+                raise SpecError(name, int(idx.max()), f"an index in 0 .. {len(materials) - 1}")
         self.dt_critical = critical_time_step(spheres, materials)
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise SpecError("dt", dt, "a finite time step > 0 s")
@@ -64,9 +78,6 @@ class Simulation:
         self.gravity = np.asarray(gravity, dtype=np.float64).reshape(3)
         if not np.all(np.isfinite(self.gravity)):
             raise SpecError("gravity", gravity, "three finite components in m/s²")
-        for name, idx in (("sphere material", spheres.material), ("wall material", walls.material)):
-            if idx.size and (idx.min() < 0 or idx.max() >= len(materials)):
-                raise SpecError(name, int(idx.max()), f"an index in 0 .. {len(materials) - 1}")
         check_inside_walls(spheres, walls)
         self.dt = float(dt)
         self.damping = float(damping)
