@@ -58,7 +58,6 @@ def run_benchmark(packing_path: str | Path, steps: int, threads: int | None = No
         raise SpecError("steps", steps, "a whole number of steps >= 1")
     threads = set_threads(threads)
     sim = protocol_simulation(packing_path, skin=skin)
-    sim.run(0)
     sim._advance(0)  # compile (or load from cache) before timing
     t0 = time.perf_counter()
     sim.run(steps)

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from .kernels.cells import bounds, build_half_list, carry_history, cell_sort, transpose_list, wall_candidates
-from .state import SphereState, WallState
+from .state import SphereState, WallState, first_non_finite
 
 # A grid of more cells than this many per sphere means the spheres are spread out (a sample
 # that exploded); the cells are then made larger so that memory stays bounded.
@@ -64,6 +64,7 @@ class NeighborList:
         self.reorder = reorder
         self.pairs: PairList | None = None
         self.pos_at_build: np.ndarray | None = None
+        self.radius_at_build: np.ndarray | None = None
         self.builds = 0
         self.wall_start: np.ndarray | None = None
         self.wall_list: np.ndarray | None = None
@@ -88,12 +89,11 @@ class NeighborList:
 
         Returns the permutation applied (new slot k held old slot order[k]).
         """
-        for name in ("pos", "vel"):
-            values = getattr(spheres, name)
-            if not np.all(np.isfinite(values)):
-                bad = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
-                raise SimulationError(f"sphere {spheres.ids[bad]} has a non-finite {'position' if name == 'pos' else 'velocity'}: "
-                                      "the run is unstable (reduce the time step, or check the input)")
+        bad = first_non_finite(spheres, ("pos", "vel"))
+        if bad is not None:
+            what = {"pos": "position", "vel": "velocity"}[bad[0]]
+            raise SimulationError(f"sphere {spheres.ids[bad[1]]} has a non-finite {what}: the run is unstable "
+                                  "(reduce the time step, or check the input)")
         lo, cell, dims = self._grid(spheres)
         old = self.pairs
         if self.reorder:

@@ -19,7 +19,7 @@ from .kernels.measure import elastic_energy, kinetic_energy, unbalanced_force
 from .kernels.step import advance
 from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
-from .state import SphereState, WallState, check_inside_walls
+from .state import SphereState, WallState, check_inside_walls, first_non_finite
 
 
 def critical_time_step(spheres: SphereState, materials: MaterialTable) -> float:
@@ -59,11 +59,10 @@ class Simulation:
             if bad.size:
                 raise SpecError(f"{name} of sphere {spheres.ids[bad[0]]}", float(values[bad[0]]),
                                 "a finite value > 0 (mass in kg, inertia in kg·m², radius in m)")
-        for name in ("pos", "vel", "angvel"):
-            values = getattr(spheres, name)
-            bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
-            if bad.size:
-                raise SpecError(f"{name} of sphere {spheres.ids[bad[0]]}", values[bad[0]].tolist(), "finite values")
+        bad = first_non_finite(spheres)
+        if bad is not None:
+            name, i = bad
+            raise SpecError(f"{name} of sphere {spheres.ids[i]}", getattr(spheres, name)[i].tolist(), "finite values")
         for name, idx in (("sphere material", spheres.material), ("wall material", walls.material)):
             if idx.size and (idx.min() < 0 or idx.max() >= len(materials)):
                 raise SpecError(name, int(idx.max()), f"an index in 0 .. {len(materials) - 1}")

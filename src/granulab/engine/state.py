@@ -165,6 +165,16 @@ class WallState:
         return int(hits[0])
 
 
+def first_non_finite(spheres: SphereState, names=("pos", "vel", "angvel")) -> tuple[str, int] | None:
+    """(array name, slot) of the first sphere with a NaN or infinite value in those arrays, or None."""
+    for name in names:
+        values = getattr(spheres, name)
+        finite = np.isfinite(values) if values.ndim == 1 else np.isfinite(values).all(axis=1)
+        if not finite.all():
+            return name, int(np.flatnonzero(~finite)[0])
+    return None
+
+
 def check_inside_walls(spheres: SphereState, walls: WallState) -> None:
     """Every sphere centre must lie on the inner side of every wall (SpecError otherwise)."""
     for w in range(walls.count):
@@ -177,4 +187,5 @@ def check_inside_walls(spheres: SphereState, walls: WallState) -> None:
                             f"a centre inside wall {name} at {AXES[walls.axis[w]]} = {walls.pos[w]:g} m")
 
 
-__all__ = ["Material", "MaterialTable", "SphereState", "WallState", "check_inside_walls", "sphere_mass_inertia"]
+__all__ = ["Material", "MaterialTable", "SphereState", "WallState", "check_inside_walls", "first_non_finite",
+           "sphere_mass_inertia"]
