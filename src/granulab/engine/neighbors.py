@@ -25,7 +25,8 @@ class PairList:
     def __init__(self, n: int, row_start: np.ndarray, neighbor: np.ndarray):
         self.row_start = row_start
         self.neighbor = neighbor
-        self.col_start, self.col_slot = transpose_list(n, row_start, neighbor)
+        self.first = np.repeat(np.arange(n, dtype=np.uint32), np.diff(row_start))  # first sphere of each pair
+        self.col_start, self.col_slot, self.col_owner = transpose_list(n, row_start, neighbor)
         p = neighbor.shape[0]
         # contact history; shear, normal and stiffness are read only where active
         self.shear = np.empty((p, 3))      # shear force [N]
@@ -45,13 +46,13 @@ class PairList:
         return self.neighbor.shape[0]
 
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.row_start, self.neighbor, self.col_start, self.col_slot, self.shear,
+        return sum(a.nbytes for a in (self.row_start, self.neighbor, self.first, self.col_start, self.col_slot, self.col_owner, self.shear,
                                       self.normal, self.active, self.stiffness, self.force, self.overlap, self.col_force, self.col_torque,
                                       self.touching))
 
     def first_of_pair(self) -> np.ndarray:
         """Slot of the first sphere of every pair."""
-        return np.repeat(np.arange(self.row_start.shape[0] - 1), np.diff(self.row_start))
+        return self.first.astype(np.int64)
 
 
 class NeighborList:

@@ -144,9 +144,10 @@ def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
 @njit(cache=True, error_model="numpy")
 def transpose_list(n, row_start, neighbor):
     """The transposed list: for each sphere j the slots col_start[j] .. col_start[j + 1] − 1, one
-    per pair k in which j is the second member; col_slot[k] is the slot of pair k.
+    per pair k in which j is the second member; col_slot[k] is the slot of pair k and
+    col_owner[slot] its sphere j.
 
-    Returns (col_start, col_slot).
+    Returns (col_start, col_slot, col_owner).
     """
     col_start = np.zeros(n + 1, dtype=np.int64)
     for k in range(neighbor.shape[0]):
@@ -155,12 +156,14 @@ def transpose_list(n, row_start, neighbor):
         col_start[j + 1] += col_start[j]
     fill = col_start[:-1].copy()
     col_slot = np.empty(neighbor.shape[0], dtype=np.uint32)
+    col_owner = np.empty(neighbor.shape[0], dtype=np.uint32)
     for i in range(n):
         for k in range(row_start[i], row_start[i + 1]):
             j = neighbor[k]
             col_slot[k] = fill[j]
+            col_owner[fill[j]] = j
             fill[j] += 1
-    return col_start, col_slot
+    return col_start, col_slot, col_owner
 
 
 @njit(cache=True, error_model="numpy")

@@ -42,54 +42,61 @@ def _open_pair(k, active, pair_force, pair_overlap, col_slot, col_force, col_tor
         pair_overlap[k] = 0.0
 
 
+CHUNK = 128  # spheres per chunk of work; fixed, so that the sums do not depend on the thread count
+
+
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                       row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_overlap,
+                       row_start, neighbor, pair_first, shear, normal, active, stiffness, pair_force, pair_overlap,
                        col_slot, col_force, col_torque, touching, force, torque):
     """Forces of every candidate pair (i < j) of the half list.
 
-    The row owner i sets force[i], torque[i] to the sum over its row's pairs (each row belongs to
-    one thread). pair_force[k] is the force F on i [N] and pair_overlap[k] the
-    overlap un [m]. For the second sphere j, F (which j subtracts) and j's torque
-    (rj − un/2)·(n × F) [N·m] go to col_force and col_torque at slot col_slot[k] of the transposed
-    list, so that each sphere's gather afterwards reads one contiguous run. All are 0 for a pair not in
-    contact, so the gather needs no branch.
-    ``stiffness[k]`` = (kn, ks) is set when the contact forms (as Yade's FrictPhys).
-    ``shear``, ``normal``, ``active`` are the history and are updated; ``touching`` (uint32, one per
-    pair) is scratch space.
+    The work is cut into chunks of CHUNK rows; a chunk belongs to one thread, which sets force[i],
+    torque[i] of its rows' first spheres to the sums over their pairs. pair_force[k] is the force F
+    on i [N] and pair_overlap[k] the overlap un [m]. For the second sphere j, F (which j subtracts)
+    and j's torque (rj − un/2)·(n × F) [N·m] go to col_force and col_torque at slot col_slot[k] of
+    the transposed list, so that each sphere's gather afterwards reads one contiguous run. All are
+    0 for a pair not in contact, so the gather needs no branch. ``stiffness[k]`` = (kn, ks) is set
+    when the contact forms (as Yade's FrictPhys). ``shear``, ``normal``, ``active`` are the history
+    and are updated; ``touching`` (uint32, one per pair) is scratch space.
+
+    Both passes run over a chunk's pairs as one flat loop, not row by row: rows hold only a few
+    pairs, and the mispredicted end of every short loop cost more than the contact law.
     """
     n = pos.shape[0]
     half_dt = dt * 0.5
-    for i in prange(n):
-        xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
-        vxi, vyi, vzi = vel[i, 0], vel[i, 1], vel[i, 2]
-        wxi, wyi, wzi = angvel[i, 0], angvel[i, 1], angvel[i, 2]
-        ri = radius[i]
-        mi = material[i]
-        # Pass 1, branch-free: which candidates touch. Their indices are packed into the row's own
-        # slice of ``touching`` so that pass 2 runs without mispredicted branches. A pair that
-        # stopped touching forgets its history (rare, so that branch is well predicted).
-        first = row_start[i]
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        a = chunk * CHUNK
+        b = min(a + CHUNK, n)
+        first, last = row_start[a], row_start[b]
+        # pass 1, branch-free: which candidates touch, packed into the chunk's slice of touching;
+        # a pair that stopped touching forgets its history (rare, so that branch predicts well)
         count = 0
-        for k in range(first, row_start[i + 1]):
+        for k in range(first, last):
+            i = pair_first[k]
             j = neighbor[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            dz = pos[j, 2] - zi
-            rsum = ri + radius[j]
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dz = pos[j, 2] - pos[i, 2]
+            rsum = radius[i] + radius[j]
             touches = dx * dx + dy * dy + dz * dz <= rsum * rsum
             touching[first + count] = k
             count += 1 if touches else 0
             if (not touches) & (active[k] != 0):
                 _open_pair(k, active, pair_force, pair_overlap, col_slot, col_force, col_torque)
-        # Pass 2: the law on the touching pairs
-        sfx = sfy = sfz = stx = sty = stz = 0.0
+        for i in range(a, b):
+            for c in range(3):
+                force[i, c] = 0.0
+                torque[i, c] = 0.0
+        # pass 2: the law on the touching pairs, in pair order
         for c in range(first, first + count):
             k = touching[c]
+            i = pair_first[k]
             j = neighbor[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            dz = pos[j, 2] - zi
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dz = pos[j, 2] - pos[i, 2]
+            ri = radius[i]
             rj = radius[j]
             rsum = ri + rj
             dist = math.sqrt(dx * dx + dy * dy + dz * dz)
@@ -98,13 +105,13 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
                 _open_pair(k, active, pair_force, pair_overlap, col_slot, col_force, col_torque)
                 continue
             nx, ny, nz = dx / dist, dy / dist, dz / dist
-            mj = material[j]
+            mi, mj = material[i], material[j]
             if active[k]:
                 ox0, oy0, oz0 = normal[k, 0], normal[k, 1], normal[k, 2]
                 ax, ay, az = cross(ox0, oy0, oz0, nx, ny, nz)
-                wx = wxi + angvel[j, 0]
-                wy = wyi + angvel[j, 1]
-                wz = wzi + angvel[j, 2]
+                wx = angvel[i, 0] + angvel[j, 0]
+                wy = angvel[i, 1] + angvel[j, 1]
+                wz = angvel[i, 2] + angvel[j, 2]
                 theta = half_dt * (ox0 * wx + oy0 * wy + oz0 * wz)
                 fsx, fsy, fsz = rotate_shear(shear[k, 0], shear[k, 1], shear[k, 2], ax, ay, az,
                                              theta * ox0, theta * oy0, theta * oz0)
@@ -117,10 +124,10 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
 
             alpha = rsum / (rsum - un)
             b1x, b1y, b1z = cross(angvel[j, 0], angvel[j, 1], angvel[j, 2], -rj * nx, -rj * ny, -rj * nz)
-            b2x, b2y, b2z = cross(wxi, wyi, wzi, ri * nx, ri * ny, ri * nz)
-            vx = (vel[j, 0] - vxi) * alpha + b1x - b2x
-            vy = (vel[j, 1] - vyi) * alpha + b1y - b2y
-            vz = (vel[j, 2] - vzi) * alpha + b1z - b2z
+            b2x, b2y, b2z = cross(angvel[i, 0], angvel[i, 1], angvel[i, 2], ri * nx, ri * ny, ri * nz)
+            vx = (vel[j, 0] - vel[i, 0]) * alpha + b1x - b2x
+            vy = (vel[j, 1] - vel[i, 1]) * alpha + b1y - b2y
+            vz = (vel[j, 2] - vel[i, 2]) * alpha + b1z - b2z
             fsx, fsy, fsz, fx, fy, fz = contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks,
                                                       tan_friction[mi, mj], dt)
             shear[k, 0], shear[k, 1], shear[k, 2] = fsx, fsy, fsz
@@ -133,14 +140,12 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
             slot = col_slot[k]
             col_force[slot, 0], col_force[slot, 1], col_force[slot, 2] = fx, fy, fz
             col_torque[slot, 0], col_torque[slot, 1], col_torque[slot, 2] = lever_j * mx, lever_j * my, lever_j * mz
-            sfx += fx
-            sfy += fy
-            sfz += fz
-            stx += lever_i * mx
-            sty += lever_i * my
-            stz += lever_i * mz
-        force[i, 0], force[i, 1], force[i, 2] = sfx, sfy, sfz
-        torque[i, 0], torque[i, 1], torque[i, 2] = stx, sty, stz
+            force[i, 0] += fx
+            force[i, 1] += fy
+            force[i, 2] += fz
+            torque[i, 0] += lever_i * mx
+            torque[i, 1] += lever_i * my
+            torque[i, 2] += lever_i * mz
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")

@@ -11,7 +11,7 @@ than half the skin since the last list build.
 from numba import njit, prange
 
 from . import FASTMATH
-from .contacts import sphere_pair_forces, wall_contact
+from .contacts import CHUNK, sphere_pair_forces, wall_contact
 from .integrate import leapfrog_sphere
 
 
@@ -20,7 +20,7 @@ def advance(nsteps, dt, damping, gravity,
             pos, vel, angvel, ori, radius, inv_mass, inv_inertia, material, fixed, force, torque,
             pos_at_build, half_skin_sq,
             young, poisson, tan_friction,
-            row_start, neighbor, col_start, col_slot, shear, normal, active, stiffness,
+            row_start, neighbor, pair_first, col_start, col_slot, col_owner, shear, normal, active, stiffness,
             pair_force, pair_overlap, col_force, col_torque, touching,
             wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_force, wall_contacts,
             wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build):
@@ -34,44 +34,45 @@ def advance(nsteps, dt, damping, gravity,
     nw = wall_axis.shape[0]
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for step in range(nsteps):
-        # the pairs' row owners set force and torque; then each sphere adds its wall contacts and
-        # what it gets as the second sphere of a pair, always in the same order
+        # the pairs' row owners set force and torque; then each sphere adds what it gets as the
+        # second sphere of a pair and its wall contacts, always in the same order
         sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                           row_start, neighbor, shear, normal, active, stiffness, pair_force, pair_overlap,
-                           col_slot, col_force, col_torque, touching, force, torque)
+                           row_start, neighbor, pair_first, shear, normal, active, stiffness, pair_force,
+                           pair_overlap, col_slot, col_force, col_torque, touching, force, torque)
         moved_far = 0
-        for i in prange(n):
-            fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
-            tx, ty, tz = torque[i, 0], torque[i, 1], torque[i, 2]
-            for c in range(wall_start[i], wall_start[i + 1]):
+        for chunk in prange((n + CHUNK - 1) // CHUNK):
+            a = chunk * CHUNK
+            b = min(a + CHUNK, n)
+            # flat loops over the chunk's transposed-list slots and wall candidates (see contacts)
+            for c in range(col_start[a], col_start[b]):
+                j = col_owner[c]
+                for d in range(3):
+                    force[j, d] -= col_force[c, d]
+                    torque[j, d] += col_torque[c, d]
+            for c in range(wall_start[a], wall_start[b]):
+                i = wall_owner[c]
                 w = wall_list[c]
                 on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
                     i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                     wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active)
-                fx -= wfx
-                fy -= wfy
-                fz -= wfz
-                tx += wtx
-                ty += wty
-                tz += wtz
+                force[i, 0] -= wfx
+                force[i, 1] -= wfy
+                force[i, 2] -= wfz
+                torque[i, 0] += wtx
+                torque[i, 1] += wty
+                torque[i, 2] += wtz
                 wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
-            # pairs out of contact hold 0 and add nothing
-            for c in range(col_start[i], col_start[i + 1]):
-                fx -= col_force[c, 0]
-                fy -= col_force[c, 1]
-                fz -= col_force[c, 2]
-                tx += col_torque[c, 0]
-                ty += col_torque[c, 1]
-                tz += col_torque[c, 2]
-            force[i, 0], force[i, 1], force[i, 2] = fx, fy, fz
-            torque[i, 0], torque[i, 1], torque[i, 2] = tx, ty, tz
-            leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
-                            pos, vel, angvel, ori, inv_mass, inv_inertia, fixed)
-            ex = pos[i, 0] - pos_at_build[i, 0]
-            ey = pos[i, 1] - pos_at_build[i, 1]
-            ez = pos[i, 2] - pos_at_build[i, 2]
-            if not ex * ex + ey * ey + ez * ez <= half_skin_sq:  # also true for NaN: the rebuild reports it
-                moved_far += 1
+            far = 0
+            for i in range(a, b):
+                leapfrog_sphere(i, dt, damping, gx, gy, gz, force[i, 0], force[i, 1], force[i, 2],
+                                torque[i, 0], torque[i, 1], torque[i, 2],
+                                pos, vel, angvel, ori, inv_mass, inv_inertia, fixed)
+                ex = pos[i, 0] - pos_at_build[i, 0]
+                ey = pos[i, 1] - pos_at_build[i, 1]
+                ez = pos[i, 2] - pos_at_build[i, 2]
+                if not ex * ex + ey * ey + ez * ez <= half_skin_sq:  # also true for NaN: the rebuild reports it
+                    far += 1
+            moved_far += far
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
