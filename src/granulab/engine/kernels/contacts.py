@@ -10,9 +10,10 @@ Geometry follows Yade's ``ScGeom`` (``Ig2_Sphere_Sphere_ScGeom``, ``Ig2_Box_Sphe
 
 A contact's history (shear force, last normal, active flag) lives in arrays parallel to the pair
 list; a contact that opens (un < 0) forgets its shear force, as Yade erases the interaction.
-Each row of the half list belongs to one thread, which sets its first sphere's force and torque to
-the row's sum; what the second spheres get goes to a buffer gathered per sphere afterwards. Every
-sum runs in a fixed order, so the result does not depend on the number of threads.
+The rows of the half list are processed in fixed chunks, each by one thread, which sets the first
+spheres' forces and torques to their rows' sums; what the second spheres get goes to a buffer
+gathered per sphere afterwards. Every sum runs in a fixed order, so the result does not depend on
+the number of threads.
 """
 
 import math

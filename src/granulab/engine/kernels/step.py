@@ -1,9 +1,9 @@
 """The compiled step loop: K steps per call, Python never runs per step (numba only).
 
 Per step, in Yade's order: the contact forces from the positions of the step (the owner of each
-pair row sets its sphere's force and torque to the row's sum; then each sphere adds its wall
-contacts and what it gets as the second sphere of a pair, always in the same order, so the result
-does not depend on the thread count), the leapfrog update of every sphere, the wall totals, and
+pair row sets its sphere's force and torque to the row's sum; then each sphere adds what it gets as
+the second sphere of a pair and its wall contacts, always in the same order, so the result does
+not depend on the thread count), the leapfrog update of every sphere, the wall totals, and
 the walls moved by their velocities. The loop returns early when a sphere or a wall has moved more
 than half the skin since the last list build.
 """
