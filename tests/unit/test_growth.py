@@ -70,3 +70,25 @@ def test_shrinking_below_the_time_step_is_refused():
         sim.scale_radii(factor)
     with pytest.raises(SpecError, match="factor"):
         sim.scale_radii(-1.0)
+
+
+def test_small_growth_steps_keep_the_lists_until_the_skin_is_used():
+    """Growth closes gaps like motion does: the list survives small growth steps, is rebuilt when
+    growth and displacement use up half the skin, and never misses a contact."""
+    sim = settled_sim(spread=0.05, overlap=0.002)
+    sim.spheres.vel[:] = 0.0  # still spheres: only growth uses up the skin
+    sim.spheres.angvel[:] = 0.0
+    sim.rebuild()
+    builds = sim.neighbors.builds
+    skin = sim.neighbors.skin
+    quiet_steps = 0
+    for _ in range(80):
+        sim.scale_radii(1.0 + 0.02 * skin / sim.spheres.radius.max())  # ~1 % of the skin per step
+        before = sim.spheres.by_id("pos")
+        r = sim.spheres.by_id("radius")
+        b = sim.neighbors.builds
+        sim.run(1)
+        quiet_steps += sim.neighbors.builds == b
+        assert list_pairs_by_id(sim, active_only=True) == brute_force_pairs(before, r, strict=False)
+    assert quiet_steps >= 60  # small growth steps do not rebuild at once
+    assert sim.neighbors.builds > builds  # but growth does use up the skin

@@ -1,7 +1,7 @@
 """Verlet half list with skin over a counting-sort cell list, and the contact history it carries.
 
-Rebuild rule: when any sphere or wall has moved more than skin/2 since the last build, or radii
-changed.
+Rebuild rule: when any sphere or wall has moved more than skin/2 since the last build, less the
+largest growth of a radius since then (growing spheres close gaps as moving ones do).
 At each rebuild the spheres are reordered into cell order (``SphereState.permute``), the pair list
 is rebuilt, and every active contact's shear force and normal move to the new pair slots.
 """
@@ -72,10 +72,6 @@ class NeighborList:
         self.wall_owner: np.ndarray | None = None
         self.wall_pos_at_build: np.ndarray | None = None
 
-    @property
-    def half_skin_sq(self) -> float:
-        return (0.5 * self.skin) ** 2
-
     def _grid(self, spheres: SphereState):
         lo, hi = bounds(spheres.pos)
         cell = 2.0 * float(spheres.radius.max()) + self.skin
@@ -129,13 +125,20 @@ class NeighborList:
         self.wall_owner = np.repeat(np.arange(spheres.count), np.diff(self.wall_start))
         self.wall_pos_at_build = walls.pos.copy()
 
-    def radii_changed(self, spheres: SphereState) -> bool:
-        """True if any radius differs from the one at the last build."""
-        return not np.array_equal(spheres.radius, self.radius_at_build)
+    def travel_limit(self, spheres: SphereState) -> float:
+        """How far [m] a sphere or a wall may move from its place at the last build before the lists
+        must be rebuilt: skin/2 less the largest radius growth since then (growing spheres close
+        gaps too). Negative when growth alone has used up the skin."""
+        growth = float(np.max(spheres.radius - self.radius_at_build))
+        return 0.5 * self.skin - max(growth, 0.0)
 
-    def walls_moved_far(self, walls: WallState) -> bool:
-        """True if a wall moved more than half a skin since the last build."""
-        return bool(np.any((walls.pos - self.wall_pos_at_build) ** 2 > self.half_skin_sq))
+    def moved_beyond(self, spheres: SphereState, walls: WallState, limit: float) -> bool:
+        """True if a sphere or a wall is farther than ``limit`` from its place at the last build."""
+        if limit <= 0.0:
+            return True
+        if np.any((walls.pos - self.wall_pos_at_build) ** 2 > limit * limit):
+            return True
+        return bool(np.max(np.sum((spheres.pos - self.pos_at_build) ** 2, axis=1)) > limit * limit)
 
     def _build_unordered(self, spheres: SphereState, lo, cell, dims):
         """The half list in the current slot order (used when reordering is switched off)."""

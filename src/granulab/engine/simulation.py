@@ -115,13 +115,14 @@ class Simulation:
         return u
 
     def rebuild(self) -> None:
-        """Rebuild the neighbour lists now (run() also does it when radii or walls changed)."""
+        """Rebuild the neighbour lists now (run() does it whenever the skin is used up)."""
         self.neighbors.build(self.spheres, self.walls, self.wall_history)
 
     def scale_radii(self, factor: float) -> None:
         """Grow (factor m > 1) or shrink every sphere about its centre, as internal compaction does:
         radius ×m, mass ×m³, inertia ×m⁵, and the stiffness of existing contacts ×m (SPEC 2).
-        New contacts take their stiffness from the new radii. The lists are rebuilt."""
+        New contacts take their stiffness from the new radii. The lists are rebuilt only once the
+        growth since the last build, with the displacements, has used up half the skin."""
         if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
             raise SpecError("factor", factor, "a finite radius scale factor > 0")
         s = self.spheres
@@ -133,7 +134,6 @@ class Simulation:
         s.inertia *= factor ** 5
         self.neighbors.pairs.stiffness *= factor
         self.dt_critical = critical_time_step(s, self.materials)
-        self.rebuild()
 
     def run(self, nsteps: int) -> None:
         """Advance ``nsteps`` steps, calling the updaters when they are due."""
@@ -144,9 +144,12 @@ class Simulation:
             chunk = target - self.step
             for u in self.updaters:
                 chunk = min(chunk, u.next_due - self.step)
-            if self.neighbors.walls_moved_far(self.walls) or self.neighbors.radii_changed(self.spheres):
-                self.rebuild()  # an updater moved a wall by position, or changed radii
-            done, must_rebuild = self._advance(chunk)
+            # an updater may have moved a wall by position, or grown the spheres
+            limit = self.neighbors.travel_limit(self.spheres)
+            if self.neighbors.moved_beyond(self.spheres, self.walls, limit):
+                self.rebuild()
+                limit = self.neighbors.travel_limit(self.spheres)
+            done, must_rebuild = self._advance(chunk, limit * limit)
             self.step += done
             self.time += done * self.dt
             if must_rebuild:
@@ -159,13 +162,16 @@ class Simulation:
                     u.fn(self)
                     u.next_due += u.every
 
-    def _advance(self, nsteps: int) -> tuple[int, bool]:
+    def _advance(self, nsteps: int, travel_limit_sq: float | None = None) -> tuple[int, bool]:
+        """Run the compiled loop; it stops early when a sphere or wall travelled beyond the limit."""
+        if travel_limit_sq is None:
+            travel_limit_sq = (0.5 * self.neighbors.skin) ** 2
         s, w, p, (wshear, wactive, wbuf) = self.spheres, self.walls, self.neighbors.pairs, self.wall_history
         nb = self.neighbors
         m = self.materials
         return advance(nsteps, self.dt, self.damping, self.gravity,
                        s.pos, s.vel, s.angvel, s.ori, s.radius, 1.0 / s.mass, 1.0 / s.inertia, s.material, s.fixed,
-                       s.force, s.torque, nb.pos_at_build, nb.half_skin_sq,
+                       s.force, s.torque, nb.pos_at_build, travel_limit_sq,
                        m.young, m.poisson, m.tan_friction,
                        p.row_start, p.neighbor, p.first, p.col_start, p.col_slot, p.col_owner, p.shear, p.normal,
                        p.active,

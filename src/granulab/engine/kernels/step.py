@@ -18,7 +18,7 @@ from .integrate import leapfrog_sphere
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def advance(nsteps, dt, damping, gravity,
             pos, vel, angvel, ori, radius, inv_mass, inv_inertia, material, fixed, force, torque,
-            pos_at_build, half_skin_sq,
+            pos_at_build, travel_limit_sq,
             young, poisson, tan_friction,
             row_start, neighbor, pair_first, col_start, col_slot, col_owner, shear, normal, active, stiffness,
             pair_force, pair_overlap, col_force, col_torque, touching,
@@ -27,8 +27,8 @@ def advance(nsteps, dt, damping, gravity,
     """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
 
     Sphere i is checked only against its candidate walls wall_list[wall_start[i]:wall_start[i+1]]
-    (those within a skin at the last build); a wall that has moved more than half a skin since
-    then triggers a rebuild, like a sphere.
+    (those within a skin at the last build). A sphere or a wall farther than sqrt(travel_limit_sq)
+    from its place at the last build ends the call so that the lists are rebuilt.
     """
     n = pos.shape[0]
     nw = wall_axis.shape[0]
@@ -70,13 +70,13 @@ def advance(nsteps, dt, damping, gravity,
                 ex = pos[i, 0] - pos_at_build[i, 0]
                 ey = pos[i, 1] - pos_at_build[i, 1]
                 ez = pos[i, 2] - pos_at_build[i, 2]
-                if not ex * ex + ey * ey + ez * ez <= half_skin_sq:  # also true for NaN: the rebuild reports it
+                if not ex * ex + ey * ey + ez * ez <= travel_limit_sq:  # also true for NaN: the rebuild reports it
                     far += 1
             moved_far += far
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
-            if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > half_skin_sq:
+            if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > travel_limit_sq:
                 moved_far += 1
         if moved_far > 0:
             return step + 1, True
