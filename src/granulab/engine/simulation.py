@@ -132,7 +132,8 @@ class Simulation:
         s.radius *= factor
         s.mass *= factor ** 3
         s.inertia *= factor ** 5
-        self.neighbors.pairs.stiffness *= factor
+        pairs = self.neighbors.pairs
+        pairs.stiffness[pairs.active.astype(bool)] *= factor  # the others are set when they touch
         self.dt_critical = critical_time_step(s, self.materials)
 
     def run(self, nsteps: int) -> None:

@@ -1,0 +1,1 @@
+"""The laboratory procedures, written as plain Python on top of the engine."""

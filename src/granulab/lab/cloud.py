@@ -1,0 +1,130 @@
+"""Random loose clouds of non-overlapping spheres in a box (Yade's ``makeCloud``, SPEC section 2).
+
+Radii are uniform in [r_mean·(1 − fuzz), r_mean·(1 + fuzz)]; each sphere, the largest first, is
+put at random positions inside the box (fully inside: centre at least r from every face) until it
+overlaps none placed before. Random numbers come from ``numpy.random.default_rng(seed)``, so a
+seed reproduces the cloud on any machine.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..errors import SpecError
+
+ATTEMPTS_PER_SPHERE = 2000
+
+
+def mean_sphere_volume(r_mean: float, fuzz: float) -> float:
+    """E[4/3·π·r³] for r uniform in [r_mean(1 − fuzz), r_mean(1 + fuzz)] [m³]."""
+    a, b = r_mean * (1 - fuzz), r_mean * (1 + fuzz)
+    mean_r3 = r_mean ** 3 if b == a else (b ** 4 - a ** 4) / (4 * (b - a))
+    return 4.0 / 3.0 * math.pi * mean_r3
+
+
+def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = None,
+               porosity: float | None = None, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (N, 3) [m] and radii (N,) [m] of a random cloud in the box [lo, hi].
+
+    Give either ``count`` (number of spheres) or ``porosity`` (the cloud's target porosity, which
+    sets the count from the mean sphere volume). A cloud too dense to place is a SpecError.
+    """
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    if lo.shape != (3,) or hi.shape != (3,) or np.any(hi <= lo):
+        raise SpecError("box", (lo.tolist(), hi.tolist()), "two corners with max > min on every axis")
+    if not (math.isfinite(r_mean) and r_mean > 0):
+        raise SpecError("r_mean", r_mean, "a mean radius > 0 m")
+    if not (math.isfinite(fuzz) and 0 <= fuzz < 1):
+        raise SpecError("r_rel_fuzz", fuzz, "a relative radius spread in [0, 1)")
+    if (count is None) == (porosity is None):
+        raise SpecError("count / porosity", (count, porosity), "exactly one of the two")
+    volume = float(np.prod(hi - lo))
+    if porosity is not None:
+        if not (math.isfinite(porosity) and 0 < porosity < 1):
+            raise SpecError("porosity", porosity, "a cloud porosity in (0, 1)")
+        count = int(round((1 - porosity) * volume / mean_sphere_volume(r_mean, fuzz)))
+    if not (isinstance(count, (int, np.integer)) and count >= 1):
+        raise SpecError("count", count, "a whole number of spheres >= 1")
+    rng = np.random.default_rng(seed)
+    radii = np.sort(rng.uniform(r_mean * (1 - fuzz), r_mean * (1 + fuzz), count))[::-1].copy()
+    if np.any(hi - lo <= 2 * radii[0]):
+        raise SpecError("box", (lo.tolist(), hi.tolist()), f"a box wider than the largest sphere ({2 * radii[0]:g} m)")
+    cell = 2.0 * radii[0]
+    dims = np.maximum(np.floor((hi - lo) / cell).astype(np.int64), 1)
+    # most centres one cell can hold: non-overlapping spheres of the smallest radius filling the
+    # cell grown by that radius on every side at the densest packing fraction (0.7405)
+    rmin = radii[-1]
+    capacity = int(math.ceil(0.7405 * (cell + 2 * rmin) ** 3 / (4.0 / 3.0 * math.pi * rmin ** 3))) + 1
+    grid = np.full((int(np.prod(dims)), capacity), -1, dtype=np.int64)
+    positions = np.zeros((count, 3))
+    placed = 0
+    while placed < count:
+        pool = rng.random((min(count - placed, 256) * ATTEMPTS_PER_SPHERE, 3))
+        placed, failed = _place(positions, radii, lo, hi, cell, dims, grid, pool, placed, ATTEMPTS_PER_SPHERE)
+        if failed:
+            solid = float(np.sum(4.0 / 3.0 * math.pi * radii ** 3))
+            raise SpecError("count", count, f"a cloud loose enough to place: sphere {placed + 1} of {count} found no "
+                                            f"free place in {ATTEMPTS_PER_SPHERE} tries (cloud porosity "
+                                            f"{1 - solid / volume:.3f}; use fewer spheres or a higher porosity)")
+    order = rng.permutation(count)  # not sorted by size in the output
+    return positions[order], radii[order]
+
+
+@njit(cache=True, error_model="numpy")
+def _place(positions, radii, lo, hi, cell, dims, grid, pool, start, attempts):
+    """Place spheres start.. with the random numbers of ``pool`` (``attempts`` tries each).
+
+    Returns (spheres placed in total, True if one failed all its tries)."""
+    used = 0
+    n = radii.shape[0]
+    i = start
+    while i < n and used + attempts <= pool.shape[0]:
+        r = radii[i]
+        ok = False
+        for _ in range(attempts):
+            x = lo[0] + r + pool[used, 0] * (hi[0] - lo[0] - 2 * r)
+            y = lo[1] + r + pool[used, 1] * (hi[1] - lo[1] - 2 * r)
+            z = lo[2] + r + pool[used, 2] * (hi[2] - lo[2] - 2 * r)
+            used += 1
+            cx = min(int((x - lo[0]) / cell), dims[0] - 1)
+            cy = min(int((y - lo[1]) / cell), dims[1] - 1)
+            cz = min(int((z - lo[2]) / cell), dims[2] - 1)
+            free = True
+            for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+                for oy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                    for oz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                        c = (ox * dims[1] + oy) * dims[2] + oz
+                        for s in range(grid.shape[1]):
+                            j = grid[c, s]
+                            if j < 0:
+                                break
+                            d = r + radii[j]
+                            dx = positions[j, 0] - x
+                            dy = positions[j, 1] - y
+                            dz = positions[j, 2] - z
+                            if dx * dx + dy * dy + dz * dz < d * d:
+                                free = False
+                                break
+                        if not free:
+                            break
+                    if not free:
+                        break
+                if not free:
+                    break
+            if free:
+                c = (cx * dims[1] + cy) * dims[2] + cz
+                for s in range(grid.shape[1]):
+                    if grid[c, s] < 0:
+                        grid[c, s] = i
+                        break
+                positions[i, 0], positions[i, 1], positions[i, 2] = x, y, z
+                ok = True
+                break
+        if not ok:
+            return i, True
+        i += 1
+    return i, False

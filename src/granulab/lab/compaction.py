@@ -1,0 +1,115 @@
+"""Internal compaction (SPEC section 2): grow the particles between six fixed, frictionless walls
+until the mean wall stress reaches the target and the sample is static.
+
+Every ``interval`` steps the mean wall stress σ = mean over the walls of |F·n| / A (A the face area
+between the other walls) is compared with the target σ*, and all radii are multiplied by
+
+    m = 1 + clip((σ* − σ)/σ*, −1, 1) · (max_multiplier − 1) · interval
+
+(so at most ``max_multiplier`` per step, as Yade's TriaxialStressController grows them), with
+``scale_radii``'s rule: radius ×m, mass ×m³, inertia ×m⁵, contact stiffness ×m. Close to the target
+(within 10 %) the rate drops to ``final_max_multiplier``. It stops when |σ − σ*| < tolerance·σ* and
+the unbalanced force is below ``unbalanced_max``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..engine.simulation import Simulation
+from ..errors import SimulationError, SpecError
+
+
+def wall_stresses(sim: Simulation) -> np.ndarray:
+    """Normal stress on each wall [Pa], compression positive: |F·n| / (area between the others)."""
+    w = sim.walls
+    extent = np.empty(3)
+    for a in range(3):
+        on_axis = np.flatnonzero(w.axis == a)
+        extent[a] = w.pos[on_axis].max() - w.pos[on_axis].min() if on_axis.size == 2 else math.nan
+    stresses = np.empty(w.count)
+    for k in range(w.count):
+        a = w.axis[k]
+        area = np.prod([extent[b] for b in range(3) if b != a])
+        stresses[k] = abs(w.force[k, a]) / area
+    return stresses
+
+
+@dataclass
+class CompactionResult:
+    """Where the compaction ended: steps, mean wall stress [Pa], unbalanced force [-], porosity
+    of the box [-] (overlaps ignored), the total radius multiplier and the wall-clock time [s]."""
+
+    steps: int
+    mean_stress: float
+    unbalanced_force: float
+    porosity: float
+    radius_multiplier: float
+    seconds: float
+
+
+def box_porosity(sim: Simulation) -> float:
+    """1 − Σ 4/3·π·r³ / box volume (overlaps ignored) [-]."""
+    w = sim.walls
+    volume = 1.0
+    for a in range(3):
+        on_axis = np.flatnonzero(w.axis == a)
+        volume *= w.pos[on_axis].max() - w.pos[on_axis].min()
+    return 1.0 - float(np.sum(4.0 / 3.0 * math.pi * sim.spheres.radius ** 3)) / volume
+
+
+def compact(sim: Simulation, target_stress: float, unbalanced_max: float = 0.03, tolerance: float = 0.01,
+            max_multiplier: float | None = None, final_max_multiplier: float | None = None,
+            interval: int = 10, max_steps: int = 2_000_000,
+            progress: Callable[[dict], None] | None = None, progress_every: int = 1000) -> CompactionResult:
+    """Grow the spheres of ``sim`` (six walls, at rest) to ``target_stress`` [Pa]; see the module doc.
+
+    max_multiplier defaults to 1 + 2e4/E and final_max_multiplier to 1 + 2e3/E (Yade's reference
+    set-up), with E the particles' largest Young parameter.
+    ``progress(info)`` is called every ``progress_every`` steps with step, stress, unbalanced force,
+    porosity and steps/s. Raises SimulationError after ``max_steps``.
+    """
+    if not (math.isfinite(target_stress) and target_stress > 0):
+        raise SpecError("target_stress", target_stress, "an isotropic stress > 0 Pa")
+    if not (0 < unbalanced_max < 1):
+        raise SpecError("unbalanced_max", unbalanced_max, "a threshold in (0, 1), e.g. 0.03")
+    if not (isinstance(interval, int) and interval >= 1):
+        raise SpecError("interval", interval, "a whole number of steps >= 1")
+    young = float(np.max(sim.materials.young[sim.spheres.material]))
+    if max_multiplier is None:
+        max_multiplier = 1.0 + 2e4 / young
+    if final_max_multiplier is None:
+        final_max_multiplier = 1.0 + 2e3 / young
+    t0 = time.perf_counter()
+    start = sim.step
+    total = 1.0
+    last_report = sim.step
+    while True:
+        sim.run(interval)
+        sigma = float(np.mean(wall_stresses(sim)))
+        error = (target_stress - sigma) / target_stress
+        if abs(error) < tolerance:
+            unbalanced = sim.unbalanced_force()
+            if unbalanced < unbalanced_max:
+                break
+        rate = (final_max_multiplier if abs(error) < 0.1 else max_multiplier) - 1.0
+        m = 1.0 + max(-1.0, min(1.0, error)) * rate * interval
+        sim.scale_radii(m)
+        total *= m
+        if progress is not None and sim.step - last_report >= progress_every:
+            last_report = sim.step
+            elapsed = time.perf_counter() - t0
+            progress(dict(step=sim.step - start, stress=sigma, unbalanced=sim.unbalanced_force(),
+                          porosity=box_porosity(sim), steps_per_s=(sim.step - start) / elapsed))
+        if sim.step - start >= max_steps:
+            raise SimulationError(f"compaction did not converge in {max_steps} steps: mean wall stress "
+                                  f"{sigma:.4g} Pa for a target of {target_stress:.4g} Pa, unbalanced force "
+                                  f"{sim.unbalanced_force():.3g} (raise max_steps, or the damping)")
+    return CompactionResult(steps=sim.step - start, mean_stress=sigma, unbalanced_force=unbalanced,
+                            porosity=box_porosity(sim), radius_multiplier=total,
+                            seconds=time.perf_counter() - t0)

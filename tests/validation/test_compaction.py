@@ -1,0 +1,56 @@
+"""Internal compaction of a small sample reaches the target stress with a static sample."""
+
+import math
+
+import numpy as np
+import pytest
+
+from granulab.engine.model import Material, MaterialTable
+from granulab.engine.simulation import Simulation, critical_time_step
+from granulab.engine.state import SphereState, WallState
+from granulab.lab.cloud import make_cloud
+from granulab.lab.compaction import box_porosity, compact, wall_stresses
+
+LO, HI = np.zeros(3), np.array([0.035, 0.035, 0.07])
+
+
+def compacted(friction_deg, target=200e3, seed=1):
+    pos, r = make_cloud(LO, HI, 0.0022, 0.4, porosity=0.8, seed=seed)
+    mats = MaterialTable([Material(2e8, 0.3, friction_deg, 2800, "grains"), Material(2e8, 0.3, 0.0, 0.0, "walls")])
+    spheres = SphereState.create(pos, r, mats, 0)
+    sim = Simulation(spheres, WallState.box(LO, HI, 1), mats, dt=0.5 * critical_time_step(spheres, mats),
+                     damping=0.03)
+    seen = []
+    result = compact(sim, target, progress=seen.append, progress_every=500)
+    return sim, result, seen
+
+
+@pytest.fixture(scope="module")
+def loose():
+    return compacted(30.0)
+
+
+def test_compaction_reaches_the_target_and_a_static_state(loose):
+    sim, result, seen = loose
+    stresses = wall_stresses(sim)
+    assert stresses.mean() == pytest.approx(200e3, rel=0.01)
+    assert result.mean_stress == pytest.approx(stresses.mean())
+    assert sim.unbalanced_force() < 0.03
+    assert np.all(np.abs(stresses / 200e3 - 1) < 0.15)  # isotropic within the scatter of a small sample
+    assert seen and all(set(d) >= {"step", "stress", "unbalanced", "porosity", "steps_per_s"} for d in seen)
+
+
+def test_growth_follows_the_scaling_rule(loose):
+    sim, result, _ = loose
+    pos, r0 = make_cloud(LO, HI, 0.0022, 0.4, porosity=0.8, seed=1)
+    r = sim.spheres.by_id("radius")
+    # every radius grew by the same factor, and mass with its cube
+    assert np.allclose(r / r0, result.radius_multiplier, rtol=1e-10)
+    assert np.allclose(sim.spheres.by_id("mass"), 2800 * 4 / 3 * math.pi * r ** 3, rtol=1e-10)
+    assert result.porosity == pytest.approx(box_porosity(sim))
+
+
+def test_frictionless_compaction_is_denser(loose):
+    _, rough, _ = loose
+    _, smooth, _ = compacted(0.0)
+    assert smooth.porosity < rough.porosity - 0.02
