@@ -1,0 +1,97 @@
+"""Sample files (HDF5, via h5py): a prepared sample, saved once and loaded by any later test.
+
+A sample file holds the whole state of a Simulation: spheres (in slot order), walls, materials,
+contact history (sphere pairs and walls), time step, damping, gravity, skin, the step counter and
+free-form metadata (reached stress, porosity, seed, the resolved spec, granulab's version...).
+Saving rebuilds the neighbour lists first, so that the stored state is the one a fresh load
+rebuilds: a loaded sample then continues bit for bit as the saved simulation does.
+
+Layout: /spheres/<array>, /walls/<array>, /materials/<field>, /pairs/<array>, /wall_history/<array>,
+attributes of / for the scalars and ``meta/<key>`` for the metadata.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .. import __version__
+from ..engine.model import Material, MaterialTable
+from ..engine.simulation import Simulation
+from ..engine.state import SphereState, WallState
+from ..errors import SpecError
+
+FORMAT = "granulab-sample"
+FORMAT_VERSION = 1
+WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
+PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
+
+
+def save_sample(path: str | Path, sim: Simulation, meta: dict | None = None) -> None:
+    """Write ``sim`` to ``path`` (see the module doc); ``meta`` values must be JSON-serialisable."""
+    sim.rebuild()
+    with h5py.File(path, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["granulab_version"] = __version__
+        for key in ("dt", "damping", "step", "time"):
+            f.attrs[key] = getattr(sim, key)
+        f.attrs["skin"] = sim.neighbors.skin
+        f.attrs["reorder"] = sim.neighbors.reorder
+        f.attrs["gravity"] = sim.gravity
+        f.attrs["meta"] = json.dumps(meta or {})
+        g = f.create_group("spheres")
+        for name in SphereState.PER_SPHERE:
+            g[name] = getattr(sim.spheres, name)
+        g = f.create_group("walls")
+        for name in WALL_FIELDS:
+            g[name] = getattr(sim.walls, name)
+        g = f.create_group("materials")
+        mats = sim.materials.materials
+        for field in ("young", "poisson", "friction_deg", "density"):
+            g[field] = np.array([getattr(m, field) for m in mats], dtype=np.float64)
+        g["name"] = np.array([m.name for m in mats], dtype=h5py.string_dtype())
+        g = f.create_group("pairs")
+        for name in PAIR_FIELDS:
+            g[name] = getattr(sim.neighbors.pairs, name)
+        g = f.create_group("wall_history")
+        for name, arr in zip(("shear", "active", "force"), sim.wall_history):
+            g[name] = arr
+
+
+def load_sample(path: str | Path) -> tuple[Simulation, dict]:
+    """Read a sample file; returns (Simulation ready to run on, metadata dict)."""
+    path = Path(path)
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise SpecError("sample", str(path), f"a readable granulab sample file ({exc})") from None
+    with f:
+        if f.attrs.get("format") != FORMAT:
+            raise SpecError("sample", str(path), "a file written by granulab's save_sample")
+        g = f["materials"]
+        names = [n.decode() if isinstance(n, bytes) else str(n) for n in g["name"][()]]
+        materials = MaterialTable([Material(float(y), float(p), float(fr), float(d), name)
+                                   for y, p, fr, d, name in zip(g["young"][()], g["poisson"][()],
+                                                                g["friction_deg"][()], g["density"][()], names)])
+        spheres = SphereState(**{name: f["spheres"][name][()] for name in SphereState.PER_SPHERE})
+        walls = WallState(**{name: f["walls"][name][()] for name in WALL_FIELDS})
+        sim = Simulation(spheres, walls, materials, dt=float(f.attrs["dt"]), damping=float(f.attrs["damping"]),
+                         gravity=f.attrs["gravity"], skin=float(f.attrs["skin"]), reorder=bool(f.attrs["reorder"]))
+        pairs = sim.neighbors.pairs
+        saved = f["pairs"]
+        if not (np.array_equal(saved["row_start"][()], pairs.row_start)
+                and np.array_equal(saved["neighbor"][()], pairs.neighbor)):
+            raise SpecError("sample", str(path), "a sample whose neighbour list this granulab rebuilds identically "
+                                                 "(it was written by an incompatible version)")
+        for name in PAIR_FIELDS[2:]:
+            getattr(pairs, name)[...] = saved[name][()]
+        for arr, name in zip(sim.wall_history, ("shear", "active", "force")):
+            arr[...] = f["wall_history"][name][()]
+        sim.step = int(f.attrs["step"])
+        sim.time = float(f.attrs["time"])
+        meta = json.loads(f.attrs["meta"])
+    return sim, meta

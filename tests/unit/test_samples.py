@@ -1,0 +1,47 @@
+"""Sample files: a saved and reloaded sample continues bit for bit."""
+
+import numpy as np
+import pytest
+
+from conftest import lattice_packing, make_sim
+from granulab.engine.model import Material
+from granulab.errors import SpecError
+from granulab.io.samples import load_sample, save_sample
+
+GRAIN = Material(young=1e8, poisson=0.3, friction_deg=30.0, density=2600.0, name="grains")
+
+
+def sheared_sim():
+    pos, radii, lo, hi = lattice_packing(5, 5, 5, radius=0.01, spread=0.01, overlap=0.02, seed=4)
+    sim = make_sim(pos, radii, materials=[GRAIN], box=(lo, hi), damping=0.05, skin=2e-5,
+                   vel=np.random.default_rng(2).normal(0.0, 0.05, pos.shape))
+    sim.walls.vel[sim.walls.index("z+")] = -0.05
+    return sim
+
+
+def test_reloaded_sample_continues_bit_for_bit(tmp_path):
+    sim = sheared_sim()
+    sim.run(150)
+    path = tmp_path / "sample.h5"
+    save_sample(path, sim, meta={"seed": 4, "reached_stress": 1.5e5})
+    assert sum(sim.contact_count()) > 50 and np.count_nonzero(sim.neighbors.pairs.shear) > 0
+    loaded, meta = load_sample(path)
+    assert meta == {"seed": 4, "reached_stress": 1.5e5}
+    assert loaded.step == sim.step and loaded.dt == sim.dt
+    builds = sim.neighbors.builds
+    sim.run(200)
+    loaded.run(200)
+    assert sim.neighbors.builds > builds + 2  # the continuation crosses rebuilds
+    for name in ("pos", "vel", "angvel", "ori"):
+        assert np.array_equal(sim.spheres.by_id(name), loaded.spheres.by_id(name)), name
+    assert np.array_equal(sim.walls.force, loaded.walls.force)
+    assert np.array_equal(sim.walls.pos, loaded.walls.pos)
+
+
+def test_not_a_sample_file(tmp_path):
+    bad = tmp_path / "x.h5"
+    bad.write_text("not hdf5")
+    with pytest.raises(SpecError, match="sample"):
+        load_sample(bad)
+    with pytest.raises(SpecError, match="sample"):
+        load_sample(tmp_path / "missing.h5")
