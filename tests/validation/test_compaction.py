@@ -9,7 +9,8 @@ from granulab.engine.model import Material, MaterialTable
 from granulab.engine.simulation import Simulation, critical_time_step
 from granulab.engine.state import SphereState, WallState
 from granulab.lab.cloud import make_cloud
-from granulab.lab.compaction import box_porosity, compact, wall_stresses
+from granulab.errors import SpecError
+from granulab.lab.compaction import box_porosity, compact, compact_to_porosity, minimum_porosity, wall_stresses
 
 LO, HI = np.zeros(3), np.array([0.035, 0.035, 0.07])
 
@@ -54,3 +55,38 @@ def test_frictionless_compaction_is_denser(loose):
     _, rough, _ = loose
     _, smooth, _ = compacted(0.0)
     assert smooth.porosity < rough.porosity - 0.02
+
+
+def build_cloud_sim(friction_deg=30.0, seed=1):
+    pos, r = make_cloud(LO, HI, 0.0022, 0.4, porosity=0.8, seed=seed)
+    mats = MaterialTable([Material(2e8, 0.3, friction_deg, 2800, "grains"), Material(2e8, 0.3, 0.0, 0.0, "walls")])
+    spheres = SphereState.create(pos, r, mats, 0)
+    return Simulation(spheres, WallState.box(LO, HI, 1), mats, dt=0.5 * critical_time_step(spheres, mats),
+                      damping=0.03)
+
+
+@pytest.fixture(scope="module")
+def porosity_range(loose):
+    return minimum_porosity(build_cloud_sim, 200e3), loose[1].porosity
+
+
+def test_refd_reaches_a_target_porosity(porosity_range):
+    densest, loosest = porosity_range
+    assert loosest - densest > 0.03
+    target = densest + 0.4 * (loosest - densest)
+    sim = build_cloud_sim()
+    result = compact_to_porosity(sim, 200e3, target, densest)
+    assert abs(result.porosity - target) <= 0.005
+    assert box_porosity(sim) == pytest.approx(result.porosity)
+    assert wall_stresses(sim).mean() == pytest.approx(200e3, rel=0.01)
+    assert sim.unbalanced_force() < 0.03
+    assert 0 < sim.materials.materials[0].friction_deg < 30.0  # friction was lowered, not to zero
+
+
+def test_refd_refuses_an_unreachable_target(porosity_range):
+    densest, loosest = porosity_range
+    for target in (densest - 0.03, loosest + 0.03):
+        with pytest.raises(SpecError) as info:
+            compact_to_porosity(build_cloud_sim(), 200e3, target, densest)
+        assert info.value.key == "target_porosity"
+        assert f"{densest:.4f}" in str(info.value) and f"{loosest:.4f}" in str(info.value)

@@ -113,3 +113,47 @@ def compact(sim: Simulation, target_stress: float, unbalanced_max: float = 0.03,
     return CompactionResult(steps=sim.step - start, mean_stress=sigma, unbalanced_force=unbalanced,
                             porosity=box_porosity(sim), radius_multiplier=total,
                             seconds=time.perf_counter() - t0)
+
+
+def compact_to_porosity(sim: Simulation, target_stress: float, target_porosity: float, minimum_porosity: float,
+                        material: int = 0, tolerance: float = 0.005, **compact_options) -> CompactionResult:
+    """REFD (Tong et al. 2012): reach a target porosity at the target stress by lowering friction.
+
+    The sample is compacted with material ``material``'s current friction (high: a loose packing),
+    then tan φ is lowered step by step, re-compacting at the same stress each time, until the box
+    porosity is within 0.3 × ``tolerance`` above the target. ``minimum_porosity`` is the densest the
+    sample can get (compaction at zero friction, see :func:`minimum_porosity`); a target outside
+    [minimum, porosity at the starting friction] is a SpecError that gives the reachable range.
+    The steps shrink as the porosity nears the target, so the last one does not overshoot much.
+    """
+    result = compact(sim, target_stress, **compact_options)
+    loosest = result.porosity
+    if not (minimum_porosity - tolerance <= target_porosity <= loosest + tolerance):
+        raise SpecError("target_porosity", target_porosity,
+                        f"a porosity this sample can reach at {target_stress:.4g} Pa: between {minimum_porosity:.4f} "
+                        f"(zero friction) and {loosest:.4f} (friction "
+                        f"{sim.materials.materials[material].friction_deg:g}°)")
+    steps = result.steps
+    aim = target_porosity + 0.3 * tolerance  # stop just above the target: the steps cannot be undone
+    while result.porosity > aim:
+        friction = sim.materials.materials[material].friction_deg
+        if friction == 0.0:
+            break  # as dense as friction allows
+        # the share of the remaining porosity range still to go sets the size of the step
+        left = (result.porosity - target_porosity) / max(result.porosity - minimum_porosity, 1e-12)
+        factor = 0.7 if left > 0.5 else (0.9 if left > 0.2 else 0.97)
+        new = math.degrees(math.atan(math.tan(math.radians(friction)) * factor))
+        sim.materials.set_friction(material, new if new > 0.01 else 0.0)
+        result = compact(sim, target_stress, **compact_options)
+        steps += result.steps
+    result.steps = steps
+    return result
+
+
+def minimum_porosity(build: Callable[[], Simulation], target_stress: float, material: int = 0,
+                     **compact_options) -> float:
+    """The densest porosity of a sample at ``target_stress``: ``build()`` makes a fresh simulation
+    of the same cloud, which is compacted with material ``material``'s friction set to zero."""
+    sim = build()
+    sim.materials.set_friction(material, 0.0)
+    return compact(sim, target_stress, **compact_options).porosity
