@@ -1,4 +1,4 @@
-"""Command line: ``granulab bench`` (more commands arrive with the laboratory layers).
+"""Command line: ``granulab bench``, ``granulab prepare`` (more arrive with the laboratory layers).
 
 Thin by design: parse, call the library, print. A SpecError becomes one readable line and exit
 code 2; a SimulationError exit code 3.
@@ -30,6 +30,14 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     bench.add_argument("--skin", type=float, default=None, help="Verlet skin in m (default 0.1 × mean radius)")
     bench.add_argument("--json", action="store_true", help="print one JSON line instead of a table")
+
+    prep = sub.add_parser("prepare", help="prepare a sample (cloud, internal compaction) and save it",
+                          description="Grow a random cloud of spheres between six walls to the target stress "
+                                      "(or down to a target porosity) as the spec file says, and write the "
+                                      "sample file that any later test loads.")
+    prep.add_argument("spec", help="TOML spec file with [material], [cloud], [compaction] tables")
+    prep.add_argument("-o", "--output", default="sample.h5", help="sample file to write (default sample.h5)")
+    prep.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     return parser
 
 
@@ -46,6 +54,31 @@ def _bench(args) -> int:
     return 0
 
 
+def _prepare(args) -> int:
+    from .bench import set_threads
+    from .config import load_preparation_spec
+    from .io.samples import save_sample
+    from .lab.preparation import prepare
+
+    spec = load_preparation_spec(args.spec)
+    set_threads(args.threads)
+    tty = sys.stderr.isatty()
+
+    def show(info):
+        line = (f"step {info['step']:>8}  stress {info['stress'] / 1e3:8.1f} kPa  porosity {info['porosity']:.4f}  "
+                f"unbalanced {info['unbalanced']:.3f}  {info['steps_per_s']:6.0f} steps/s")
+        print(("\r" + line) if tty else line, end="" if tty else "\n", file=sys.stderr, flush=True)
+
+    sim, meta = prepare(spec, progress=show)
+    if tty:
+        print(file=sys.stderr)
+    save_sample(args.output, sim, meta)
+    print(f"sample: {meta['spheres']} spheres, stress {meta['stress'] / 1e3:.1f} kPa, porosity {meta['porosity']:.4f}, "
+          f"unbalanced force {meta['unbalanced_force']:.3f}, {meta['steps']} steps in {meta['seconds']:.1f} s")
+    print(f"written to {args.output}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -53,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return {"bench": _bench}[args.command](args)
+        return {"bench": _bench, "prepare": _prepare}[args.command](args)
     except SpecError as exc:
         print(f"granulab: error: {exc}", file=sys.stderr)
         return 2

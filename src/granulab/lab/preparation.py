@@ -1,0 +1,59 @@
+"""Sample preparation: cloud → internal compaction (→ REFD) → a sample ready for a test.
+
+``prepare(spec)`` follows SPEC section 2 for spheres: a seeded random cloud in the box, six fixed
+frictionless walls at the box, growth to the target stress with the compaction friction (or down
+to a target porosity by REFD), then the particle friction set to the test value.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .. import __version__
+from ..config import PreparationSpec, spec_as_toml_dict
+from ..engine.model import Material, MaterialTable
+from ..engine.simulation import Simulation, critical_time_step
+from ..engine.state import SphereState, WallState
+from .cloud import make_cloud
+from .compaction import compact, compact_to_porosity, minimum_porosity
+
+GRAINS, WALLS = 0, 1  # material indices
+
+
+def initial_simulation(spec: PreparationSpec) -> Simulation:
+    """The cloud of ``spec`` between its six walls, at rest, with the compaction friction."""
+    m, cloud, comp = spec.material, spec.cloud, spec.compaction
+    lo, hi = np.zeros(3), np.array(cloud.box, dtype=np.float64)
+    positions, radii = make_cloud(lo, hi, cloud.r_mean, cloud.r_rel_fuzz, count=cloud.count,
+                                  porosity=cloud.porosity, seed=cloud.seed)
+    materials = MaterialTable([Material(m.young, m.poisson, comp.friction_deg, m.density, "grains"),
+                               Material(m.young, m.poisson, 0.0, 0.0, "walls")])
+    spheres = SphereState.create(positions, radii, materials, material_index=GRAINS)
+    walls = WallState.box(lo, hi, material_index=WALLS)
+    dt = comp.dt_factor * critical_time_step(spheres, materials)
+    return Simulation(spheres, walls, materials, dt=dt, damping=comp.damping)
+
+
+def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = None) -> tuple[Simulation, dict]:
+    """Prepare the sample of ``spec``; returns (simulation, metadata for the sample file)."""
+    comp = spec.compaction
+    options = dict(unbalanced_max=comp.unbalanced_max, max_steps=comp.max_steps, progress=progress)
+    sim = initial_simulation(spec)
+    meta = {}
+    if comp.target_porosity is None:
+        result = compact(sim, comp.stress, **options)
+    else:
+        densest = minimum_porosity(lambda: initial_simulation(spec), comp.stress, material=GRAINS, **options)
+        result = compact_to_porosity(sim, comp.stress, comp.target_porosity, densest, material=GRAINS, **options)
+        meta["minimum_porosity"] = densest
+        meta["refd_friction_deg"] = sim.materials.materials[GRAINS].friction_deg
+    sim.materials.set_friction(GRAINS, spec.material.friction_deg)
+    pairs, wall_contacts = sim.contact_count()
+    meta.update(granulab_version=__version__, spec=spec_as_toml_dict(spec), seed=spec.cloud.seed,
+                spheres=sim.spheres.count, stress=result.mean_stress, porosity=result.porosity,
+                unbalanced_force=result.unbalanced_force, radius_multiplier=result.radius_multiplier,
+                steps=result.steps, seconds=result.seconds, dt=sim.dt,
+                coordination_number=sim.coordination_number(), contacts=pairs + wall_contacts)
+    return sim, meta
