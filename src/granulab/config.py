@@ -64,6 +64,10 @@ class CompactionSpec(_Spec):
     dt_factor: Annotated[float, Field(gt=0, le=1)] = Field(0.5, description="time step / P-wave critical step [-]")
     target_porosity: Optional[Annotated[float, Field(gt=0, lt=1)]] = Field(
         None, description="reach this porosity by lowering the friction (REFD) [-]; none: as compacted")
+    anisotropic_stress: Optional[tuple[Positive, Positive, Positive]] = Field(
+        None, description="after the isotropic compaction, bring x, y, z to these stresses [Pa] with the "
+                          "wall servo; none: stay isotropic")
+    servo_speed: Positive = Field(0.1, description="reference speed v_ref of the wall servo [m/s]")
     max_steps: Annotated[int, Field(ge=1)] = Field(2_000_000, description="give up after this many steps")
 
 

@@ -12,7 +12,8 @@ BAD = [
     ("cloud.count", 0), ("cloud.porosity", 1.5), ("cloud.seed", -3),
     ("compaction.stress", 0.0), ("compaction.friction_deg", 95.0), ("compaction.unbalanced_max", 0.0),
     ("compaction.damping", 1.0), ("compaction.dt_factor", 1.5), ("compaction.target_porosity", 0.0),
-    ("compaction.max_steps", 0), ("compaction.unknown_key", 1),
+    ("compaction.max_steps", 0), ("compaction.unknown_key", 1), ("compaction.anisotropic_stress", [1e5, -1.0, 2e5]),
+    ("compaction.servo_speed", 0.0),
 ]
 
 

@@ -11,6 +11,7 @@ from granulab.engine.state import SphereState, WallState
 from granulab.lab.cloud import make_cloud
 from granulab.errors import SpecError
 from granulab.lab.compaction import box_porosity, compact, compact_to_porosity, minimum_porosity, wall_stresses
+from granulab.lab.servo import servo_to_stresses
 
 LO, HI = np.zeros(3), np.array([0.035, 0.035, 0.07])
 
@@ -90,3 +91,18 @@ def test_refd_refuses_an_unreachable_target(porosity_range):
             compact_to_porosity(build_cloud_sim(), 200e3, target, densest)
         assert info.value.key == "target_porosity"
         assert f"{densest:.4f}" in str(info.value) and f"{loosest:.4f}" in str(info.value)
+
+
+def test_servo_brings_each_axis_to_its_own_stress():
+    sim = build_cloud_sim()
+    compact(sim, 100e3)
+    result = servo_to_stresses(sim, (150e3, 100e3, 200e3), tolerance=0.01)
+    stresses = wall_stresses(sim)
+    target = np.array([150e3, 150e3, 100e3, 100e3, 200e3, 200e3])  # walls x-, x+, y-, y+, z-, z+
+    assert np.all(np.abs(stresses / target - 1) < 0.01)
+    assert result["unbalanced_force"] < 0.03 and np.all(sim.walls.vel == 0.0)
+    assert not sim.updaters  # the servo is removed when done
+    # the walls moved: z, the most loaded axis, shortened relative to the others
+    size = np.array([sim.walls.pos[1] - sim.walls.pos[0], sim.walls.pos[3] - sim.walls.pos[2],
+                     sim.walls.pos[5] - sim.walls.pos[4]])
+    assert size[2] / size[0] < (HI - LO)[2] / (HI - LO)[0] - 0.05

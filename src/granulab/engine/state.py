@@ -153,6 +153,15 @@ class WallState:
         return cls(axis=axis, side=side, pos=pos, vel=np.zeros(6),
                    material=np.full(6, material_index, dtype=np.int64))
 
+    def extent(self) -> np.ndarray:
+        """Distance between the two walls of each axis [m] (NaN for an axis without a pair)."""
+        size = np.full(3, np.nan)
+        for a in range(3):
+            on_axis = np.flatnonzero(self.axis == a)
+            if on_axis.size == 2:
+                size[a] = self.pos[on_axis].max() - self.pos[on_axis].min()
+        return size
+
     def index(self, name: str) -> int:
         """Index of wall 'x-', 'x+', 'y-', 'y+', 'z-' or 'z+'."""
         if len(name) != 2 or name[0] not in AXES or name[1] not in "-+":

@@ -28,10 +28,7 @@ from ..errors import SimulationError, SpecError
 def wall_stresses(sim: Simulation) -> np.ndarray:
     """Normal stress on each wall [Pa], compression positive: |F·n| / (area between the others)."""
     w = sim.walls
-    extent = np.empty(3)
-    for a in range(3):
-        on_axis = np.flatnonzero(w.axis == a)
-        extent[a] = w.pos[on_axis].max() - w.pos[on_axis].min() if on_axis.size == 2 else math.nan
+    extent = w.extent()
     stresses = np.empty(w.count)
     for k in range(w.count):
         a = w.axis[k]
@@ -55,11 +52,7 @@ class CompactionResult:
 
 def box_porosity(sim: Simulation) -> float:
     """1 − Σ 4/3·π·r³ / box volume (overlaps ignored) [-]."""
-    w = sim.walls
-    volume = 1.0
-    for a in range(3):
-        on_axis = np.flatnonzero(w.axis == a)
-        volume *= w.pos[on_axis].max() - w.pos[on_axis].min()
+    volume = float(np.prod(sim.walls.extent()))
     return 1.0 - float(np.sum(4.0 / 3.0 * math.pi * sim.spheres.radius ** 3)) / volume
 
 

@@ -2,7 +2,8 @@
 
 ``prepare(spec)`` follows SPEC section 2 for spheres: a seeded random cloud in the box, six fixed
 frictionless walls at the box, growth to the target stress with the compaction friction (or down
-to a target porosity by REFD), then the particle friction set to the test value.
+to a target porosity by REFD), optionally the wall servo to anisotropic stresses, then the particle
+friction set to the test value.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from ..engine.model import Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import SphereState, WallState
 from .cloud import make_cloud
-from .compaction import compact, compact_to_porosity, minimum_porosity
+from .compaction import box_porosity, compact, compact_to_porosity, minimum_porosity
+from .servo import servo_to_stresses
 
 GRAINS, WALLS = 0, 1  # material indices
 
@@ -49,6 +51,15 @@ def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = Non
         result = compact_to_porosity(sim, comp.stress, comp.target_porosity, densest, material=GRAINS, **options)
         meta["minimum_porosity"] = densest
         meta["refd_friction_deg"] = sim.materials.materials[GRAINS].friction_deg
+    if comp.anisotropic_stress is not None:
+        servo = servo_to_stresses(sim, comp.anisotropic_stress, reference_speed=comp.servo_speed,
+                                  unbalanced_max=comp.unbalanced_max, max_steps=comp.max_steps)
+        meta["wall_stresses"] = servo["wall_stresses"]
+        result.steps += servo["steps"]
+        result.seconds += servo["seconds"]
+        result.mean_stress = float(np.mean(servo["wall_stresses"]))
+        result.unbalanced_force = servo["unbalanced_force"]
+        result.porosity = box_porosity(sim)
     sim.materials.set_friction(GRAINS, spec.material.friction_deg)
     pairs, wall_contacts = sim.contact_count()
     meta.update(granulab_version=__version__, spec=spec_as_toml_dict(spec), seed=spec.cloud.seed,

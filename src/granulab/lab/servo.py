@@ -1,0 +1,78 @@
+"""Wall stress servo (SPEC section 3), as a Simulation updater.
+
+Each controlled wall moves along its axis at
+
+    v = (1 − σ/σ*) · v_control,   v_control,a = L_a / (L_x + L_y + L_z) · 10 · v_ref
+
+towards the sample when its stress σ is below the target σ* and away from it when above (L_a the
+sample's size along the wall's axis, v_ref a reference speed: the platen speed in a compression
+test). The walls' velocities are updated every ``every`` steps; the engine moves them each step.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..engine.simulation import Simulation
+from ..errors import SimulationError, SpecError
+from .compaction import wall_stresses
+
+
+class WallStressServo:
+    """Drive walls to target stresses; add with ``sim.add_updater(servo, every)``.
+
+    targets: {wall index: σ* [Pa]} (compression positive); reference_speed: v_ref [m/s].
+    """
+
+    def __init__(self, targets: dict[int, float], reference_speed: float):
+        for w, s in targets.items():
+            if not (math.isfinite(s) and s > 0):
+                raise SpecError(f"target stress of wall {w}", s, "a stress > 0 Pa")
+        if not (math.isfinite(reference_speed) and reference_speed > 0):
+            raise SpecError("reference_speed", reference_speed, "a speed > 0 m/s")
+        self.targets = dict(targets)
+        self.reference_speed = float(reference_speed)
+
+    def __call__(self, sim: Simulation) -> None:
+        stresses = wall_stresses(sim)
+        size = sim.walls.extent()
+        share = size / np.nansum(size)
+        for w, target in self.targets.items():
+            a = sim.walls.axis[w]
+            v_control = share[a] * 10.0 * self.reference_speed
+            sim.walls.vel[w] = sim.walls.side[w] * (1.0 - stresses[w] / target) * v_control
+
+    def errors(self, sim: Simulation) -> np.ndarray:
+        """Relative stress errors σ/σ* − 1 of the controlled walls."""
+        stresses = wall_stresses(sim)
+        return np.array([stresses[w] / t - 1.0 for w, t in self.targets.items()])
+
+
+def servo_to_stresses(sim: Simulation, stresses, reference_speed: float = 0.1, tolerance: float = 0.01,
+                      unbalanced_max: float = 0.03, every: int = 10, max_steps: int = 2_000_000) -> dict:
+    """Bring each axis of a compacted sample to its own stress (σx, σy, σz) [Pa] with the servo on
+    all six walls, until every wall is within ``tolerance`` and the unbalanced force below
+    ``unbalanced_max``; then the walls stop. Returns steps, wall stresses, unbalanced force, time."""
+    stresses = tuple(float(s) for s in stresses)
+    if len(stresses) != 3:
+        raise SpecError("stresses", stresses, "three stresses (x, y, z) in Pa")
+    targets = {w: stresses[sim.walls.axis[w]] for w in range(sim.walls.count)}
+    servo = WallStressServo(targets, reference_speed)
+    updater = sim.add_updater(servo, every=every, name="wall servo")
+    t0, start = time.perf_counter(), sim.step
+    try:
+        while True:
+            sim.run(100 * every)
+            if np.all(np.abs(servo.errors(sim)) < tolerance) and sim.unbalanced_force() < unbalanced_max:
+                break
+            if sim.step - start >= max_steps:
+                raise SimulationError(f"the wall servo did not reach {stresses} Pa in {max_steps} steps (wall "
+                                      f"stresses {np.round(wall_stresses(sim)).tolist()} Pa)")
+    finally:
+        sim.updaters.remove(updater)
+        sim.walls.vel[:] = 0.0
+    return dict(steps=sim.step - start, wall_stresses=wall_stresses(sim).tolist(),
+                unbalanced_force=sim.unbalanced_force(), seconds=time.perf_counter() - t0)
