@@ -37,6 +37,8 @@ def _parser() -> argparse.ArgumentParser:
                                       "sample file that any later test loads.")
     prep.add_argument("spec", help="TOML spec file with [material], [cloud], [compaction] tables")
     prep.add_argument("-o", "--output", default="sample.h5", help="sample file to write (default sample.h5)")
+    prep.add_argument("--packing-out", default=None, metavar="FILE",
+                      help="also write the spheres as an 'x y z r' packing file (loadable in Yade)")
     prep.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     return parser
 
@@ -73,6 +75,11 @@ def _prepare(args) -> int:
     if tty:
         print(file=sys.stderr)
     save_sample(args.output, sim, meta)
+    if args.packing_out:
+        from .io.samples import export_packing
+
+        export_packing(args.packing_out, sim)
+        print(f"packing written to {args.packing_out}")
     print(f"sample: {meta['spheres']} spheres, stress {meta['stress'] / 1e3:.1f} kPa, porosity {meta['porosity']:.4f}, "
           f"unbalanced force {meta['unbalanced_force']:.3f}, {meta['steps']} steps in {meta['seconds']:.1f} s")
     print(f"written to {args.output}")

@@ -4,8 +4,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from granulab.io.packing import read_packing
 from granulab.io.samples import load_sample
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "prepare_small.toml"
@@ -14,8 +16,10 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "prepare_small.toml
 @pytest.mark.slow
 def test_prepare_writes_a_sample_that_loads(tmp_path):
     out = tmp_path / "small.h5"
+    packing = tmp_path / "small.txt"
     proc = subprocess.run([sys.executable, "-m", "granulab.cli", "prepare", str(EXAMPLE), "-o", str(out),
-                           "--threads", "1"], capture_output=True, text=True, timeout=600)
+                           "--threads", "1", "--packing-out", str(packing)], capture_output=True, text=True,
+                          timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "written to" in proc.stdout and "porosity" in proc.stderr
     sim, meta = load_sample(out)
@@ -25,6 +29,11 @@ def test_prepare_writes_a_sample_that_loads(tmp_path):
     assert 0.35 < meta["porosity"] < 0.5
     # the test friction is set after compaction
     assert sim.materials.materials[0].friction_deg == 30.0
+    # the exported packing has the spheres bit for bit and the walls' box
+    exported = read_packing(packing)
+    assert np.array_equal(exported.positions, sim.spheres.by_id("pos"))
+    assert np.array_equal(exported.radii, sim.spheres.by_id("radius"))
+    assert np.array_equal(exported.hi - exported.lo, sim.walls.extent())
 
 
 def test_prepare_bad_spec_is_one_error_line(tmp_path):

@@ -23,6 +23,7 @@ from ..engine.model import Material, MaterialTable
 from ..engine.simulation import Simulation
 from ..engine.state import SphereState, WallState
 from ..errors import SpecError
+from .packing import write_packing
 
 FORMAT = "granulab-sample"
 FORMAT_VERSION = 1
@@ -60,6 +61,15 @@ def save_sample(path: str | Path, sim: Simulation, meta: dict | None = None) -> 
         g = f.create_group("wall_history")
         for name, arr in zip(("shear", "active", "force"), sim.wall_history):
             g[name] = arr
+
+
+def export_packing(path: str | Path, sim: Simulation) -> None:
+    """Write the spheres of ``sim`` as an "x y z r" packing file with the walls' box (in id order),
+    the format Yade's reference script loads."""
+    w = sim.walls
+    lo = np.array([w.pos[w.index(a + "-")] for a in "xyz"])
+    hi = np.array([w.pos[w.index(a + "+")] for a in "xyz"])
+    write_packing(path, sim.spheres.by_id("pos"), sim.spheres.by_id("radius"), lo, hi)
 
 
 def load_sample(path: str | Path) -> tuple[Simulation, dict]:
