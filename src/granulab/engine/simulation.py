@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import SimulationError, SpecError
-from .kernels.measure import elastic_energy, kinetic_energy, unbalanced_force
+from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
 from .kernels.step import advance
 from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
@@ -208,8 +208,7 @@ class Simulation:
             fn = force[:, w.axis[wi]]
             ft2 = np.sum(force ** 2, axis=1) - fn ** 2
             wall_part += float(np.sum(0.5 * fn ** 2 / kn) + np.sum(np.where(ks > 0, 0.5 * ft2 / np.where(ks > 0, ks, 1), 0)))
-        return float(elastic_energy(p.force, p.overlap, p.normal, p.stiffness, p.active,
-                                    self.wall_contact_force, wall_part))
+        return float(pair_elastic_energy(p.force, p.overlap, p.normal, p.stiffness, p.active)) + wall_part
 
     def contact_count(self) -> tuple[int, int]:
         """(sphere–sphere contacts, sphere–wall contacts) of the last step."""

@@ -51,11 +51,8 @@ def kinetic_energy(vel, angvel, mass, inertia, fixed):
 
 
 @njit(cache=True)
-def elastic_energy(pair_force, pair_overlap, normal, stiffness, active, wall_buffer, wall_overlap_kn):
-    """Energy stored in the contact springs, Σ ½·kn·un² + ½·|Fs|²/ks [J], sphere–sphere pairs.
-
-    Wall contacts are added by the caller from ``wall_overlap_kn`` = ½·kn·un² per wall contact.
-    """
+def pair_elastic_energy(pair_force, pair_overlap, normal, stiffness, active):
+    """Energy stored in the springs of the sphere–sphere contacts, Σ ½·kn·un² + ½·|Fs|²/ks [J]."""
     e = 0.0
     for k in range(active.shape[0]):
         if not active[k]:
@@ -70,4 +67,4 @@ def elastic_energy(pair_force, pair_overlap, normal, stiffness, active, wall_buf
         e += 0.5 * kn * un * un
         if ks > 0.0:
             e += 0.5 * (fx * fx + fy * fy + fz * fz) / ks
-    return e + wall_overlap_kn
+    return e
