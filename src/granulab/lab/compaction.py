@@ -126,7 +126,7 @@ def compact_to_porosity(sim: Simulation, target_stress: float, target_porosity: 
                         f"a porosity this sample can reach at {target_stress:.4g} Pa: between {minimum_porosity:.4f} "
                         f"(zero friction) and {loosest:.4f} (friction "
                         f"{sim.materials.materials[material].friction_deg:g}°)")
-    steps = result.steps
+    steps, seconds = result.steps, result.seconds
     aim = target_porosity + 0.3 * tolerance  # stop just above the target: the steps cannot be undone
     while result.porosity > aim:
         friction = sim.materials.materials[material].friction_deg
@@ -139,7 +139,8 @@ def compact_to_porosity(sim: Simulation, target_stress: float, target_porosity: 
         sim.materials.set_friction(material, new if new > 0.01 else 0.0)
         result = compact(sim, target_stress, **compact_options)
         steps += result.steps
-    result.steps = steps
+        seconds += result.seconds
+    result.steps, result.seconds = steps, seconds
     return result
 
 
