@@ -5,7 +5,6 @@ import pytest
 
 from conftest import lattice_packing, make_sim
 from granulab.engine.model import Material
-from granulab.engine.simulation import critical_time_step
 
 FRICTIONLESS = Material(young=1e8, poisson=0.3, friction_deg=0.0, density=2600.0)
 FRICTIONAL = Material(young=1e8, poisson=0.3, friction_deg=30.0, density=2600.0)

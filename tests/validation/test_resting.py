@@ -1,6 +1,5 @@
 """A sphere resting on the z- wall under gravity with damping settles at Fwall = m·g, un = m·g/kn."""
 
-import math
 
 import numpy as np
 import pytest
