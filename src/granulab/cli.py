@@ -32,7 +32,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true", help="print one JSON line instead of a table")
 
     prep = sub.add_parser("prepare", help="prepare a sample (cloud, internal compaction) and save it",
-                          description="Grow a random cloud of spheres between six walls to the target stress "
+                          description="Grow a random cloud of particles (spheres or clumps) between six walls to the target stress "
                                       "(or down to a target porosity) as the spec file says, and write the "
                                       "sample file that any later test loads.")
     prep.add_argument("spec", help="TOML spec file with [material], [cloud], [compaction] tables")
@@ -63,6 +63,11 @@ def _prepare(args) -> int:
     from .lab.preparation import prepare
 
     spec = load_preparation_spec(args.spec)
+    if args.packing_out and spec.particles.shape != "A":
+        from .errors import SpecError
+
+        raise SpecError("--packing-out", args.packing_out, "particles.shape = 'A': the 'x y z r' format holds "
+                                                            "spheres only, not clumps (the sample file has them)")
     set_threads(args.threads)
     tty = sys.stderr.isatty()
 
@@ -80,7 +85,8 @@ def _prepare(args) -> int:
 
         export_packing(args.packing_out, sim)
         print(f"packing written to {args.packing_out}")
-    print(f"sample: {meta['spheres']} spheres, stress {meta['stress'] / 1e3:.1f} kPa, porosity {meta['porosity']:.4f}, "
+    bodies = f"{meta['bodies']} particles" + (f" ({meta['clumps']} clumps, {meta['spheres']} spheres)" if meta['clumps'] else "")
+    print(f"sample: {bodies}, stress {meta['stress'] / 1e3:.1f} kPa, porosity {meta['porosity']:.4f}, "
           f"unbalanced force {meta['unbalanced_force']:.3f}, {meta['steps']} steps in {meta['seconds']:.1f} s")
     print(f"written to {args.output}")
     return 0

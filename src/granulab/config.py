@@ -3,15 +3,15 @@
 Every bad value is a :class:`~granulab.errors.SpecError` that names the key (dotted path), the
 value and what is allowed. Units are SI: m, kg, s, Pa; angles in degrees.
 
-This module holds the sample-preparation part of a spec (tables ``[material]``, ``[cloud]``,
-``[compaction]``); the test part comes with the compression tests.
+This module holds the sample-preparation part of a spec (tables ``[material]``, ``[particles]``,
+``[cloud]``, ``[compaction]``); the test part comes with the compression tests.
 """
 
 from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Literal, Optional
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -33,6 +33,41 @@ class MaterialSpec(_Spec):
     density: Positive = Field(2800.0, description="particle density [kg/m³]")
     friction_deg: Annotated[float, Field(ge=0, lt=90)] = Field(
         30.0, description="particle friction angle of the tests [degree]")
+
+
+class TemplateSpec(_Spec):
+    """One particle shape of a mix: a reference particle or a list of member spheres."""
+
+    shape: Optional[Literal["A", "B"]] = Field(None, description="a reference particle (or give spheres)")
+    spheres: Optional[list[tuple[float, float, float, float]]] = Field(
+        None, description="members [relative radius, x, y, z] in any unit (or give shape)")
+    b_distance: Annotated[float, Field(ge=0, lt=2)] = Field(
+        1.0, description="particle B: centre distance of its two spheres, in member radii [-]")
+    fraction: Annotated[float, Field(gt=0, le=1)] = Field(1.0, description="share of the bodies [-]")
+
+    @model_validator(mode="after")
+    def _shape_or_spheres(self):
+        if (self.shape is None) == (self.spheres is None):
+            raise ValueError("give exactly one of shape and spheres")
+        return self
+
+
+class ParticlesSpec(_Spec):
+    """Particle shape (SPEC section 2): every cloud sphere becomes a randomly oriented body of
+    this shape with the sphere's volume."""
+
+    shape: Literal["A", "B", "mix"] = Field(
+        "A", description="A: one sphere; B: two-sphere clump; mix: the templates of [[particles.mix]]")
+    b_distance: Annotated[float, Field(ge=0, lt=2)] = Field(
+        1.0, description="particle B: centre distance of its two spheres, in member radii [-] "
+                         "(1: 1.5 diameters long; 0: a sphere)")
+    mix: list[TemplateSpec] = Field(default_factory=list, description="shapes and fractions when shape = 'mix'")
+
+    @model_validator(mode="after")
+    def _mix_given(self):
+        if (self.shape == "mix") != bool(self.mix):
+            raise ValueError("give [[particles.mix]] entries exactly when shape = 'mix'")
+        return self
 
 
 class CloudSpec(_Spec):
@@ -75,6 +110,7 @@ class PreparationSpec(_Spec):
     """A sample preparation: material, cloud, compaction."""
 
     material: MaterialSpec = MaterialSpec()
+    particles: ParticlesSpec = ParticlesSpec()
     cloud: CloudSpec = CloudSpec(count=8300)
     compaction: CompactionSpec = CompactionSpec()
 

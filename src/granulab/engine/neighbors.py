@@ -98,7 +98,7 @@ class NeighborList:
             spheres.permute(order)
             for k, arr in enumerate(wall_history):
                 wall_history[k] = np.take(arr, order, axis=0)
-            row_start, neighbor = build_half_list(spheres.pos, spheres.radius, self.skin, lo, cell, dims, cell_start)
+            row_start, neighbor = build_half_list(spheres.pos, spheres.radius, spheres.clump, self.skin, lo, cell, dims, cell_start)
         else:
             order = np.arange(spheres.count)
             row_start, neighbor = self._build_unordered(spheres, lo, cell, dims)
@@ -143,7 +143,7 @@ class NeighborList:
     def _build_unordered(self, spheres: SphereState, lo, cell, dims):
         """The half list in the current slot order (used when reordering is switched off)."""
         order, cell_start = cell_sort(spheres.pos, lo, cell, dims)
-        rows, nbrs = build_half_list(spheres.pos[order], spheres.radius[order], self.skin, lo, cell, dims, cell_start)
+        rows, nbrs = build_half_list(spheres.pos[order], spheres.radius[order], spheres.clump[order], self.skin, lo, cell, dims, cell_start)
         # map the list of the sorted copy back to original slots, keeping i < j and sorted rows
         first = order[np.repeat(np.arange(order.shape[0]), np.diff(rows))]
         second = order[nbrs]

@@ -19,7 +19,7 @@ from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_for
 from .kernels.step import advance
 from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
-from .state import SphereState, WallState, check_inside_walls, first_non_finite
+from .state import ClumpState, SphereState, WallState, check_inside_walls, first_non_finite
 
 
 def critical_time_step(spheres: SphereState, materials: MaterialTable) -> float:
@@ -41,18 +41,22 @@ class Updater:
 
 
 class Simulation:
-    """A DEM simulation of spheres between planar walls.
+    """A DEM simulation of spheres and rigid clumps of spheres between planar walls.
 
     dt: time step [s] (must not exceed the P-wave critical step); damping: Cundall ratio λ [-] in
-    [0, 1); gravity: acceleration vector [m/s²]; skin: Verlet skin [m] (default 0.1 × mean radius).
+    [0, 1); gravity: acceleration vector [m/s²]; skin: Verlet skin [m] (default 0.1 × mean radius);
+    clumps: the rigid clumps whose members are spheres with ``spheres.clump >= 0`` (none: every
+    sphere is a body of its own).
     """
 
     def __init__(self, spheres: SphereState, walls: WallState, materials: MaterialTable, dt: float,
                  damping: float = 0.0, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
-                 reorder: bool = True):
+                 reorder: bool = True, clumps: ClumpState | None = None):
         self.spheres = spheres
         self.walls = walls
         self.materials = materials
+        self.clumps = clumps if clumps is not None else ClumpState.empty()
+        self._check_clumps()
         for name in ("mass", "inertia", "radius"):
             values = getattr(spheres, name)
             bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
@@ -87,7 +91,7 @@ class Simulation:
         n, w = spheres.count, walls.count
         self.wall_history = [np.zeros((n, w, 3)), np.zeros((n, w), dtype=np.uint8), np.zeros((n, w, 3))]
         self.neighbors = NeighborList(skin, reorder=reorder)
-        self.neighbors.build(spheres, walls, self.wall_history)
+        self.rebuild()
         self.step = 0
         self.time = 0.0
         self.updaters: list[Updater] = []
@@ -114,9 +118,23 @@ class Simulation:
         self.updaters.append(u)
         return u
 
+    def _check_clumps(self) -> None:
+        c, s = self.clumps, self.spheres
+        owner = s.clump[s.clump >= 0]
+        if owner.size and owner.max() >= c.count:
+            raise SpecError("clump index of a sphere", int(owner.max()), f"an index in 0 .. {c.count - 1}")
+        if c.count and np.bincount(owner, minlength=c.count).min() == 0:
+            raise SpecError("clumps", c.count, "clumps that each have at least one member sphere")
+        for name, values in (("clump mass", c.mass), ("clump inertia", c.inertia)):
+            ok = np.isfinite(values) & (values > 0)
+            bad = np.flatnonzero(~(ok if ok.ndim == 1 else ok.all(axis=1)))
+            if bad.size:
+                raise SpecError(f"{name} of clump {bad[0]}", values[bad[0]].tolist(), "finite values > 0")
+
     def rebuild(self) -> None:
         """Rebuild the neighbour lists now (run() does it whenever the skin is used up)."""
         self.neighbors.build(self.spheres, self.walls, self.wall_history)
+        self.clumps.refresh_members(self.spheres)
 
     def scale_radii(self, factor: float) -> None:
         """Grow (factor m > 1) or shrink every sphere about its centre, as internal compaction does:
@@ -132,6 +150,14 @@ class Simulation:
         s.radius *= factor
         s.mass *= factor ** 3
         s.inertia *= factor ** 5
+        c = self.clumps
+        if c.count:
+            s.offset *= factor
+            c.mass *= factor ** 3
+            c.volume *= factor ** 3
+            c.inertia *= factor ** 5
+            c.angmom *= factor ** 5  # ω stays as it was
+            c.place_members(s)
         pairs = self.neighbors.pairs
         pairs.stiffness[pairs.active.astype(bool)] *= factor  # the others are set when they touch
         self.dt_critical = critical_time_step(s, self.materials)
@@ -170,6 +196,7 @@ class Simulation:
         s, w, p, (wshear, wactive, wbuf) = self.spheres, self.walls, self.neighbors.pairs, self.wall_history
         nb = self.neighbors
         m = self.materials
+        c = self.clumps
         return advance(nsteps, self.dt, self.damping, self.gravity,
                        s.pos, s.vel, s.angvel, s.ori, s.radius, 1.0 / s.mass, 1.0 / s.inertia, s.material, s.fixed,
                        s.force, s.torque, nb.pos_at_build, travel_limit_sq,
@@ -179,19 +206,28 @@ class Simulation:
                        p.stiffness, p.force, p.overlap, p.col_force, p.col_torque, p.touching,
                        w.axis, w.side, w.pos, w.vel, w.material, w.force, w.contacts,
                        wshear, wactive, wbuf, nb.wall_start, nb.wall_list, nb.wall_owner,
-                       nb.wall_pos_at_build)
+                       nb.wall_pos_at_build,
+                       s.clump, s.offset, c.member_start, c.members, c.pos, c.vel, c.angvel, c.angmom, c.ori,
+                       1.0 / c.mass, c.inertia, c.fixed, c.force, c.torque)
 
     # --- measures
     def unbalanced_force(self) -> float:
-        """Mean |resultant force| of free spheres / mean |contact force| [-] (SPEC section 1)."""
-        p, s = self.neighbors.pairs, self.spheres
-        return float(unbalanced_force(s.force, s.mass, s.fixed, self.gravity, p.force, p.active,
-                                      self.wall_contact_force, self.wall_active))
+        """Mean |resultant force| of free bodies (spheres and clumps) / mean |contact force| [-]
+        (SPEC section 1)."""
+        p, s, c = self.neighbors.pairs, self.spheres, self.clumps
+        return float(unbalanced_force(s.force, s.mass, s.fixed, s.clump, c.force, c.mass, c.fixed, self.gravity,
+                                      p.force, p.active, self.wall_contact_force, self.wall_active))
 
     def kinetic_energy(self) -> float:
-        """Translational plus rotational kinetic energy of the free spheres [J]."""
-        s = self.spheres
-        return float(kinetic_energy(s.vel, s.angvel, s.mass, s.inertia, s.fixed))
+        """Translational plus rotational kinetic energy of the free bodies [J]
+        (½·m·|v|² + ½·I·|ω|² for a sphere, ½·M·|V|² + ½·L·ω for a clump)."""
+        s, c = self.spheres, self.clumps
+        return float(kinetic_energy(s.vel, s.angvel, s.mass, s.inertia, s.fixed, s.clump,
+                                    c.vel, c.angvel, c.angmom, c.mass, c.fixed))
+
+    def body_count(self) -> int:
+        """Free-standing spheres plus clumps."""
+        return int(np.count_nonzero(self.spheres.clump < 0)) + self.clumps.count
 
     def elastic_energy(self) -> float:
         """Energy stored in the contact springs of the last step, walls included [J]:
@@ -215,13 +251,15 @@ class Simulation:
         return int(np.count_nonzero(self.neighbors.pairs.active)), int(np.count_nonzero(self.wall_active))
 
     def coordination_number(self) -> float:
-        """Mean number of contacts per free sphere, walls included [-]."""
+        """Mean number of contacts per free body (sphere or clump), walls included [-]."""
         pairs, walls = self.contact_count()
-        free = int(np.count_nonzero(~self.spheres.fixed))
+        s, c = self.spheres, self.clumps
+        free = int(np.count_nonzero(~s.fixed & (s.clump < 0))) + int(np.count_nonzero(~c.fixed))
         return (2 * pairs + walls) / free if free else math.nan
 
     def state_nbytes(self) -> int:
         """Bytes held by the engine's arrays (state, pair list, history, buffers)."""
         s = sum(getattr(self.spheres, n).nbytes for n in SphereState.PER_SPHERE)
+        s += sum(getattr(self.clumps, n).nbytes for n in ClumpState.PER_CLUMP)
         return s + self.neighbors.pairs.nbytes() + self.neighbors.pos_at_build.nbytes + \
             sum(a.nbytes for a in self.wall_history)

@@ -51,19 +51,27 @@ class SphereState:
     ids: np.ndarray
     force: np.ndarray = field(default=None)
     torque: np.ndarray = field(default=None)
+    # clump membership: index of the sphere's clump (-1: a free-standing sphere), and its centre
+    # relative to the clump's centre of mass in the clump's principal frame [m]
+    clump: np.ndarray = field(default=None)
+    offset: np.ndarray = field(default=None)
 
     def __post_init__(self):
         if self.force is None:
             self.force = np.zeros_like(self.pos)
         if self.torque is None:
             self.torque = np.zeros_like(self.pos)
+        if self.clump is None:
+            self.clump = np.full(self.pos.shape[0], -1, dtype=np.int64)
+        if self.offset is None:
+            self.offset = np.zeros_like(self.pos)
 
     @property
     def count(self) -> int:
         return self.pos.shape[0]
 
     PER_SPHERE = ("pos", "vel", "angvel", "ori", "radius", "mass", "inertia", "material", "fixed", "ids",
-                  "force", "torque")
+                  "force", "torque", "clump", "offset")
 
     def permute(self, order: np.ndarray) -> None:
         """Reorder every per-sphere array: new slot k holds old slot order[k]."""
@@ -113,6 +121,88 @@ class SphereState:
         return cls(pos=pos, vel=np.zeros((n, 3)), angvel=np.zeros((n, 3)), ori=ori, radius=radius,
                    mass=mass, inertia=inertia, material=mat, fixed=np.zeros(n, dtype=np.bool_),
                    ids=np.arange(n, dtype=np.int64))
+
+
+def rotation_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) in w, x, y, z order."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)], axis=-2)
+
+
+@dataclass
+class ClumpState:
+    """Rigid clumps (C bodies) whose members are spheres of a SphereState.
+
+    pos: centre of mass [m]; vel [m/s]; angvel: angular velocity ω [rad/s] and angmom: angular
+    momentum L = R·diag(I)·Rᵀ·ω [kg·m²/s], both in the global frame; ori: quaternion (w, x, y, z)
+    from the principal frame to the global one; mass [kg]; inertia: principal moments (C, 3)
+    [kg·m²]; volume: of the union of the members [m³]; force, torque: the members' sum of the last
+    step (torque about the centre of mass). Members: sphere slots members[member_start[c] :
+    member_start[c + 1]], in slot order, refreshed whenever the spheres are reordered.
+    """
+
+    pos: np.ndarray
+    vel: np.ndarray
+    angvel: np.ndarray
+    angmom: np.ndarray
+    ori: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+    volume: np.ndarray
+    fixed: np.ndarray
+    force: np.ndarray = field(default=None)
+    torque: np.ndarray = field(default=None)
+    member_start: np.ndarray = field(default=None)
+    members: np.ndarray = field(default=None)
+
+    PER_CLUMP = ("pos", "vel", "angvel", "angmom", "ori", "mass", "inertia", "volume", "fixed", "force", "torque")
+
+    def __post_init__(self):
+        if self.force is None:
+            self.force = np.zeros_like(self.pos)
+        if self.torque is None:
+            self.torque = np.zeros_like(self.pos)
+
+    @property
+    def count(self) -> int:
+        return self.pos.shape[0]
+
+    @classmethod
+    def empty(cls) -> "ClumpState":
+        z3 = np.zeros((0, 3))
+        return cls(pos=z3, vel=z3.copy(), angvel=z3.copy(), angmom=z3.copy(), ori=np.zeros((0, 4)),
+                   mass=np.zeros(0), inertia=z3.copy(), volume=np.zeros(0), fixed=np.zeros(0, dtype=np.bool_),
+                   member_start=np.zeros(1, dtype=np.int64), members=np.zeros(0, dtype=np.int64))
+
+    def refresh_members(self, spheres: "SphereState") -> None:
+        """Rebuild the member CSR from ``spheres.clump`` (after the spheres were reordered)."""
+        slots = np.flatnonzero(spheres.clump >= 0)
+        owner = spheres.clump[slots]
+        order = np.argsort(owner, kind="stable")
+        self.members = slots[order].astype(np.int64)
+        counts = np.bincount(owner, minlength=self.count)
+        self.member_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+    def set_angular_velocity(self, c, omega) -> None:
+        """Set clump c's ω [rad/s] (global frame) and the angular momentum that goes with it."""
+        rot = rotation_matrix(self.ori[c])
+        self.angvel[c] = omega
+        self.angmom[c] = rot @ (self.inertia[c] * (rot.T @ np.asarray(omega, dtype=np.float64)))
+
+    def place_members(self, spheres: "SphereState") -> None:
+        """Put every member at x = X + R·offset with v = V + ω × (x − X) and ω of its clump."""
+        c = spheres.clump
+        on = np.flatnonzero(c >= 0)
+        if on.size == 0:
+            return
+        rot = rotation_matrix(self.ori[c[on]])
+        arm = np.einsum("nij,nj->ni", rot, spheres.offset[on])
+        spheres.pos[on] = self.pos[c[on]] + arm
+        spheres.vel[on] = self.vel[c[on]] + np.cross(self.angvel[c[on]], arm)
+        spheres.angvel[on] = self.angvel[c[on]]
 
 
 @dataclass
@@ -196,5 +286,5 @@ def check_inside_walls(spheres: SphereState, walls: WallState) -> None:
                             f"a centre inside wall {name} at {AXES[walls.axis[w]]} = {walls.pos[w]:g} m")
 
 
-__all__ = ["Material", "MaterialTable", "SphereState", "WallState", "check_inside_walls", "first_non_finite",
+__all__ = ["ClumpState", "Material", "MaterialTable", "SphereState", "rotation_matrix", "WallState", "check_inside_walls", "first_non_finite",
            "sphere_mass_inertia"]

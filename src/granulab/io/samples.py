@@ -1,12 +1,12 @@
 """Sample files (HDF5, via h5py): a prepared sample, saved once and loaded by any later test.
 
-A sample file holds the whole state of a Simulation: spheres (in slot order), walls, materials,
+A sample file holds the whole state of a Simulation: spheres (in slot order), clumps, walls, materials,
 contact history (sphere pairs and walls), time step, damping, gravity, skin, the step counter and
 free-form metadata (reached stress, porosity, seed, the resolved spec, granulab's version...).
 Saving rebuilds the neighbour lists first, so that the stored state is the one a fresh load
 rebuilds: a loaded sample then continues bit for bit as the saved simulation does.
 
-Layout: /spheres/<array>, /walls/<array>, /materials/<field>, /pairs/<array>, /wall_history/<array>,
+Layout: /spheres/<array>, /clumps/<array>, /walls/<array>, /materials/<field>, /pairs/<array>, /wall_history/<array>,
 attributes of / for the scalars and ``meta/<key>`` for the metadata.
 """
 
@@ -21,12 +21,12 @@ import numpy as np
 from .. import __version__
 from ..engine.model import Material, MaterialTable
 from ..engine.simulation import Simulation
-from ..engine.state import SphereState, WallState
+from ..engine.state import ClumpState, SphereState, WallState
 from ..errors import SpecError
 from .packing import write_packing
 
 FORMAT = "granulab-sample"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: clumps
 WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
 
@@ -47,6 +47,9 @@ def save_sample(path: str | Path, sim: Simulation, meta: dict | None = None) -> 
         g = f.create_group("spheres")
         for name in SphereState.PER_SPHERE:
             g[name] = getattr(sim.spheres, name)
+        g = f.create_group("clumps")
+        for name in ClumpState.PER_CLUMP:
+            g[name] = getattr(sim.clumps, name)
         g = f.create_group("walls")
         for name in WALL_FIELDS:
             g[name] = getattr(sim.walls, name)
@@ -65,7 +68,10 @@ def save_sample(path: str | Path, sim: Simulation, meta: dict | None = None) -> 
 
 def export_packing(path: str | Path, sim: Simulation) -> None:
     """Write the spheres of ``sim`` as an "x y z r" packing file with the walls' box (in id order),
-    the format Yade's reference script loads."""
+    the format Yade's reference script loads. Only for samples of spheres: the format has no clumps."""
+    if sim.clumps.count:
+        raise SpecError("packing-out", str(path), f"a sample of spheres only: the 'x y z r' format cannot hold the "
+                                                  f"{sim.clumps.count} clumps of this sample (use the sample file)")
     w = sim.walls
     lo = np.array([w.pos[w.index(a + "-")] for a in "xyz"])
     hi = np.array([w.pos[w.index(a + "+")] for a in "xyz"])
@@ -88,9 +94,11 @@ def load_sample(path: str | Path) -> tuple[Simulation, dict]:
                                    for y, p, fr, d, name in zip(g["young"][()], g["poisson"][()],
                                                                 g["friction_deg"][()], g["density"][()], names)])
         spheres = SphereState(**{name: f["spheres"][name][()] for name in SphereState.PER_SPHERE})
+        clumps = ClumpState(**{name: f["clumps"][name][()] for name in ClumpState.PER_CLUMP}) if "clumps" in f else None
         walls = WallState(**{name: f["walls"][name][()] for name in WALL_FIELDS})
         sim = Simulation(spheres, walls, materials, dt=float(f.attrs["dt"]), damping=float(f.attrs["damping"]),
-                         gravity=f.attrs["gravity"], skin=float(f.attrs["skin"]), reorder=bool(f.attrs["reorder"]))
+                         gravity=f.attrs["gravity"], skin=float(f.attrs["skin"]), reorder=bool(f.attrs["reorder"]),
+                         clumps=clumps)
         pairs = sim.neighbors.pairs
         saved = f["pairs"]
         if not (np.array_equal(saved["row_start"][()], pairs.row_start)

@@ -21,6 +21,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..engine.bodies import solid_volume
 from ..engine.simulation import Simulation
 from ..errors import SimulationError, SpecError
 
@@ -40,7 +41,7 @@ def wall_stresses(sim: Simulation) -> np.ndarray:
 @dataclass
 class CompactionResult:
     """Where the compaction ended: steps, mean wall stress [Pa], unbalanced force [-], porosity
-    of the box [-] (overlaps ignored), the total radius multiplier and the wall-clock time [s]."""
+    of the box [-] (overlaps between particles ignored), the total radius multiplier and the wall-clock time [s]."""
 
     steps: int
     mean_stress: float
@@ -51,9 +52,10 @@ class CompactionResult:
 
 
 def box_porosity(sim: Simulation) -> float:
-    """1 − Σ 4/3·π·r³ / box volume (overlaps ignored) [-]."""
+    """1 − (particle volume) / box volume [-]: free-standing spheres 4/3·π·r³ and clumps with
+    their members' overlaps counted once; overlaps between particles are ignored."""
     volume = float(np.prod(sim.walls.extent()))
-    return 1.0 - float(np.sum(4.0 / 3.0 * math.pi * sim.spheres.radius ** 3)) / volume
+    return 1.0 - solid_volume(sim.spheres, sim.clumps) / volume
 
 
 def compact(sim: Simulation, target_stress: float, unbalanced_max: float = 0.03, tolerance: float = 0.01,

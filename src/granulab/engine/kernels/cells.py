@@ -82,8 +82,9 @@ def _cell_coordinate(x, lo, cell_size, dim):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base, room):
+def _scan_cells(i, pos, radius, clump, skin, lo, cell_size, dims, cell_start, out, base, room):
     """Count the candidates j > i of sphere i and write the first ``room`` of them from out[base].
+    Members of one clump (clump[i] == clump[j] >= 0) are never candidates.
 
     out[base + room] is a slack slot that takes the writes past ``room``: the loop stores every
     visited j and advances only on a hit, without a branch. The spheres are in cell order and
@@ -93,6 +94,7 @@ def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base
     cy = _cell_coordinate(pos[i, 1], lo[1], cell_size, dims[1])
     cz = _cell_coordinate(pos[i, 2], lo[2], cell_size, dims[2])
     xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i] + skin
+    ci = clump[i]
     found = 0
     for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
         for oy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
@@ -106,12 +108,12 @@ def _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, out, base
                 dz = pos[j, 2] - zi
                 cut = ri + radius[j]
                 out[base + min(found, room)] = j
-                found += 1 if dx * dx + dy * dy + dz * dz < cut * cut else 0
+                found += 1 if dx * dx + dy * dy + dz * dz < cut * cut and (ci < 0 or clump[j] != ci) else 0
     return found
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
+def build_half_list(pos, radius, clump, skin, lo, cell_size, dims, cell_start):
     """CSR half list of a cell-ordered packing: (row_start, neighbor), neighbours sorted per row.
 
     One scan per sphere into rows of a fixed capacity, then a compaction; a row that overflows
@@ -123,7 +125,7 @@ def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
     scratch = np.empty(n * stride, dtype=np.uint32)
     counts = np.zeros(n + 1, dtype=np.int64)
     for i in prange(n):
-        counts[i + 1] = _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, scratch, i * stride,
+        counts[i + 1] = _scan_cells(i, pos, radius, clump, skin, lo, cell_size, dims, cell_start, scratch, i * stride,
                                     capacity)
     for i in range(n):
         counts[i + 1] += counts[i]
@@ -136,7 +138,7 @@ def build_half_list(pos, radius, skin, lo, cell_size, dims, cell_start):
                 neighbor[first + c] = scratch[i * stride + c]
         else:
             row = np.empty(count + 1, dtype=np.uint32)
-            _scan_cells(i, pos, radius, skin, lo, cell_size, dims, cell_start, row, 0, count)
+            _scan_cells(i, pos, radius, clump, skin, lo, cell_size, dims, cell_start, row, 0, count)
             neighbor[first:first + count] = row[:count]
     return counts, neighbor
 

@@ -6,15 +6,25 @@ from numba import njit
 
 
 @njit(cache=True)
-def unbalanced_force(force, mass, fixed, gravity, pair_force, active, wall_buffer, wall_active):
-    """Mean over free spheres of |F + m·g| divided by the mean over contacts of |contact force| [-].
+def unbalanced_force(force, mass, fixed, clump, cforce, cmass, cfixed, gravity, pair_force, active,
+                     wall_buffer, wall_active):
+    """Mean over free bodies of |F + m·g| divided by the mean over contacts of |contact force| [-].
 
-    Returns NaN when there is no free sphere or no contact.
+    Bodies are the free-standing spheres (clump < 0) and the clumps (force summed over members).
+    Returns NaN when there is no free body or no contact.
     """
     body_sum = 0.0
     bodies = 0
+    for c in range(cforce.shape[0]):
+        if cfixed[c]:
+            continue
+        fx = cforce[c, 0] + cmass[c] * gravity[0]
+        fy = cforce[c, 1] + cmass[c] * gravity[1]
+        fz = cforce[c, 2] + cmass[c] * gravity[2]
+        body_sum += math.sqrt(fx * fx + fy * fy + fz * fz)
+        bodies += 1
     for i in range(force.shape[0]):
-        if fixed[i]:
+        if fixed[i] or clump[i] >= 0:
             continue
         fx = force[i, 0] + mass[i] * gravity[0]
         fy = force[i, 1] + mass[i] * gravity[1]
@@ -38,11 +48,18 @@ def unbalanced_force(force, mass, fixed, gravity, pair_force, active, wall_buffe
 
 
 @njit(cache=True)
-def kinetic_energy(vel, angvel, mass, inertia, fixed):
-    """Σ ½·m·|v|² + ½·I·|ω|² over free spheres [J] (velocities at the last half step)."""
+def kinetic_energy(vel, angvel, mass, inertia, fixed, clump, cvel, cangvel, cangmom, cmass, cfixed):
+    """Σ ½·m·|v|² + ½·I·|ω|² over free-standing spheres plus Σ ½·M·|V|² + ½·L·ω over free
+    clumps [J] (velocities at the last half step)."""
     e = 0.0
+    for c in range(cvel.shape[0]):
+        if cfixed[c]:
+            continue
+        v2 = cvel[c, 0] ** 2 + cvel[c, 1] ** 2 + cvel[c, 2] ** 2
+        lw = cangmom[c, 0] * cangvel[c, 0] + cangmom[c, 1] * cangvel[c, 1] + cangmom[c, 2] * cangvel[c, 2]
+        e += 0.5 * cmass[c] * v2 + 0.5 * lw
     for i in range(vel.shape[0]):
-        if fixed[i]:
+        if fixed[i] or clump[i] >= 0:
             continue
         v2 = vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2
         w2 = angvel[i, 0] ** 2 + angvel[i, 1] ** 2 + angvel[i, 2] ** 2

@@ -12,7 +12,7 @@ from numba import njit, prange
 
 from . import FASTMATH
 from .contacts import CHUNK, sphere_pair_forces, wall_contact
-from .integrate import leapfrog_sphere
+from .integrate import leapfrog_clump, leapfrog_sphere
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
@@ -23,8 +23,13 @@ def advance(nsteps, dt, damping, gravity,
             row_start, neighbor, pair_first, col_start, col_slot, col_owner, shear, normal, active, stiffness,
             pair_force, pair_overlap, col_force, col_torque, touching,
             wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_force, wall_contacts,
-            wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build):
+            wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build,
+            clump, offset, member_start, members, cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed,
+            cforce, ctorque):
     """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
+
+    Spheres with clump[i] >= 0 are clump members: they are not integrated themselves; their clump
+    sums their forces, moves and puts them in place (integrate.leapfrog_clump).
 
     Sphere i is checked only against its candidate walls wall_list[wall_start[i]:wall_start[i+1]]
     (those within a skin at the last build). A sphere or a wall farther than sqrt(travel_limit_sq)
@@ -64,14 +69,20 @@ def advance(nsteps, dt, damping, gravity,
                 wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
             far = 0
             for i in range(a, b):
+                if clump[i] >= 0:
+                    continue
                 leapfrog_sphere(i, dt, damping, gx, gy, gz, force[i, 0], force[i, 1], force[i, 2],
                                 torque[i, 0], torque[i, 1], torque[i, 2],
                                 pos, vel, angvel, ori, inv_mass, inv_inertia, fixed)
-                ex = pos[i, 0] - pos_at_build[i, 0]
-                ey = pos[i, 1] - pos_at_build[i, 1]
-                ez = pos[i, 2] - pos_at_build[i, 2]
-                if not ex * ex + ey * ey + ez * ez <= travel_limit_sq:  # also true for NaN: the rebuild reports it
-                    far += 1
+                far += _is_far(i, pos, pos_at_build, travel_limit_sq)
+            moved_far += far
+        for c in prange(cpos.shape[0]):
+            leapfrog_clump(c, dt, damping, gx, gy, gz, member_start, members,
+                           cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed, cforce, ctorque,
+                           pos, vel, angvel, force, torque, offset)
+            far = 0
+            for k in range(member_start[c], member_start[c + 1]):
+                far += _is_far(members[k], pos, pos_at_build, travel_limit_sq)
             moved_far += far
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
@@ -81,6 +92,15 @@ def advance(nsteps, dt, damping, gravity,
         if moved_far > 0:
             return step + 1, True
     return nsteps, False
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _is_far(i, pos, pos_at_build, travel_limit_sq):
+    """1 if sphere i is farther than the travel limit from its place at the last build (or NaN)."""
+    ex = pos[i, 0] - pos_at_build[i, 0]
+    ey = pos[i, 1] - pos_at_build[i, 1]
+    ez = pos[i, 2] - pos_at_build[i, 2]
+    return 0 if ex * ex + ey * ey + ez * ez <= travel_limit_sq else 1  # NaN is far: the rebuild reports it
 
 
 @njit(cache=True)
