@@ -10,3 +10,20 @@ except PackageNotFoundError:  # running from a source tree that was not installe
 from .errors import GranulabError, SimulationError, SpecError  # noqa: E402
 
 __all__ = ["__version__", "GranulabError", "SimulationError", "SpecError"]
+
+
+def run(spec, folder=None, progress=None):
+    """Run a compression test from a spec (path, dict or RunSpec); see :func:`granulab.api.run`."""
+    from .api import run as _run
+
+    return _run(spec, folder=folder, progress=progress)
+
+
+def report(folder):
+    """Re-make summary and plots of a results folder; see :func:`granulab.api.report`."""
+    from .api import report as _report
+
+    return _report(folder)
+
+
+__all__ += ["run", "report"]

@@ -1,4 +1,4 @@
-"""Command line: ``granulab bench``, ``granulab prepare`` (more arrive with the laboratory layers).
+"""Command line: ``granulab run``, ``granulab report``, ``granulab prepare``, ``granulab bench``.
 
 Thin by design: parse, call the library, print. A SpecError becomes one readable line and exit
 code 2; a SimulationError exit code 3.
@@ -40,7 +40,57 @@ def _parser() -> argparse.ArgumentParser:
     prep.add_argument("--packing-out", default=None, metavar="FILE",
                       help="also write the spheres as an 'x y z r' packing file (loadable in Yade)")
     prep.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
+
+    run = sub.add_parser("run", help="run a compression test and write its results folder",
+                         description="Prepare or load the sample, run the triaxial / plane-strain / true "
+                                     "triaxial test of the spec file, and write the results folder (resolved "
+                                     "spec, history.csv, results.h5, summary.json, plots/). Without a spec "
+                                     "file: the built-in demo (a small triaxial test, under a minute).")
+    run.add_argument("spec", nargs="?", default=None, help="TOML run spec ([sample], [test], [record], [output])")
+    run.add_argument("-o", "--output", default=None, help="results folder (default: the spec's output.folder)")
+    run.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    rep = sub.add_parser("report", help="re-make the summary and plots of a results folder",
+                         description="Recompute summary.json and plots/*.png from a results folder's history.")
+    rep.add_argument("folder", help="results folder written by granulab run")
     return parser
+
+
+def _print_summary(res) -> None:
+    s = res.summary
+
+    def fmt(key, unit="", scale=1.0, digits=1):
+        v = s.get(key)
+        return "n/a" if v is None or v != v else f"{v * scale:.{digits}f}{unit}"
+
+    print(f"peak friction angle {fmt('peak_friction_deg', '°')} at ε1 = {fmt('peak_strain', ' %', 100, 2)}, "
+          f"E = {fmt('e_modulus', ' MPa', 1e-6)}, dilatancy angle {fmt('dilatancy_deg', '°')}")
+    print(f"shear-band angles: Mohr–Coulomb {fmt('mohr_coulomb', '°')}, Roscoe {fmt('roscoe', '°')}, "
+          f"Arthur {fmt('arthur', '°')}")
+    print(f"{s.get('steps')} steps in {fmt('seconds', ' s')} ({fmt('steps_per_s', ' steps/s', 1, 0)}); "
+          f"results in {res.folder}/")
+
+
+def _run(args) -> int:
+    from . import api
+    from .bench import set_threads
+
+    set_threads(args.threads)
+    spec = api.demo_spec() if args.spec is None else args.spec
+    if args.spec is None:
+        print("granulab demo: a dense sample of 3,000 spheres, then a triaxial test at 200 kPa to 10 % axial strain")
+    res = api.run(spec, folder=args.output, progress=False if args.no_progress else None)
+    _print_summary(res)
+    return 0
+
+
+def _report(args) -> int:
+    from . import api
+
+    res = api.report(args.folder)
+    _print_summary(res)
+    return 0
 
 
 def _bench(args) -> int:
@@ -99,13 +149,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return {"bench": _bench, "prepare": _prepare}[args.command](args)
+        return {"bench": _bench, "prepare": _prepare, "run": _run, "report": _report}[args.command](args)
     except SpecError as exc:
         print(f"granulab: error: {exc}", file=sys.stderr)
         return 2
     except SimulationError as exc:
         print(f"granulab: simulation stopped: {exc}", file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        print("granulab: interrupted; what was recorded so far is in the results folder", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -3,15 +3,16 @@
 Every bad value is a :class:`~granulab.errors.SpecError` that names the key (dotted path), the
 value and what is allowed. Units are SI: m, kg, s, Pa; angles in degrees.
 
-This module holds the sample-preparation part of a spec (tables ``[material]``, ``[particles]``,
-``[cloud]``, ``[compaction]``); the test part comes with the compression tests.
+A preparation spec has the tables ``[material]``, ``[particles]``, ``[cloud]``, ``[compaction]``.
+A test spec has ``[sample]`` (a sample file, or a preparation run first), ``[test]``,
+``[record]`` and ``[output]``.
 """
 
 from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -141,3 +142,122 @@ def load_preparation_spec(path: str | Path) -> PreparationSpec:
 def spec_as_toml_dict(spec: _Spec) -> dict:
     """The resolved spec (defaults filled in) as plain data, without unset optional keys."""
     return spec.model_dump(exclude_none=True)
+
+
+class SampleSpec(_Spec):
+    """Where the sample comes from: a sample file, a preparation that is run first, or an
+    "x y z r" packing file (e.g. from Yade) of spheres between the walls of its "# box" line."""
+
+    file: Optional[str] = Field(None, description="sample file written by `granulab prepare` (relative to the spec file)")
+    prepare: Optional[PreparationSpec] = Field(None, description="prepare this sample first (tables of a preparation spec)")
+    packing: Optional[str] = Field(None, description="'x y z r' packing file with a '# box' line (relative to the spec file)")
+    material: MaterialSpec = Field(MaterialSpec(), description="the particles' material for a packing file")
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if sum(x is not None for x in (self.file, self.prepare, self.packing)) != 1:
+            raise ValueError("give exactly one of sample.file, sample.packing and [sample.prepare]")
+        return self
+
+
+Angle = Annotated[float, Field(ge=0, lt=90, allow_inf_nan=False)]
+
+
+class TestSpec(_Spec):
+    """The compression test (SPEC section 3). Compression is positive; z is the loading axis."""
+
+    type: Literal["triaxial", "plane_strain", "true_triaxial"] = Field(
+        "triaxial", description="triaxial: σx = σy = confining; plane_strain: y walls fixed (ε2 = 0); "
+                                "true_triaxial: σx, σy set apart")
+    confining_stress: Positive = Field(200e3, description="σ3 on the servo-controlled lateral walls [Pa]")
+    stress_y: Optional[Positive] = Field(None, description="true triaxial: σ2 on the y walls [Pa] (x walls get the confining stress)")
+    strain_rate: Positive = Field(0.5, description="axial strain rate of the platens [1/s] (of the initial height)")
+    loading: Literal["both", "top"] = Field("both", description="both platens move at half the speed, or only the top one")
+    platen_friction: Union[Literal["rough", "frictionless"], Angle] = Field(
+        "frictionless", description="rough (= particle friction), frictionless, or an angle [degree]")
+    particle_friction_deg: Optional[Angle] = Field(None, description="particle friction of the test [degree] (default: the sample's)")
+    damping: Annotated[float, Field(ge=0, lt=1)] = Field(0.03, description="Cundall damping ratio [-]")
+    dt_factor: Annotated[float, Field(gt=0, le=1)] = Field(0.5, description="time step / P-wave critical step [-]")
+    density_scaling: Positive = Field(1.0, description="density multiplier (raises the time step; reported) [-]")
+    servo: Literal["stiffness", "spec"] = Field(
+        "stiffness", description="lateral wall control: a stiffness-based PI servo (holds σ3 within 0.5 %), or the "
+                                 "SPEC law v = (1 − σ/σ*)·v_control (its error grows with the needed wall speed)")
+    servo_gain: Positive = Field(10.0, description="SPEC law: v_control = share × gain × platen speed [-]")
+    max_axial_strain: Annotated[float, Field(gt=0, lt=0.9)] = Field(0.10, description="stop at this axial strain [-]")
+    stop_peak_drop: Optional[Annotated[float, Field(gt=0, lt=1)]] = Field(
+        None, description="also stop when q has fallen this fraction below its peak [-]")
+    max_seconds: Optional[Positive] = Field(None, description="also stop after this wall-clock time [s]")
+
+    @model_validator(mode="after")
+    def _stresses(self):
+        if (self.type == "true_triaxial") != (self.stress_y is not None):
+            raise ValueError("give test.stress_y exactly for type = 'true_triaxial'")
+        return self
+
+
+class RecordSpec(_Spec):
+    """When the history is recorded (a row at either trigger)."""
+
+    every_steps: Annotated[int, Field(ge=1)] = Field(1000, description="a row every this many steps")
+    every_strain: Annotated[float, Field(gt=0, lt=0.5)] = Field(0.0025, description="and at every this much axial strain [-]")
+
+
+class OutputSpec(_Spec):
+    """Where the results go."""
+
+    folder: str = Field("results", description="results folder (relative to the current directory)")
+    plots: bool = Field(True, description="write the PNG plots")
+    progress: bool = Field(True, description="show a progress bar on the terminal")
+
+
+class RunSpec(_Spec):
+    """A whole run: sample, test, recording, output."""
+
+    sample: SampleSpec
+    test: TestSpec = TestSpec()
+    record: RecordSpec = RecordSpec()
+    output: OutputSpec = OutputSpec()
+
+
+def _validate(model, data: dict, where: str | None):
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = [str(p) for p in err["loc"]]
+        msg = err["msg"].replace("Value error, ", "")
+        # a Union field reports the member it tried: keep the field's own key and say all it takes
+        if loc and loc[-1] in ("literal['rough','frictionless']", "float"):
+            loc.pop()
+        if loc[-2:] == ["test", "platen_friction"]:
+            msg = "'rough' (the particle friction), 'frictionless', or an angle in [0, 90) degrees"
+        raise SpecError(".".join(loc) or "spec", err.get("input"), msg, where) from None
+
+
+def run_spec(data: dict, where: str | None = None) -> RunSpec:
+    """Validate a run spec dict; a bad value is a SpecError naming its key."""
+    return _validate(RunSpec, data, where)
+
+
+def load_toml(path: str | Path) -> dict:
+    """Parse a TOML file; an unreadable or invalid file is a SpecError."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise SpecError("spec", str(path), f"a readable TOML file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError("spec", str(path), f"valid TOML ({exc})") from None
+
+
+def load_run_spec(path: str | Path) -> RunSpec:
+    """Read and validate a run spec file; a relative sample file is taken relative to it."""
+    path = Path(path)
+    data = load_toml(path)
+    spec = run_spec(data, where=str(path))
+    for key in ("file", "packing"):
+        value = getattr(spec.sample, key)
+        if value is not None and not Path(value).is_absolute():
+            sample = spec.sample.model_copy(update={key: str(path.parent / value)})
+            spec = spec.model_copy(update={"sample": sample})
+    return spec

@@ -113,3 +113,20 @@ def load_sample(path: str | Path) -> tuple[Simulation, dict]:
         sim.time = float(f.attrs["time"])
         meta = json.loads(f.attrs["meta"])
     return sim, meta
+
+
+def sample_from_packing(path: str | Path, material, dt_factor: float = 0.5) -> tuple[Simulation, dict]:
+    """A Simulation of the spheres of an "x y z r" packing file between the six walls of its box,
+    at rest and without contact history (as Yade loads one); ``material`` is a MaterialSpec.
+    Material 0 is the particles', material 1 the walls' (frictionless, massless)."""
+    from ..engine.simulation import critical_time_step
+    from .packing import read_packing
+
+    packing = read_packing(path)
+    materials = MaterialTable([Material(material.young, material.poisson, material.friction_deg, material.density, "grains"),
+                               Material(material.young, material.poisson, 0.0, 0.0, "walls")])
+    spheres = SphereState.create(packing.positions, packing.radii, materials, material_index=0)
+    walls = WallState.box(packing.lo, packing.hi, material_index=1)
+    dt = dt_factor * critical_time_step(spheres, materials)
+    sim = Simulation(spheres, walls, materials, dt=dt)
+    return sim, dict(source=str(path), spheres=spheres.count, bodies=spheres.count)

@@ -24,10 +24,11 @@ from .compaction import wall_stresses
 class WallStressServo:
     """Drive walls to target stresses; add with ``sim.add_updater(servo, every)``.
 
-    targets: {wall index: σ* [Pa]} (compression positive); reference_speed: v_ref [m/s].
+    targets: {wall index: σ* [Pa]} (compression positive); reference_speed: v_ref [m/s]; gain: the
+    factor 10 of the SPEC law.
     """
 
-    def __init__(self, targets: dict[int, float], reference_speed: float):
+    def __init__(self, targets: dict[int, float], reference_speed: float, gain: float = 10.0):
         for w, s in targets.items():
             if not (math.isfinite(s) and s > 0):
                 raise SpecError(f"target stress of wall {w}", s, "a stress > 0 Pa")
@@ -35,6 +36,7 @@ class WallStressServo:
             raise SpecError("reference_speed", reference_speed, "a speed > 0 m/s")
         self.targets = dict(targets)
         self.reference_speed = float(reference_speed)
+        self.gain = float(gain)
 
     def __call__(self, sim: Simulation) -> None:
         stresses = wall_stresses(sim)
@@ -42,13 +44,61 @@ class WallStressServo:
         share = size / np.nansum(size)
         for w, target in self.targets.items():
             a = sim.walls.axis[w]
-            v_control = share[a] * 10.0 * self.reference_speed
+            v_control = share[a] * self.gain * self.reference_speed
             sim.walls.vel[w] = sim.walls.side[w] * (1.0 - stresses[w] / target) * v_control
 
     def errors(self, sim: Simulation) -> np.ndarray:
         """Relative stress errors σ/σ* − 1 of the controlled walls."""
         stresses = wall_stresses(sim)
         return np.array([stresses[w] / t - 1.0 for w, t in self.targets.items()])
+
+
+class StiffnessServo:
+    """A stiffness-based PI wall servo (after Yade's TriaxialStressController, which also sizes the
+    wall's move by its contact stiffness). Each update, for each controlled wall,
+
+        gap = (F − σ*·A) / K,   K = Σ kn of the wall's contacts   [m, > 0: the wall must back off]
+        v_I ← v_I + k_i · gap / T,   v = v_I + k_p · gap / T       (T = time since the last update)
+
+    (the speed away from the sample, capped at ``max_speed_factor`` × the reference speed). The
+    proportional part closes a fraction k_p of the force error per update; the integral part
+    learns the speed a steadily dilating or contracting sample needs, so the stress error does
+    not grow with the strain rate as it does with the SPEC law (whose error is the needed speed
+    over v_control). A wall without contacts moves by the SPEC law.
+    """
+
+    def __init__(self, targets: dict[int, float], reference_speed: float, kp: float = 0.3, ki: float = 0.05,
+                 max_speed_factor: float = 10.0):
+        self.spec_law = WallStressServo(targets, reference_speed)
+        self.targets = self.spec_law.targets
+        self.kp, self.ki = float(kp), float(ki)
+        self.max_speed = float(max_speed_factor * reference_speed)
+        self.integral = {w: 0.0 for w in self.targets}
+        self.last_time = None
+
+    def __call__(self, sim: Simulation) -> None:
+        from ..engine.model import pair_stiffness
+
+        period = sim.dt if self.last_time is None else max(sim.time - self.last_time, sim.dt)
+        self.last_time = sim.time
+        self.spec_law(sim)  # the speeds of walls without contacts
+        stresses = wall_stresses(sim)
+        size = sim.walls.extent()
+        m, s = sim.materials, sim.spheres
+        for w, target in self.targets.items():
+            on = sim.wall_active[:, w].astype(bool)
+            if not on.any():
+                self.integral[w] = 0.0
+                continue
+            a = sim.walls.axis[w]
+            area = np.prod([size[b] for b in range(3) if b != a])
+            mw = sim.walls.material[w]
+            kn, _ = pair_stiffness(m.young[mw], s.radius[on], m.poisson[mw], m.young[s.material[on]], s.radius[on],
+                                   m.poisson[s.material[on]])
+            gap = (stresses[w] - target) * area / float(np.sum(kn))
+            self.integral[w] = float(np.clip(self.integral[w] + self.ki * gap / period, -self.max_speed, self.max_speed))
+            speed = float(np.clip(self.integral[w] + self.kp * gap / period, -self.max_speed, self.max_speed))
+            sim.walls.vel[w] = -sim.walls.side[w] * speed
 
 
 def servo_to_stresses(sim: Simulation, stresses, reference_speed: float = 0.1, tolerance: float = 0.01,

@@ -1,0 +1,1 @@
+"""Analysis of recorded data: pure functions, no engine state."""

@@ -1,0 +1,220 @@
+"""Compression tests with rigid walls (SPEC section 3): triaxial, plane strain, true triaxial.
+
+The sample's z walls are the platens. They move at the constant speed v = ε̇·h0 (ε̇ the axial
+strain rate of the initial height h0): each at v/2 towards the other ("both", the default) or the
+top one at v ("top"). The lateral walls are frictionless and servo-controlled to their stress
+(triaxial: x and y at σ3; plane strain: x at σ3, y fixed so that ε2 = 0; true triaxial: x at σ3,
+y at σ2). The platens' friction is the particle friction ("rough"), zero ("frictionless") or an
+angle. The test stops at the axial strain limit, a drop of q below its peak, or a wall-clock limit.
+
+Each history row is measured from the walls (compression positive, engineering strains):
+
+    ε1 = (h0 − h)/h0,  εx = (w0 − w)/w0,  εy = (d0 − d)/d0,  εv = 1 − V/V0
+    σ on a wall = |F·n| / (current area between the other walls);  σ1 = (σtop + σbottom)/2
+    q = σ1 − σ3,  p = (σ1 + σx + σy)/3,  sin φmob = (σ1 − σ3)/(σ1 + σ3)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..config import TestSpec
+from ..engine.model import Material, MaterialTable
+from ..engine.simulation import Simulation, critical_time_step
+from ..errors import SimulationError, SpecError
+from .compaction import box_porosity, wall_stresses
+from .servo import StiffnessServo, WallStressServo
+
+GRAINS = 0
+SERVO_EVERY = 10  # steps between two updates of the lateral walls' speeds
+
+HISTORY_COLUMNS = (
+    ("step", "-", "time step counter since the start of the test"),
+    ("time", "s", "time since the start of the test"),
+    ("axial_strain", "-", "ε1 = (h0 − h)/h0"),
+    ("strain_x", "-", "εx = (w0 − w)/w0"),
+    ("strain_y", "-", "εy = (d0 − d)/d0"),
+    ("volumetric_strain", "-", "εv = 1 − V/V0 (compression positive)"),
+    ("stress_top", "Pa", "stress on the top platen (z+)"),
+    ("stress_bottom", "Pa", "stress on the bottom platen (z−)"),
+    ("stress_axial", "Pa", "σ1 = mean of top and bottom"),
+    ("platen_difference", "Pa", "σtop − σbottom"),
+    ("stress_x", "Pa", "mean stress on the x walls"),
+    ("stress_y", "Pa", "mean stress on the y walls"),
+    ("sigma3", "Pa", "minor principal stress: the x walls' (mean lateral stress in a triaxial test)"),
+    ("q", "Pa", "deviatoric stress σ1 − σ3"),
+    ("p", "Pa", "mean stress (σ1 + σx + σy)/3"),
+    ("friction_mobilized", "degree", "asin((σ1 − σ3)/(σ1 + σ3))"),
+    ("porosity", "-", "1 − particle volume / box volume"),
+    ("void_ratio", "-", "porosity / (1 − porosity)"),
+    ("coordination", "-", "contacts per particle, walls included"),
+    ("unbalanced_force", "-", "mean |resultant| / mean |contact force|"),
+    ("kinetic_energy", "J", "translational + rotational"),
+)
+
+
+@dataclass
+class CompressionTest:
+    """A test set up on a Simulation: its walls, reference sizes, platen speed and servo."""
+
+    sim: Simulation
+    spec: TestSpec
+    size0: np.ndarray          # (w0, d0, h0) [m]
+    platen_speed: float        # v = ε̇·h0 [m/s]
+    servo: object
+    step0: int
+    time0: float
+    history: dict = field(default_factory=lambda: {name: [] for name, _, _ in HISTORY_COLUMNS})
+
+    @property
+    def walls(self):
+        return self.sim.walls
+
+    def axial_strain(self) -> float:
+        h = self.walls.extent()[2]
+        return (self.size0[2] - h) / self.size0[2]
+
+    def measure(self) -> dict:
+        """One history row (see the module doc)."""
+        sim, w = self.sim, self.walls
+        size = w.extent()
+        s = wall_stresses(sim)
+        idx = {name: w.index(name) for name in ("x-", "x+", "y-", "y+", "z-", "z+")}
+        top, bottom = s[idx["z+"]], s[idx["z-"]]
+        sx = 0.5 * (s[idx["x-"]] + s[idx["x+"]])
+        sy = 0.5 * (s[idx["y-"]] + s[idx["y+"]])
+        s1 = 0.5 * (top + bottom)
+        s3 = 0.5 * (sx + sy) if self.spec.type == "triaxial" else sx
+        strains = (self.size0 - size) / self.size0
+        porosity = box_porosity(sim)
+        ratio = (s1 - s3) / (s1 + s3) if s1 + s3 > 0 else math.nan
+        return dict(step=sim.step - self.step0, time=sim.time - self.time0, axial_strain=strains[2],
+                    strain_x=strains[0], strain_y=strains[1],
+                    volumetric_strain=1.0 - float(np.prod(size)) / float(np.prod(self.size0)),
+                    stress_top=top, stress_bottom=bottom, stress_axial=s1, platen_difference=top - bottom,
+                    stress_x=sx, stress_y=sy, sigma3=s3, q=s1 - s3, p=(s1 + sx + sy) / 3,
+                    friction_mobilized=math.degrees(math.asin(max(-1.0, min(1.0, ratio)))) if math.isfinite(ratio) else math.nan,
+                    porosity=porosity, void_ratio=porosity / (1 - porosity), coordination=sim.coordination_number(),
+                    unbalanced_force=sim.unbalanced_force(), kinetic_energy=sim.kinetic_energy())
+
+    def record(self, sim: Simulation | None = None) -> None:
+        row = self.measure()
+        if self.history["step"] and self.history["step"][-1] == row["step"]:
+            return  # both triggers fell on the same step
+        for key, value in row.items():
+            self.history[key].append(float(value))
+
+    def history_arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v, dtype=np.float64) for k, v in self.history.items()}
+
+
+def platen_material(spec: TestSpec, particle_friction: float, walls: Material) -> Material:
+    """The platens' material: the walls' stiffness with the test's platen friction."""
+    if spec.platen_friction == "rough":
+        friction = particle_friction
+    elif spec.platen_friction == "frictionless":
+        friction = 0.0
+    else:
+        friction = float(spec.platen_friction)
+    return Material(walls.young, walls.poisson, friction, walls.density, "platens")
+
+
+def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
+    """Turn a prepared sample into a compression test (see the module doc)."""
+    w = sim.walls
+    if w.count != 6:
+        raise SpecError("sample", f"{w.count} walls", "a sample between six walls (x-, x+, y-, y+, z-, z+)")
+    mats = sim.materials.materials
+    if spec.particle_friction_deg is not None:
+        sim.materials.set_friction(GRAINS, spec.particle_friction_deg)
+    particle_friction = sim.materials.materials[GRAINS].friction_deg
+    wall_material = mats[int(w.material[w.index("x-")])]
+    lateral = Material(wall_material.young, wall_material.poisson, 0.0, wall_material.density, "lateral walls")
+    platens = platen_material(spec, particle_friction, wall_material)
+    table = [mats[GRAINS], lateral, platens]
+    sim.materials = MaterialTable(table)
+    for name in ("x-", "x+", "y-", "y+"):
+        w.material[w.index(name)] = 1
+    for name in ("z-", "z+"):
+        w.material[w.index(name)] = 2
+    # density scaling and the time step
+    if spec.density_scaling != 1.0:
+        for body in (sim.spheres, sim.clumps):
+            body.mass *= spec.density_scaling
+            body.inertia *= spec.density_scaling
+        sim.clumps.angmom *= spec.density_scaling
+    sim.dt_critical = critical_time_step(sim.spheres, sim.materials)
+    sim.dt = spec.dt_factor * sim.dt_critical
+    sim.damping = spec.damping
+    size0 = w.extent()
+    v = spec.strain_rate * size0[2]
+    w.vel[:] = 0.0
+    if spec.loading == "both":
+        w.vel[w.index("z-")] = 0.5 * v
+        w.vel[w.index("z+")] = -0.5 * v
+    else:
+        w.vel[w.index("z+")] = -v
+    sigma3 = spec.confining_stress
+    targets = {w.index("x-"): sigma3, w.index("x+"): sigma3}
+    if spec.type == "triaxial":
+        targets.update({w.index("y-"): sigma3, w.index("y+"): sigma3})
+    elif spec.type == "true_triaxial":
+        targets.update({w.index("y-"): spec.stress_y, w.index("y+"): spec.stress_y})
+    if spec.servo == "spec":
+        servo = WallStressServo(targets, reference_speed=v, gain=spec.servo_gain)
+    else:
+        servo = StiffnessServo(targets, reference_speed=v)
+    sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
+    test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=v, servo=servo, step0=sim.step, time0=sim.time)
+    return test
+
+
+def steps_per_strain(test: CompressionTest, strain: float) -> int:
+    """Steps for the platens to compress the sample by ``strain`` (at least 1)."""
+    return max(1, int(round(strain * test.size0[2] / (test.platen_speed * test.sim.dt))))
+
+
+def run_test(test: CompressionTest, every_steps: int, every_strain: float,
+             progress: Callable[[dict], None] | None = None) -> str:
+    """Run ``test`` to its stop criterion, recording a row every ``every_steps`` steps and every
+    ``every_strain`` of axial strain. Returns why it stopped ("axial strain", "peak drop",
+    "wall clock"). A simulation error is re-raised after the last row is recorded."""
+    sim, spec = test.sim, test.spec
+    if not np.any(sim.walls.force):
+        sim.run(1)  # a sample loaded without forces (a packing file): measure after the first step
+    test.record()
+    sim.add_updater(test.record, every=every_steps, name="recorder (steps)")
+    sim.add_updater(test.record, every=steps_per_strain(test, every_strain), name="recorder (strain)")
+    end_steps = steps_per_strain(test, spec.max_axial_strain)
+    chunk = min(every_steps, steps_per_strain(test, every_strain))
+    t0 = time.perf_counter()
+    done = sim.step - test.step0
+    reason = "axial strain"
+    try:
+        while done < end_steps:
+            sim.run(min(chunk, end_steps - done))
+            done = sim.step - test.step0
+            q = test.history["q"]
+            if progress is not None:
+                progress(dict(axial_strain=test.axial_strain(), q=q[-1] if q else math.nan,
+                              friction=test.history["friction_mobilized"][-1] if q else math.nan,
+                              steps=done, end_steps=end_steps, seconds=time.perf_counter() - t0))
+            if spec.stop_peak_drop is not None and q and q[-1] < (1 - spec.stop_peak_drop) * max(q) and max(q) > 0:
+                reason = "peak drop"
+                break
+            if spec.max_seconds is not None and time.perf_counter() - t0 > spec.max_seconds:
+                reason = "wall clock"
+                break
+    except SimulationError:
+        try:
+            test.record()
+        except Exception:  # the state may be unusable; what was recorded stays
+            pass
+        raise
+    test.record()
+    return reason
