@@ -54,7 +54,9 @@ def main() -> None:
                        "material": {"young": 2e8, "poisson": 0.3, "density": 2800.0, "friction_deg": 30.0}},
             "test": {"type": "triaxial", "confining_stress": 200e3, "strain_rate": 0.5, "platen_friction": "frictionless",
                      "max_axial_strain": strain, "servo": args.servo},
-            "record": {"every_steps": 500, "every_strain": 0.0025},
+            # rows at the same steps as the Yade script (every 500 from step 1): windowed slopes
+            # depend a little on where the points fall
+            "record": {"every_steps": 500, "every_strain": 0.49},
             "output": {"folder": str(out / f"granulab-{args.servo}-servo")}}
     res = granulab.run(spec)
     g = macro_results(res.history["axial_strain"], res.history["volumetric_strain"], res.history["stress_axial"],

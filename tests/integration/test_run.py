@@ -59,6 +59,21 @@ def test_plane_strain_keeps_y_fixed_and_top_loading_keeps_the_bottom(sample_file
     assert h["stress_y"][-1] > h["stress_x"][-1]  # the fixed walls carry more than σ3
 
 
+def test_true_triaxial_holds_its_two_lateral_stresses(sample_file, tmp_path):
+    res = run_small(sample_file, tmp_path / "tt", type="true_triaxial", stress_y=150e3, max_axial_strain=0.015)
+    h = res.history
+    late = h["axial_strain"] > 0.005
+    assert np.mean(h["stress_x"][late]) == pytest.approx(100e3, rel=0.03)
+    assert np.mean(h["stress_y"][late]) == pytest.approx(150e3, rel=0.03)
+
+
+def test_spec_servo_law_is_an_option(sample_file, tmp_path):
+    res = run_small(sample_file, tmp_path / "spec-servo", servo="spec", max_axial_strain=0.015)
+    late = res.history["axial_strain"] > 0.005
+    # the SPEC law lags: its stress error is the needed wall speed over v_control, a few per cent here
+    assert np.mean(res.history["sigma3"][late]) == pytest.approx(100e3, rel=0.15)
+
+
 def test_friction_raises_the_peak_and_rough_platens_do_not_lower_it(sample_file, tmp_path):
     peaks = []
     for mu in (0.0, 10.0, 20.0, 30.0):

@@ -1,0 +1,46 @@
+"""Every example spec runs end to end at a tiny size (fewer particles in a box shrunk to keep the
+cloud porosity, a short test), so that none of them rots."""
+
+import copy
+from pathlib import Path
+
+import pytest
+
+import granulab
+from granulab.config import load_toml, preparation_spec, run_spec
+from granulab.lab.preparation import prepare
+
+EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "examples").glob("*.toml"))
+TINY = 250
+
+
+def shrink_preparation(prep: dict) -> dict:
+    prep = copy.deepcopy(prep)
+    cloud = prep.setdefault("cloud", {})
+    count = cloud.get("count")
+    if count is not None and count > TINY:
+        factor = (TINY / count) ** (1 / 3)
+        cloud["box"] = [b * factor for b in cloud.get("box", [0.1, 0.1, 0.2])]
+        cloud["count"] = TINY
+    return prep
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.name for p in EXAMPLES])
+def test_example_runs_at_a_tiny_size(path, tmp_path):
+    data = load_toml(path)
+    if "sample" not in data:  # a preparation spec
+        sim, meta = prepare(preparation_spec(shrink_preparation(data)))
+        assert meta["unbalanced_force"] < 0.03 and 0.2 < meta["porosity"] < 0.6
+        return
+    run_spec(data)  # the example as written is valid
+    data = copy.deepcopy(data)
+    if "prepare" in data["sample"]:
+        data["sample"]["prepare"] = shrink_preparation(data["sample"]["prepare"])
+    data["test"]["max_axial_strain"] = 0.004
+    data["record"] = {"every_steps": 200, "every_strain": 0.001}
+    data["output"] = {"folder": str(tmp_path / "out"), "plots": True}
+    res = granulab.run(data, progress=False)
+    assert res.summary["status"] == "finished"
+    assert res.history["axial_strain"][-1] == pytest.approx(0.004, abs=2e-4)
+    assert (tmp_path / "out" / "plots" / "stress_path.png").is_file()
