@@ -90,37 +90,8 @@ def _place(positions, radii, lo, hi, cell, dims, grid, pool, start, attempts):
             y = lo[1] + r + pool[used, 1] * (hi[1] - lo[1] - 2 * r)
             z = lo[2] + r + pool[used, 2] * (hi[2] - lo[2] - 2 * r)
             used += 1
-            cx = min(int((x - lo[0]) / cell), dims[0] - 1)
-            cy = min(int((y - lo[1]) / cell), dims[1] - 1)
-            cz = min(int((z - lo[2]) / cell), dims[2] - 1)
-            free = True
-            for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-                for oy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                    for oz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
-                        c = (ox * dims[1] + oy) * dims[2] + oz
-                        for s in range(grid.shape[1]):
-                            j = grid[c, s]
-                            if j < 0:
-                                break
-                            d = r + radii[j]
-                            dx = positions[j, 0] - x
-                            dy = positions[j, 1] - y
-                            dz = positions[j, 2] - z
-                            if dx * dx + dy * dy + dz * dz < d * d:
-                                free = False
-                                break
-                        if not free:
-                            break
-                    if not free:
-                        break
-                if not free:
-                    break
-            if free:
-                c = (cx * dims[1] + cy) * dims[2] + cz
-                for s in range(grid.shape[1]):
-                    if grid[c, s] < 0:
-                        grid[c, s] = i
-                        break
+            if overlaps_none(x, y, z, r, lo, cell, dims, grid, positions, radii):
+                grid_insert(i, x, y, z, lo, cell, dims, grid)
                 positions[i, 0], positions[i, 1], positions[i, 2] = x, y, z
                 ok = True
                 break
@@ -128,3 +99,45 @@ def _place(positions, radii, lo, hi, cell, dims, grid, pool, start, attempts):
             return i, True
         i += 1
     return i, False
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell_of(x, y, z, lo, cell, dims):
+    cx = min(int((x - lo[0]) / cell), dims[0] - 1)
+    cy = min(int((y - lo[1]) / cell), dims[1] - 1)
+    cz = min(int((z - lo[2]) / cell), dims[2] - 1)
+    return cx, cy, cz
+
+
+@njit(cache=True, error_model="numpy")
+def overlaps_none(x, y, z, r, lo, cell, dims, grid, positions, radii):
+    """True if the sphere (x, y, z, r) overlaps none of the spheres in the placement grid.
+
+    grid[c] lists (then -1) the indices into positions/radii of the spheres whose centre is in
+    cell c of a grid of cubes of side ``cell`` >= the largest diameter, so only the 27 cells
+    around the sphere's can hold an overlapping one."""
+    cx, cy, cz = _cell_of(x, y, z, lo, cell, dims)
+    for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+        for oy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+            for oz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                c = (ox * dims[1] + oy) * dims[2] + oz
+                for s in range(grid.shape[1]):
+                    j = grid[c, s]
+                    if j < 0:
+                        break
+                    d = r + radii[j]
+                    dx, dy, dz = positions[j, 0] - x, positions[j, 1] - y, positions[j, 2] - z
+                    if dx * dx + dy * dy + dz * dz < d * d:
+                        return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def grid_insert(i, x, y, z, lo, cell, dims, grid):
+    """Add sphere i, centred at (x, y, z), to the placement grid (see overlaps_none)."""
+    cx, cy, cz = _cell_of(x, y, z, lo, cell, dims)
+    c = (cx * dims[1] + cy) * dims[2] + cz
+    for s in range(grid.shape[1]):
+        if grid[c, s] < 0:
+            grid[c, s] = i
+            return

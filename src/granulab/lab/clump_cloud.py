@@ -16,7 +16,7 @@ from numba import njit
 
 from ..engine.templates import ClumpTemplate
 from ..errors import SpecError
-from .cloud import mean_sphere_volume
+from .cloud import grid_insert, mean_sphere_volume, overlaps_none
 
 ATTEMPTS_PER_BODY = 2000
 
@@ -91,27 +91,6 @@ def _quaternion(u0, u1, u2):
 
 
 @njit(cache=True, error_model="numpy")
-def _free(x, y, z, r, lo, cell, dims, grid, m_pos, m_rad):
-    """True if a member sphere (x, y, z, r) overlaps no member in the grid."""
-    cx = min(int((x - lo[0]) / cell), dims[0] - 1)
-    cy = min(int((y - lo[1]) / cell), dims[1] - 1)
-    cz = min(int((z - lo[2]) / cell), dims[2] - 1)
-    for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-        for oy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-            for oz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
-                c = (ox * dims[1] + oy) * dims[2] + oz
-                for s in range(grid.shape[1]):
-                    j = grid[c, s]
-                    if j < 0:
-                        break
-                    d = r + m_rad[j]
-                    dx, dy, dz = m_pos[j, 0] - x, m_pos[j, 1] - y, m_pos[j, 2] - z
-                    if dx * dx + dy * dy + dz * dz < d * d:
-                        return False
-    return True
-
-
-@njit(cache=True, error_model="numpy")
 def _place_bodies(centres, quats, scales, kind, bound, t_start, t_radius, t_offset, lo, hi, cell, dims, grid,
                   m_pos, m_rad, pool, start, used_members, attempts):
     """Place bodies start.. with the random numbers of ``pool`` (``attempts`` tries each).
@@ -138,7 +117,7 @@ def _place_bodies(centres, quats, scales, kind, bound, t_start, t_radius, t_offs
                 py = y + vy + qw * ty + (qz * tx - qx * tz)
                 pz = z + vz + qw * tz + (qx * ty - qy * tx)
                 trial[m - first, 0], trial[m - first, 1], trial[m - first, 2] = px, py, pz
-                if not _free(px, py, pz, s * t_radius[m], lo, cell, dims, grid, m_pos, m_rad):
+                if not overlaps_none(px, py, pz, s * t_radius[m], lo, cell, dims, grid, m_pos, m_rad):
                     free = False
                     break
             if free:
@@ -146,14 +125,7 @@ def _place_bodies(centres, quats, scales, kind, bound, t_start, t_radius, t_offs
                     j = used_members
                     m_pos[j, 0], m_pos[j, 1], m_pos[j, 2] = trial[m - first, 0], trial[m - first, 1], trial[m - first, 2]
                     m_rad[j] = s * t_radius[m]
-                    cx = min(int((m_pos[j, 0] - lo[0]) / cell), dims[0] - 1)
-                    cy = min(int((m_pos[j, 1] - lo[1]) / cell), dims[1] - 1)
-                    cz = min(int((m_pos[j, 2] - lo[2]) / cell), dims[2] - 1)
-                    c = (cx * dims[1] + cy) * dims[2] + cz
-                    for slot in range(grid.shape[1]):
-                        if grid[c, slot] < 0:
-                            grid[c, slot] = j
-                            break
+                    grid_insert(j, m_pos[j, 0], m_pos[j, 1], m_pos[j, 2], lo, cell, dims, grid)
                     used_members += 1
                 centres[i, 0], centres[i, 1], centres[i, 2] = x, y, z
                 quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3] = qw, qx, qy, qz

@@ -47,6 +47,18 @@ def rotate_orientation(ori, i, wx, wy, wz, dt):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def accelerate(vel, i, dt, damping, fx, fy, fz, inv_m, gx, gy, gz):
+    """v_i ← v_i + dt·a with a = F/m + g Cundall-damped per component (body i of ``vel``)."""
+    # F·(1/m) differs from F/m by at most one rounding; the reciprocals are computed per run
+    ax = damp(fx * inv_m + gx, vel[i, 0], dt, damping)
+    ay = damp(fy * inv_m + gy, vel[i, 1], dt, damping)
+    az = damp(fz * inv_m + gz, vel[i, 2], dt, damping)
+    vel[i, 0] += dt * ax
+    vel[i, 1] += dt * ay
+    vel[i, 2] += dt * az
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
                     pos, vel, angvel, ori, inv_mass, inv_inertia, fixed):
     """Advance sphere i by one step from its force (fx, fy, fz) and torque (tx, ty, tz).
@@ -54,14 +66,7 @@ def leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
     inv_mass and inv_inertia are 1/m and 1/I per sphere.
     """
     if not fixed[i]:
-        # F·(1/m) differs from F/m by at most one rounding; the reciprocals are computed per run
-        inv_m = inv_mass[i]
-        ax = damp(fx * inv_m + gx, vel[i, 0], dt, damping)
-        ay = damp(fy * inv_m + gy, vel[i, 1], dt, damping)
-        az = damp(fz * inv_m + gz, vel[i, 2], dt, damping)
-        vel[i, 0] += dt * ax
-        vel[i, 1] += dt * ay
-        vel[i, 2] += dt * az
+        accelerate(vel, i, dt, damping, fx, fy, fz, inv_mass[i], gx, gy, gz)
         inv_i = inv_inertia[i]
         bx = damp(tx * inv_i, angvel[i, 0], dt, damping)
         by = damp(ty * inv_i, angvel[i, 1], dt, damping)
@@ -160,13 +165,7 @@ def leapfrog_clump(c, dt, damping, gx, gy, gz, member_start, members,
     cforce[c, 0], cforce[c, 1], cforce[c, 2] = fx, fy, fz
     ctorque[c, 0], ctorque[c, 1], ctorque[c, 2] = tx, ty, tz
     if not cfixed[c]:
-        inv_m = inv_cmass[c]
-        ax = damp(fx * inv_m + gx, cvel[c, 0], dt, damping)
-        ay = damp(fy * inv_m + gy, cvel[c, 1], dt, damping)
-        az = damp(fz * inv_m + gz, cvel[c, 2], dt, damping)
-        cvel[c, 0] += dt * ax
-        cvel[c, 1] += dt * ay
-        cvel[c, 2] += dt * az
+        accelerate(cvel, c, dt, damping, fx, fy, fz, inv_cmass[c], gx, gy, gz)
         mx = damp_torque(tx, cangvel[c, 0], damping)
         my = damp_torque(ty, cangvel[c, 1], damping)
         mz = damp_torque(tz, cangvel[c, 2], damping)

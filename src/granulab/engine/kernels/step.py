@@ -76,14 +76,15 @@ def advance(nsteps, dt, damping, gravity,
                                 pos, vel, angvel, ori, inv_mass, inv_inertia, fixed)
                 far += _is_far(i, pos, pos_at_build, travel_limit_sq)
             moved_far += far
-        for c in prange(cpos.shape[0]):
-            leapfrog_clump(c, dt, damping, gx, gy, gz, member_start, members,
-                           cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed, cforce, ctorque,
-                           pos, vel, angvel, force, torque, offset)
-            far = 0
-            for k in range(member_start[c], member_start[c + 1]):
-                far += _is_far(members[k], pos, pos_at_build, travel_limit_sq)
-            moved_far += far
+        if cpos.shape[0] > 0:  # no parallel region to open for a sample of spheres
+            for c in prange(cpos.shape[0]):
+                leapfrog_clump(c, dt, damping, gx, gy, gz, member_start, members,
+                               cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed, cforce, ctorque,
+                               pos, vel, angvel, force, torque, offset)
+                far = 0
+                for k in range(member_start[c], member_start[c + 1]):
+                    far += _is_far(members[k], pos, pos_at_build, travel_limit_sq)
+                moved_far += far
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
