@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -23,8 +24,8 @@ import numpy as np
 
 from . import __version__
 from .analysis.macro import macro_results
-from .config import RunSpec, load_run_spec, run_spec, spec_as_toml_dict
-from .errors import SimulationError
+from .config import RunSpec, load_run_spec, load_toml, run_spec, spec_as_toml_dict
+from .errors import SimulationError, SpecError
 from .io import results as rio
 from .lab.compression import HISTORY_COLUMNS, run_test, setup_test
 
@@ -120,26 +121,13 @@ class _Progress:
             self.bar.close()
 
 
-def run(spec, folder: str | Path | None = None, progress: bool | None = None, log=print) -> Results:
-    """Run the compression test of ``spec`` (a path, a dict or a RunSpec); see the module doc.
-
-    folder overrides ``output.folder``; progress overrides ``output.progress`` (shown only on a
-    terminal by default); log(str) receives the one-line messages. A run that fails keeps its
-    history and summary (with the error) in the folder and re-raises.
-    """
+def _load_or_prepare(spec: RunSpec, log) -> tuple:
     from .io.samples import load_sample, sample_from_packing
+    from .lab.compaction import box_porosity
     from .lab.preparation import prepare
 
-    spec = _resolve(spec)
-    out = free_folder(Path(folder) if folder is not None else Path(spec.output.folder))
-    out.mkdir(parents=True, exist_ok=True)
-    spec_dict = spec_as_toml_dict(spec)
-    rio.write_spec(out, spec_dict)
-    t_start = time.perf_counter()
     if spec.sample.packing is not None:
         sim, meta = sample_from_packing(spec.sample.packing, spec.sample.material)
-        from .lab.compaction import box_porosity
-
         meta["porosity"] = box_porosity(sim)
         log(f"packing {spec.sample.packing}: {sim.spheres.count} spheres, porosity {meta['porosity']:.4f}")
     elif spec.sample.file is not None:
@@ -151,39 +139,155 @@ def run(spec, folder: str | Path | None = None, progress: bool | None = None, lo
         sim, meta = prepare(spec.sample.prepare)
         log(f"sample prepared: {meta['bodies']} particles, porosity {meta['porosity']:.4f}, {meta['steps']} steps "
             f"in {meta['seconds']:.1f} s")
+    return sim, meta
+
+
+def run(spec, folder: str | Path | None = None, progress: bool | None = None, log=print) -> Results:
+    """Run the compression test of ``spec`` (a path, a dict or a RunSpec); see the module doc.
+
+    folder overrides ``output.folder``; progress overrides ``output.progress`` (shown only on a
+    terminal by default); log(str) receives the one-line messages. The run writes a checkpoint
+    at the spec's interval and on Ctrl-C / SIGTERM (then it stops, keeps its history and says how
+    to resume: :func:`resume`). A run that fails keeps its history and summary (with the error)
+    in the folder and re-raises.
+    """
+    from .lab.compression import attach_recorders
+
+    spec = _resolve(spec)
+    out = free_folder(Path(folder) if folder is not None else Path(spec.output.folder))
+    out.mkdir(parents=True, exist_ok=True)
+    rio.write_spec(out, spec_as_toml_dict(spec))
+    t_start = time.perf_counter()
+    sim, meta = _load_or_prepare(spec, log)
     test = setup_test(sim, spec.test)
     facts = dict(granulab_version=__version__, test_type=spec.test.type, status="running",
                  particles=sim.body_count(), spheres=sim.spheres.count, clumps=sim.clumps.count,
                  seed=meta.get("seed"), sample_porosity=meta.get("porosity"), dt=sim.dt, dt_critical=sim.dt_critical,
                  density_scaling=spec.test.density_scaling, platen_speed=test.platen_speed,
-                 threads=_threads(), initial_size=test.size0.tolist())
+                 threads=_threads(), initial_size=test.size0.tolist(),
+                 preparation_seconds=time.perf_counter() - t_start)
+    attach_recorders(test, spec.record.every_steps, spec.record.every_strain)
+    return _drive(spec, out, test, facts, progress, log)
+
+
+def resume(folder: str | Path, progress: bool | None = None, log=print) -> Results:
+    """Continue the run of a results folder from its checkpoint; the history it ends with is bit
+    for bit the one an uninterrupted run gives."""
+    from .io.samples import load_state
+    from .lab.compression import resume_test, set_recorder_intervals
+
+    folder = Path(folder)
+    checkpoint = folder / "checkpoint.h5"
+    summary = folder / "summary.json"
+    if summary.is_file() and rio.read_summary(folder).get("status") == "finished":
+        raise SpecError("--resume", str(folder), "a run that has not finished (this one has: see its summary.json)")
+    if not checkpoint.is_file():
+        raise SpecError("--resume", str(folder), "a results folder with a checkpoint.h5 (written by granulab run)")
+    spec = run_spec(load_toml(folder / "spec.resolved.toml"), where=str(folder / "spec.resolved.toml"))
+    sim, meta = load_state(checkpoint)
+    test = resume_test(sim, spec.test, meta["test"])
+    set_recorder_intervals(test, spec.record.every_steps, spec.record.every_strain)
+    log(f"resuming {folder} at step {sim.step - test.step0} (axial strain {100 * test.axial_strain():.2f} %)")
+    facts = dict(meta["facts"], threads=_threads(), resumed_at_step=sim.step - test.step0)
+    return _drive(spec, folder, test, facts, progress, log)
+
+
+class _StopRequest:
+    """SIGINT / SIGTERM set a flag (the run stops at the end of its current piece of steps and
+    writes a checkpoint) instead of raising in the middle of a step."""
+
+    def __init__(self):
+        self.signal = None
+        self.previous = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self.previous[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread (e.g. a Dask worker): leave the signals alone
+                pass
+        return self
+
+    def _handle(self, signum, frame):
+        if self.signal is not None:  # a second Ctrl-C: stop at once
+            raise KeyboardInterrupt
+        self.signal = signal.Signals(signum).name
+
+    def __exit__(self, *exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
+def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log) -> Results:
+    """Run ``test`` to its end with checkpoints, then write history, summary and plots."""
+    from .io.samples import save_state
+    from .lab.compression import steps_per_strain, test_state
+
+    sim = test.sim
     enabled = (spec.output.progress and sys.stderr.isatty()) if progress is None else bool(progress)
     show = _Progress(enabled, spec.test.max_axial_strain)
+    every_steps, every_minutes = spec.output.checkpoint_every_steps, spec.output.checkpoint_every_minutes
+    last = dict(step=sim.step, time=time.perf_counter())
+    resume_command = f"granulab run --resume {out}"
+
+    def checkpoint():
+        save_state(out / "checkpoint.h5", sim, meta=dict(test=test_state(test), facts=facts))
+        rio.write_history(out, test.history_arrays(), UNITS)
+        last.update(step=sim.step, time=time.perf_counter())
+
+    def between(_test) -> bool:
+        due = (every_steps is not None and sim.step - last["step"] >= every_steps) or \
+              (every_minutes is not None and time.perf_counter() - last["time"] >= 60 * every_minutes)
+        if stop.signal is not None or due:
+            checkpoint()
+        return stop.signal is not None
+
+    chunk = min(spec.record.every_steps, steps_per_strain(test, spec.record.every_strain))
+    if every_steps is not None:
+        chunk = min(chunk, every_steps)
     t0 = time.perf_counter()
+    step_start = sim.step
     reason, error = None, None
-    try:
-        reason = run_test(test, spec.record.every_steps, spec.record.every_strain, progress=show)
-    except (SimulationError, KeyboardInterrupt) as exc:
-        error = exc
-    finally:
-        show.close()
+    with _StopRequest() as stop:
+        try:
+            reason = run_test(test, chunk, progress=show, between=between)
+        except (SimulationError, KeyboardInterrupt) as exc:
+            error = exc
+        finally:
+            show.close()
     seconds = time.perf_counter() - t0
     history = test.history_arrays()
     steps = int(history["step"][-1]) if len(history["step"]) else 0
-    facts.update(status="finished" if error is None else f"stopped: {type(error).__name__}: {error}",
-                 stop_reason=reason, steps=steps, seconds=seconds, steps_per_s=steps / seconds if seconds > 0 else None,
-                 total_seconds=time.perf_counter() - t_start, final_axial_strain=float(history["axial_strain"][-1]))
+    if error is not None:
+        status = f"stopped: {type(error).__name__}: {error}"
+    elif reason == "interrupted":
+        status = f"interrupted by {stop.signal}; resume with: {resume_command}"
+    else:
+        status = "finished"
+    facts = dict(facts, status=status, stop_reason=reason, steps=steps, seconds=seconds,
+                 steps_per_s=(sim.step - step_start) / seconds if seconds > 0 else None,
+                 final_axial_strain=float(history["axial_strain"][-1]) if len(history["step"]) else None)
     summary = summarize(history, facts)
     rio.write_history(out, history, UNITS)
     rio.write_summary(out, summary)
-    rio.write_results_h5(out, history, UNITS, summary, spec_dict)
+    rio.write_results_h5(out, history, UNITS, summary, spec_as_toml_dict(spec))
     res = Results(out, history, summary)
-    if spec.output.plots:
+    if error is None and reason != "interrupted":
+        (out / "checkpoint.h5").unlink(missing_ok=True)  # finished: nothing to resume
+    if spec.output.plots and len(history["step"]) >= 2:
         res.plot()
     if error is not None:
         log(f"the run stopped; what was recorded is in {out}")
         raise error
+    if reason == "interrupted":
+        log(f"interrupted by {stop.signal}: history and checkpoint are in {out}; resume with: {resume_command}")
+        raise RunInterrupted(resume_command)
     return res
+
+
+class RunInterrupted(Exception):
+    """A run stopped by Ctrl-C or SIGTERM after writing its checkpoint; str() is the resume command."""
 
 
 def report(folder: str | Path) -> Results:

@@ -50,6 +50,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("-o", "--output", default=None, help="results folder (default: the spec's output.folder)")
     run.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--resume", default=None, metavar="DIR",
+                     help="continue the interrupted run of results folder DIR from its checkpoint")
 
     rep = sub.add_parser("report", help="re-make the summary and plots of a results folder",
                          description="Recompute summary.json and plots/*.png from a results folder's history.")
@@ -77,10 +79,19 @@ def _run(args) -> int:
     from .bench import set_threads
 
     set_threads(args.threads)
-    spec = api.demo_spec() if args.spec is None else args.spec
-    if args.spec is None:
-        print("granulab demo: a dense sample of 3,000 spheres, then a triaxial test at 200 kPa to 10 % axial strain")
-    res = api.run(spec, folder=args.output, progress=False if args.no_progress else None)
+    progress = False if args.no_progress else None
+    try:
+        if args.resume is not None:
+            if args.spec is not None:
+                raise SpecError("--resume", args.resume, "a results folder alone (its spec is spec.resolved.toml)")
+            res = api.resume(args.resume, progress=progress)
+        else:
+            spec = api.demo_spec() if args.spec is None else args.spec
+            if args.spec is None:
+                print("granulab demo: a dense sample of 3,000 spheres, then a triaxial test at 200 kPa to 10 % axial strain")
+            res = api.run(spec, folder=args.output, progress=progress)
+    except api.RunInterrupted:
+        return 130  # the message with the resume command is already printed
     _print_summary(res)
     return 0
 

@@ -178,6 +178,8 @@ class TestSpec(_Spec):
     particle_friction_deg: Optional[Angle] = Field(None, description="particle friction of the test [degree] (default: the sample's)")
     damping: Annotated[float, Field(ge=0, lt=1)] = Field(0.03, description="Cundall damping ratio [-]")
     dt_factor: Annotated[float, Field(gt=0, le=1)] = Field(0.5, description="time step / P-wave critical step [-]")
+    dt: Optional[Positive] = Field(None, description="time step [s] (default: dt_factor × the critical step)")
+    allow_supercritical_dt: bool = Field(False, description="let dt exceed the critical step (to see the instability guard work)")
     density_scaling: Positive = Field(1.0, description="density multiplier (raises the time step; reported) [-]")
     servo: Literal["stiffness", "spec"] = Field(
         "stiffness", description="lateral wall control: a stiffness-based PI servo (holds σ3 within 0.5 %), or the "
@@ -206,6 +208,9 @@ class OutputSpec(_Spec):
     """Where the results go."""
 
     folder: str = Field("results", description="results folder (relative to the current directory)")
+    checkpoint_every_steps: Optional[Annotated[int, Field(ge=1)]] = Field(
+        None, description="write a checkpoint every this many steps (none: only by time)")
+    checkpoint_every_minutes: Optional[Positive] = Field(10.0, description="write a checkpoint every this many minutes of wall clock")
     plots: bool = Field(True, description="write the PNG plots")
     progress: bool = Field(True, description="show a progress bar on the terminal")
 

@@ -45,3 +45,24 @@ def test_not_a_sample_file(tmp_path):
         load_sample(bad)
     with pytest.raises(SpecError, match="sample"):
         load_sample(tmp_path / "missing.h5")
+
+
+def test_checkpoint_does_not_disturb_the_run_and_resumes_bit_for_bit(tmp_path):
+    from granulab.io.samples import load_state, save_state
+
+    reference = sheared_sim()
+    reference.run(420)
+    sim = sheared_sim()
+    sim.run(150)
+    builds = sim.neighbors.builds
+    save_state(tmp_path / "ckpt.h5", sim, meta={"k": 1})
+    assert sim.neighbors.builds == builds  # no rebuild: the running simulation is untouched
+    sim.run(270)
+    resumed, meta = load_state(tmp_path / "ckpt.h5")
+    assert meta == {"k": 1} and resumed.step == 150 and resumed.neighbors.builds == builds
+    resumed.run(270)
+    assert sim.neighbors.builds > builds + 2
+    for other in (sim, resumed):
+        for name in ("pos", "vel", "angvel", "ori"):
+            assert np.array_equal(reference.spheres.by_id(name), other.spheres.by_id(name)), name
+        assert np.array_equal(reference.walls.force, other.walls.force)

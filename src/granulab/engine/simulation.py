@@ -46,12 +46,13 @@ class Simulation:
     dt: time step [s] (must not exceed the P-wave critical step); damping: Cundall ratio λ [-] in
     [0, 1); gravity: acceleration vector [m/s²]; skin: Verlet skin [m] (default 0.1 × mean radius);
     clumps: the rigid clumps whose members are spheres with ``spheres.clump >= 0`` (none: every
-    sphere is a body of its own).
+    sphere is a body of its own). neighbors: a NeighborList already built for exactly this state
+    (a restored checkpoint), used as it is instead of a fresh build.
     """
 
     def __init__(self, spheres: SphereState, walls: WallState, materials: MaterialTable, dt: float,
                  damping: float = 0.0, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
-                 reorder: bool = True, clumps: ClumpState | None = None):
+                 reorder: bool = True, clumps: ClumpState | None = None, neighbors: NeighborList | None = None):
         self.spheres = spheres
         self.walls = walls
         self.materials = materials
@@ -90,8 +91,12 @@ class Simulation:
             raise SpecError("skin", skin, "a finite Verlet skin > 0 m")
         n, w = spheres.count, walls.count
         self.wall_history = [np.zeros((n, w, 3)), np.zeros((n, w), dtype=np.uint8), np.zeros((n, w, 3))]
-        self.neighbors = NeighborList(skin, reorder=reorder)
-        self.rebuild()
+        if neighbors is None:
+            self.neighbors = NeighborList(skin, reorder=reorder)
+            self.rebuild()
+        else:
+            self.neighbors = neighbors
+            self.clumps.refresh_members(spheres)
         self.step = 0
         self.time = 0.0
         self.updaters: list[Updater] = []

@@ -5,6 +5,9 @@ contact history (sphere pairs and walls), time step, damping, gravity, skin, the
 free-form metadata (reached stress, porosity, seed, the resolved spec, granulab's version...).
 Saving rebuilds the neighbour lists first, so that the stored state is the one a fresh load
 rebuilds: a loaded sample then continues bit for bit as the saved simulation does.
+A checkpoint (``save_state``/``load_state``) stores the neighbour lists as they are instead,
+without a rebuild, so that writing it does not change the run: a run resumed from a checkpoint
+continues bit for bit as the run that wrote it.
 
 Layout: /spheres/<array>, /clumps/<array>, /walls/<array>, /materials/<field>, /pairs/<array>, /wall_history/<array>,
 attributes of / for the scalars and ``meta/<key>`` for the metadata.
@@ -20,6 +23,7 @@ import numpy as np
 
 from .. import __version__
 from ..engine.model import Material, MaterialTable
+from ..engine.neighbors import NeighborList, PairList
 from ..engine.simulation import Simulation
 from ..engine.state import ClumpState, SphereState, WallState
 from ..errors import SpecError
@@ -31,39 +35,62 @@ WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
 
 
+NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "wall_start", "wall_list", "wall_owner", "wall_pos_at_build")
+
+
+def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> None:
+    f.attrs["format"] = FORMAT
+    f.attrs["format_version"] = FORMAT_VERSION
+    f.attrs["granulab_version"] = __version__
+    for key in ("dt", "damping", "step", "time", "dt_critical"):
+        f.attrs[key] = getattr(sim, key)
+    f.attrs["skin"] = sim.neighbors.skin
+    f.attrs["reorder"] = sim.neighbors.reorder
+    f.attrs["gravity"] = sim.gravity
+    f.attrs["meta"] = json.dumps(meta or {})
+    f.attrs["exact"] = exact
+    g = f.create_group("spheres")
+    for name in SphereState.PER_SPHERE:
+        g[name] = getattr(sim.spheres, name)
+    g = f.create_group("clumps")
+    for name in ClumpState.PER_CLUMP:
+        g[name] = getattr(sim.clumps, name)
+    g = f.create_group("walls")
+    for name in WALL_FIELDS:
+        g[name] = getattr(sim.walls, name)
+    g = f.create_group("materials")
+    mats = sim.materials.materials
+    for field in ("young", "poisson", "friction_deg", "density"):
+        g[field] = np.array([getattr(m, field) for m in mats], dtype=np.float64)
+    g["name"] = np.array([m.name for m in mats], dtype=h5py.string_dtype())
+    g = f.create_group("pairs")
+    for name in PAIR_FIELDS + (("col_force", "col_torque") if exact else ()):
+        g[name] = getattr(sim.neighbors.pairs, name)
+    g = f.create_group("wall_history")
+    for name, arr in zip(("shear", "active", "force"), sim.wall_history):
+        g[name] = arr
+    if exact:
+        g = f.create_group("neighbors")
+        for name in NEIGHBOR_FIELDS:
+            g[name] = getattr(sim.neighbors, name)
+        g.attrs["builds"] = sim.neighbors.builds
+
+
 def save_sample(path: str | Path, sim: Simulation, meta: dict | None = None) -> None:
     """Write ``sim`` to ``path`` (see the module doc); ``meta`` values must be JSON-serialisable."""
     sim.rebuild()
     with h5py.File(path, "w") as f:
-        f.attrs["format"] = FORMAT
-        f.attrs["format_version"] = FORMAT_VERSION
-        f.attrs["granulab_version"] = __version__
-        for key in ("dt", "damping", "step", "time"):
-            f.attrs[key] = getattr(sim, key)
-        f.attrs["skin"] = sim.neighbors.skin
-        f.attrs["reorder"] = sim.neighbors.reorder
-        f.attrs["gravity"] = sim.gravity
-        f.attrs["meta"] = json.dumps(meta or {})
-        g = f.create_group("spheres")
-        for name in SphereState.PER_SPHERE:
-            g[name] = getattr(sim.spheres, name)
-        g = f.create_group("clumps")
-        for name in ClumpState.PER_CLUMP:
-            g[name] = getattr(sim.clumps, name)
-        g = f.create_group("walls")
-        for name in WALL_FIELDS:
-            g[name] = getattr(sim.walls, name)
-        g = f.create_group("materials")
-        mats = sim.materials.materials
-        for field in ("young", "poisson", "friction_deg", "density"):
-            g[field] = np.array([getattr(m, field) for m in mats], dtype=np.float64)
-        g["name"] = np.array([m.name for m in mats], dtype=h5py.string_dtype())
-        g = f.create_group("pairs")
-        for name in PAIR_FIELDS:
-            g[name] = getattr(sim.neighbors.pairs, name)
-        g = f.create_group("wall_history")
-        for name, arr in zip(("shear", "active", "force"), sim.wall_history):
-            g[name] = arr
+        _write(f, sim, meta, exact=False)
+
+
+def save_state(path: str | Path, sim: Simulation, meta: dict | None = None) -> None:
+    """Write a checkpoint of ``sim`` (no rebuild: the run is not disturbed), atomically: to a
+    temporary file first, then renamed over ``path``."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with h5py.File(tmp, "w") as f:
+        _write(f, sim, meta, exact=True)
+    tmp.replace(path)
 
 
 def export_packing(path: str | Path, sim: Simulation) -> None:
@@ -79,7 +106,7 @@ def export_packing(path: str | Path, sim: Simulation) -> None:
 
 
 def load_sample(path: str | Path) -> tuple[Simulation, dict]:
-    """Read a sample file; returns (Simulation ready to run on, metadata dict)."""
+    """Read a sample file or a checkpoint; returns (Simulation ready to run on, metadata dict)."""
     path = Path(path)
     try:
         f = h5py.File(path, "r")
@@ -93,26 +120,45 @@ def load_sample(path: str | Path) -> tuple[Simulation, dict]:
         materials = MaterialTable([Material(float(y), float(p), float(fr), float(d), name)
                                    for y, p, fr, d, name in zip(g["young"][()], g["poisson"][()],
                                                                 g["friction_deg"][()], g["density"][()], names)])
-        spheres = SphereState(**{name: f["spheres"][name][()] for name in SphereState.PER_SPHERE})
+        spheres = SphereState(**{name: f["spheres"][name][()] for name in SphereState.PER_SPHERE
+                                 if name in f["spheres"]})
         clumps = ClumpState(**{name: f["clumps"][name][()] for name in ClumpState.PER_CLUMP}) if "clumps" in f else None
         walls = WallState(**{name: f["walls"][name][()] for name in WALL_FIELDS})
+        exact = bool(f.attrs.get("exact", False))
+        neighbors = _restore_neighbors(f, spheres.count) if exact else None
         sim = Simulation(spheres, walls, materials, dt=float(f.attrs["dt"]), damping=float(f.attrs["damping"]),
                          gravity=f.attrs["gravity"], skin=float(f.attrs["skin"]), reorder=bool(f.attrs["reorder"]),
-                         clumps=clumps)
+                         clumps=clumps, neighbors=neighbors)
         pairs = sim.neighbors.pairs
         saved = f["pairs"]
         if not (np.array_equal(saved["row_start"][()], pairs.row_start)
                 and np.array_equal(saved["neighbor"][()], pairs.neighbor)):
             raise SpecError("sample", str(path), "a sample whose neighbour list this granulab rebuilds identically "
                                                  "(it was written by an incompatible version)")
-        for name in PAIR_FIELDS[2:]:
+        for name in PAIR_FIELDS[2:] + (("col_force", "col_torque") if exact else ()):
             getattr(pairs, name)[...] = saved[name][()]
         for arr, name in zip(sim.wall_history, ("shear", "active", "force")):
             arr[...] = f["wall_history"][name][()]
         sim.step = int(f.attrs["step"])
         sim.time = float(f.attrs["time"])
+        if "dt_critical" in f.attrs:
+            sim.dt_critical = float(f.attrs["dt_critical"])
         meta = json.loads(f.attrs["meta"])
     return sim, meta
+
+
+load_state = load_sample  # a checkpoint is read like a sample; its exact lists are restored
+
+
+def _restore_neighbors(f: h5py.File, n: int) -> NeighborList:
+    """The NeighborList of a checkpoint, as it was (no rebuild)."""
+    g = f["neighbors"]
+    nb = NeighborList(float(f.attrs["skin"]), reorder=bool(f.attrs["reorder"]))
+    nb.pairs = PairList(n, f["pairs"]["row_start"][()], f["pairs"]["neighbor"][()])
+    for name in NEIGHBOR_FIELDS:
+        setattr(nb, name, g[name][()])
+    nb.builds = int(g.attrs["builds"])
+    return nb
 
 
 def sample_from_packing(path: str | Path, material, dt_factor: float = 0.5) -> tuple[Simulation, dict]:

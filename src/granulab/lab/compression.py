@@ -26,6 +26,7 @@ import numpy as np
 from ..config import TestSpec
 from ..engine.model import Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
+from ..engine.state import first_non_finite
 from ..errors import SimulationError, SpecError
 from .compaction import box_porosity, wall_stresses
 from .servo import StiffnessServo, WallStressServo
@@ -149,7 +150,11 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
             body.inertia *= spec.density_scaling
         sim.clumps.angmom *= spec.density_scaling
     sim.dt_critical = critical_time_step(sim.spheres, sim.materials)
-    sim.dt = spec.dt_factor * sim.dt_critical
+    sim.dt = spec.dt_factor * sim.dt_critical if spec.dt is None else spec.dt
+    if sim.dt > sim.dt_critical and not spec.allow_supercritical_dt:
+        raise SpecError("test.dt", sim.dt, f"at most the critical time step {sim.dt_critical:.4g} s (P-wave estimate "
+                                           f"min r·sqrt(ρ/E)); set test.allow_supercritical_dt = true only to test the "
+                                           f"instability guard")
     sim.damping = spec.damping
     size0 = w.extent()
     v = spec.strain_rate * size0[2]
@@ -159,6 +164,15 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
         w.vel[w.index("z+")] = -0.5 * v
     else:
         w.vel[w.index("z+")] = -v
+    servo = _servo(sim, spec, v)
+    sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
+    test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=v, servo=servo, step0=sim.step, time0=sim.time)
+    return test
+
+
+def _servo(sim: Simulation, spec: TestSpec, platen_speed: float):
+    """The lateral walls' servo of the test type (its reference speed is the platen speed)."""
+    w = sim.walls
     sigma3 = spec.confining_stress
     targets = {w.index("x-"): sigma3, w.index("x+"): sigma3}
     if spec.type == "triaxial":
@@ -166,12 +180,8 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     elif spec.type == "true_triaxial":
         targets.update({w.index("y-"): spec.stress_y, w.index("y+"): spec.stress_y})
     if spec.servo == "spec":
-        servo = WallStressServo(targets, reference_speed=v, gain=spec.servo_gain)
-    else:
-        servo = StiffnessServo(targets, reference_speed=v)
-    sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
-    test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=v, servo=servo, step0=sim.step, time0=sim.time)
-    return test
+        return WallStressServo(targets, reference_speed=platen_speed, gain=spec.servo_gain)
+    return StiffnessServo(targets, reference_speed=platen_speed)
 
 
 def steps_per_strain(test: CompressionTest, strain: float) -> int:
@@ -179,37 +189,120 @@ def steps_per_strain(test: CompressionTest, strain: float) -> int:
     return max(1, int(round(strain * test.size0[2] / (test.platen_speed * test.sim.dt))))
 
 
-def run_test(test: CompressionTest, every_steps: int, every_strain: float,
-             progress: Callable[[dict], None] | None = None) -> str:
-    """Run ``test`` to its stop criterion, recording a row every ``every_steps`` steps and every
-    ``every_strain`` of axial strain. Returns why it stopped ("axial strain", "peak drop",
-    "wall clock"). A simulation error is re-raised after the last row is recorded."""
-    sim, spec = test.sim, test.spec
+def attach_recorders(test: CompressionTest, every_steps: int, every_strain: float) -> None:
+    """Record a row now (after one step for a sample loaded without forces) and from then on
+    every ``every_steps`` steps and every ``every_strain`` of axial strain."""
+    sim = test.sim
     if not np.any(sim.walls.force):
         sim.run(1)  # a sample loaded without forces (a packing file): measure after the first step
     test.record()
     sim.add_updater(test.record, every=every_steps, name="recorder (steps)")
     sim.add_updater(test.record, every=steps_per_strain(test, every_strain), name="recorder (strain)")
+
+
+def test_state(test: CompressionTest) -> dict:
+    """What a checkpoint needs besides the Simulation to continue the test exactly (JSON data)."""
+    servo = test.servo
+    servo_state = {}
+    if isinstance(servo, StiffnessServo):
+        servo_state = dict(integral={str(w): v for w, v in servo.integral.items()}, last_time=servo.last_time)
+    return dict(size0=test.size0.tolist(), platen_speed=test.platen_speed, step0=test.step0, time0=test.time0,
+                history=test.history, servo=servo_state,
+                updaters={u.name: u.next_due for u in test.sim.updaters})
+
+
+def resume_test(sim: Simulation, spec: TestSpec, state: dict) -> CompressionTest:
+    """The test of a checkpoint: ``sim`` restored by load_state, ``state`` from test_state."""
+    size0 = np.array(state["size0"])
+    servo = _servo(sim, spec, state["platen_speed"])
+    if isinstance(servo, StiffnessServo) and state["servo"]:
+        servo.integral = {int(w): float(v) for w, v in state["servo"]["integral"].items()}
+        servo.last_time = state["servo"]["last_time"]
+    test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=float(state["platen_speed"]), servo=servo,
+                           step0=int(state["step0"]), time0=float(state["time0"]),
+                           history={k: list(v) for k, v in state["history"].items()})
+    sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
+    # the recorders' intervals are those of the original run; their next steps come from the state
+    for name in ("recorder (steps)", "recorder (strain)"):
+        sim.add_updater(test.record, every=1, name=name)
+    for u in sim.updaters:
+        if u.name in state["updaters"]:
+            u.next_due = int(state["updaters"][u.name])
+    return test
+
+
+def set_recorder_intervals(test: CompressionTest, every_steps: int, every_strain: float) -> None:
+    """Give the recorders of a resumed test their intervals (resume_test restores only when they
+    are next due)."""
+    for u in test.sim.updaters:
+        if u.name == "recorder (steps)":
+            u.every = every_steps
+        elif u.name == "recorder (strain)":
+            u.every = steps_per_strain(test, every_strain)
+
+
+def check_stability(test: CompressionTest) -> None:
+    """Stop a run that went wrong, with what happened, when, and what to change (SimulationError):
+    non-finite values, particles that left the sample, or a kinetic energy above ten times the
+    energy stored in the contacts (a quasi-static test keeps it a small fraction of it)."""
+    sim = test.sim
+    if sim.dt > sim.dt_critical:
+        step_hint = (f"the time step {sim.dt:.3g} s is above the critical step {sim.dt_critical:.3g} s: lower test.dt "
+                     f"or test.dt_factor")
+    else:
+        step_hint = "lower test.dt_factor (or test.dt), or raise test.density_scaling"
+    bad = first_non_finite(sim.spheres)
+    if bad is not None:
+        raise SimulationError(f"step {sim.step - test.step0}: sphere {sim.spheres.ids[bad[1]]} has a non-finite "
+                              f"{bad[0]}: the run is unstable ({step_hint})")
+    w = sim.walls
+    s = sim.spheres
+    for k in range(w.count):
+        gap = w.side[k] * (s.pos[:, w.axis[k]] - w.pos[k]) + s.radius
+        out = np.flatnonzero(gap < 0)
+        if out.size:
+            raise SimulationError(f"step {sim.step - test.step0}: sphere {s.ids[out[0]]} left the sample through wall "
+                                  f"{'xyz'[w.axis[k]]}{'-' if w.side[k] > 0 else '+'} (the run is unstable: {step_hint}; "
+                                  f"or lower test.strain_rate)")
+    kinetic = sim.kinetic_energy()
+    elastic = sim.elastic_energy()
+    if len(test.history["step"]) >= 2 and elastic > 0 and kinetic > 10 * elastic:
+        raise SimulationError(f"step {sim.step - test.step0}: the kinetic energy ({kinetic:.3g} J) is more than ten "
+                              f"times the elastic energy in the contacts ({elastic:.3g} J): the run is unstable "
+                              f"({step_hint}) or far from quasi-static (lower test.strain_rate)")
+
+
+def run_test(test: CompressionTest, chunk: int, progress: Callable[[dict], None] | None = None,
+             between: Callable[[CompressionTest], bool] | None = None) -> str:
+    """Run ``test`` to its stop criterion in pieces of ``chunk`` steps; after each piece the
+    stability check, ``progress(info)``, the stop criteria and ``between(test)``, which returns
+    True to stop now (an interruption). Returns why it stopped ("axial strain", "peak drop",
+    "wall clock", "interrupted"). On a SimulationError the last state is recorded (if it can be)
+    and the error re-raised."""
+    sim, spec = test.sim, test.spec
     end_steps = steps_per_strain(test, spec.max_axial_strain)
-    chunk = min(every_steps, steps_per_strain(test, every_strain))
     t0 = time.perf_counter()
-    done = sim.step - test.step0
+    done0 = sim.step - test.step0
+    done = done0
     reason = "axial strain"
     try:
         while done < end_steps:
             sim.run(min(chunk, end_steps - done))
             done = sim.step - test.step0
+            check_stability(test)
             q = test.history["q"]
             if progress is not None:
                 progress(dict(axial_strain=test.axial_strain(), q=q[-1] if q else math.nan,
                               friction=test.history["friction_mobilized"][-1] if q else math.nan,
-                              steps=done, end_steps=end_steps, seconds=time.perf_counter() - t0))
+                              steps=done - done0, end_steps=end_steps, seconds=time.perf_counter() - t0))
             if spec.stop_peak_drop is not None and q and q[-1] < (1 - spec.stop_peak_drop) * max(q) and max(q) > 0:
                 reason = "peak drop"
                 break
             if spec.max_seconds is not None and time.perf_counter() - t0 > spec.max_seconds:
                 reason = "wall clock"
                 break
+            if between is not None and between(test):
+                return "interrupted"
     except SimulationError:
         try:
             test.record()
