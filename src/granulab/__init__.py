@@ -12,11 +12,18 @@ from .errors import GranulabError, SimulationError, SpecError  # noqa: E402
 __all__ = ["__version__", "GranulabError", "SimulationError", "SpecError"]
 
 
-def run(spec, folder=None, progress=None):
+def run(spec, folder=None, progress=None, **options):
     """Run a compression test from a spec (path, dict or RunSpec); see :func:`granulab.api.run`."""
     from .api import run as _run
 
-    return _run(spec, folder=folder, progress=progress)
+    return _run(spec, folder=folder, progress=progress, **options)
+
+
+def resume(folder, progress=None, **options):
+    """Continue an interrupted run from its checkpoint; see :func:`granulab.api.resume`."""
+    from .api import resume as _resume
+
+    return _resume(folder, progress=progress, **options)
 
 
 def report(folder):
@@ -26,4 +33,4 @@ def report(folder):
     return _report(folder)
 
 
-__all__ += ["run", "report"]
+__all__ += ["run", "resume", "report"]

@@ -1,7 +1,9 @@
-"""Command line: ``granulab run``, ``granulab report``, ``granulab prepare``, ``granulab bench``.
+"""Command line: ``granulab run``, ``granulab sweep``, ``granulab report``, ``granulab prepare``,
+``granulab bench``.
 
 Thin by design: parse, call the library, print. A SpecError becomes one readable line and exit
-code 2; a SimulationError exit code 3.
+code 2; a SimulationError exit code 3; a campaign with failed runs exit code 4; an interrupted
+run 130.
 """
 
 from __future__ import annotations
@@ -53,6 +55,15 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--resume", default=None, metavar="DIR",
                      help="continue the interrupted run of results folder DIR from its checkpoint")
 
+    sweep = sub.add_parser("sweep", help="run a campaign: a base spec with a grid or list of overrides",
+                           description="Run every combination of the campaign's overrides of its base spec "
+                                       "(samples prepared once each), in parallel, and write the campaign folder "
+                                       "(runs/, samples/, table.csv, table.md, plots/). Finished runs are skipped "
+                                       "when it is run again.")
+    sweep.add_argument("campaign", help="TOML campaign file (base, grid and/or runs, folder, workers)")
+    sweep.add_argument("--workers", type=int, default=None, help="runs at the same time (default: the file's)")
+    sweep.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local processes)")
+
     rep = sub.add_parser("report", help="re-make the summary and plots of a results folder",
                          description="Recompute summary.json and plots/*.png from a results folder's history.")
     rep.add_argument("folder", help="results folder written by granulab run")
@@ -94,6 +105,25 @@ def _run(args) -> int:
         return 130  # the message with the resume command is already printed
     _print_summary(res)
     return 0
+
+
+def _sweep(args) -> int:
+    from pathlib import Path
+
+    from .config import campaign_spec, load_toml
+    from .lab.campaign import run_campaign
+
+    path = Path(args.campaign)
+    spec = campaign_spec(load_toml(path), where=str(path))
+    updates = {k: v for k, v in (("workers", args.workers), ("scheduler", args.scheduler)) if v is not None}
+    if updates:
+        spec = campaign_spec({**spec.model_dump(), **updates}, where=str(path))
+    runs = run_campaign(spec, path.parent)
+    failed = [r["name"] for r in runs if not str(r.get("summary", {}).get("status", "")).startswith("finished")]
+    print((Path(spec.folder) / "table.md").read_text())
+    if failed:
+        print(f"{len(failed)} run(s) did not finish: {', '.join(failed)} (see their error.txt)")
+    return 0 if not failed else 4
 
 
 def _report(args) -> int:
@@ -160,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return {"bench": _bench, "prepare": _prepare, "run": _run, "report": _report}[args.command](args)
+        return {"bench": _bench, "prepare": _prepare, "run": _run, "report": _report,
+                "sweep": _sweep}[args.command](args)
     except SpecError as exc:
         print(f"granulab: error: {exc}", file=sys.stderr)
         return 2

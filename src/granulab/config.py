@@ -266,3 +266,28 @@ def load_run_spec(path: str | Path) -> RunSpec:
             sample = spec.sample.model_copy(update={key: str(path.parent / value)})
             spec = spec.model_copy(update={"sample": sample})
     return spec
+
+
+class CampaignSpec(_Spec):
+    """A campaign: one base run spec and the overrides of each run (SPEC section 5's sweeps)."""
+
+    base: Union[str, dict] = Field(description="the base run spec: a file (relative to the campaign file) or a table")
+    folder: str = Field("campaign", description="campaign folder (relative to the current directory)")
+    grid: dict[str, list] = Field(default_factory=dict, description="dotted spec key → values: every combination is a run")
+    runs: list[dict] = Field(default_factory=list, description="explicit runs, each a table of dotted key → value "
+                                                               "(combined with every grid point)")
+    workers: Annotated[int, Field(ge=1)] = Field(2, description="runs at the same time (local processes or Dask tasks)")
+    threads_per_run: Annotated[int, Field(ge=1)] = Field(1, description="numba threads of each run")
+    scheduler: Optional[str] = Field(None, description="Dask scheduler address (tcp://host:port); none: a local process pool")
+
+    @model_validator(mode="after")
+    def _something_to_run(self):
+        for key, values in self.grid.items():
+            if not values:
+                raise ValueError(f"grid key {key!r} has no values")
+        return self
+
+
+def campaign_spec(data: dict, where: str | None = None) -> CampaignSpec:
+    """Validate a campaign dict; a bad value is a SpecError naming its key."""
+    return _validate(CampaignSpec, data, where)

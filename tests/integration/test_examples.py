@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 import granulab
-from granulab.config import load_toml, preparation_spec, run_spec
+from granulab.config import campaign_spec, load_toml, preparation_spec, run_spec
+from granulab.lab.campaign import expand_runs, load_base, set_dotted
 from granulab.lab.preparation import prepare
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "examples").glob("*.toml"))
@@ -29,6 +30,17 @@ def shrink_preparation(prep: dict) -> dict:
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.name for p in EXAMPLES])
 def test_example_runs_at_a_tiny_size(path, tmp_path):
     data = load_toml(path)
+    if "base" in data:  # a campaign: every run's spec is valid (running them is the campaign tests' job)
+        spec = campaign_spec(data)
+        base = load_base(spec, path.parent)
+        runs = expand_runs(spec)
+        assert len(runs) >= 4
+        for overrides in runs:
+            run = copy.deepcopy(base)
+            for key, value in overrides.items():
+                set_dotted(run, key, value)
+            run_spec(run)
+        return
     if "sample" not in data:  # a preparation spec
         sim, meta = prepare(preparation_spec(shrink_preparation(data)))
         assert meta["unbalanced_force"] < 0.03 and 0.2 < meta["porosity"] < 0.6

@@ -100,7 +100,8 @@ class CompressionTest:
                     stress_top=top, stress_bottom=bottom, stress_axial=s1, platen_difference=top - bottom,
                     stress_x=sx, stress_y=sy, sigma3=s3, q=s1 - s3, p=(s1 + sx + sy) / 3,
                     friction_mobilized=math.degrees(math.asin(max(-1.0, min(1.0, ratio)))) if math.isfinite(ratio) else math.nan,
-                    porosity=porosity, void_ratio=porosity / (1 - porosity), coordination=sim.coordination_number(),
+                    porosity=porosity, void_ratio=porosity / (1 - porosity) if porosity < 1 else math.inf,
+                    coordination=sim.coordination_number(),
                     unbalanced_force=sim.unbalanced_force(), kinetic_energy=sim.kinetic_energy())
 
     def record(self, sim: Simulation | None = None) -> None:
