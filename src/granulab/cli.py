@@ -64,6 +64,12 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=None, help="runs at the same time (default: the file's)")
     sweep.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local processes)")
 
+    keys = sub.add_parser("keys", help="list every spec key with its default and unit",
+                          description="Print the reference of the spec files: every key, its default and its "
+                                      "meaning with the unit.")
+    keys.add_argument("kind", nargs="?", choices=["run", "prepare", "campaign"], default="run",
+                      help="run spec (default), preparation spec, or campaign file")
+
     rep = sub.add_parser("report", help="re-make the summary and plots of a results folder",
                          description="Recompute summary.json and plots/*.png from a results folder's history.")
     rep.add_argument("folder", help="results folder written by granulab run")
@@ -124,6 +130,21 @@ def _sweep(args) -> int:
     if failed:
         print(f"{len(failed)} run(s) did not finish: {', '.join(failed)} (see their error.txt)")
     return 0 if not failed else 4
+
+
+def _keys(args) -> int:
+    from .config import CampaignSpec, PreparationSpec, RunSpec, spec_reference
+
+    model = {"run": RunSpec, "prepare": PreparationSpec, "campaign": CampaignSpec}[args.kind]
+    rows = spec_reference(model)
+    width = max(len(k) for k, _, _ in rows)
+    dwidth = min(max(len(d) for _, d, _ in rows), 24)
+    try:
+        for key, default, text in rows:
+            print(f"{key:<{width}}  {default:<{dwidth}}  {text}")
+    except BrokenPipeError:  # piped into head: fine
+        pass
+    return 0
 
 
 def _report(args) -> int:
@@ -191,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         return {"bench": _bench, "prepare": _prepare, "run": _run, "report": _report,
-                "sweep": _sweep}[args.command](args)
+                "sweep": _sweep, "keys": _keys}[args.command](args)
     except SpecError as exc:
         print(f"granulab: error: {exc}", file=sys.stderr)
         return 2

@@ -291,3 +291,21 @@ class CampaignSpec(_Spec):
 def campaign_spec(data: dict, where: str | None = None) -> CampaignSpec:
     """Validate a campaign dict; a bad value is a SpecError naming its key."""
     return _validate(CampaignSpec, data, where)
+
+
+def spec_reference(model=None, prefix: str = "") -> list[tuple[str, str, str]]:
+    """(dotted key, default, description) of every key of a spec model (default: a run spec)."""
+    model = RunSpec if model is None else model
+    rows = []
+    for name, field in model.model_fields.items():
+        key = f"{prefix}{name}"
+        annotation = field.annotation
+        sub = next((a for a in getattr(annotation, "__args__", (annotation,)) if isinstance(a, type)
+                    and issubclass(a, _Spec)), None)
+        if sub is not None:
+            rows.append((key, "(table)", (field.description or sub.__doc__ or "").strip().splitlines()[0]))
+            rows.extend(spec_reference(sub, key + "."))
+            continue
+        default = "required" if field.is_required() else repr(field.get_default(call_default_factory=True))
+        rows.append((key, default, field.description or ""))
+    return rows

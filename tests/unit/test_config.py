@@ -55,3 +55,16 @@ def test_file_errors(tmp_path):
     with pytest.raises(SpecError) as info:
         load_preparation_spec(wrong)
     assert str(wrong) in str(info.value) and "cloud.count" in str(info.value)
+
+
+def test_every_spec_key_is_documented_with_a_description():
+    from granulab.config import CampaignSpec, PreparationSpec, RunSpec, spec_reference
+
+    for model in (RunSpec, PreparationSpec, CampaignSpec):
+        rows = spec_reference(model)
+        assert len(rows) > 5
+        undocumented = [key for key, _, text in rows if not text.strip()]
+        assert undocumented == []
+    keys = {k for k, _, _ in spec_reference(RunSpec)}
+    assert {"test.platen_friction", "record.every_strain", "output.checkpoint_every_minutes",
+            "sample.prepare.compaction.stress"} <= keys
