@@ -1,0 +1,149 @@
+"""Shear bands measured in a field on the x–z plane (a slab of the sample), SPEC section 4.
+
+The input is a scalar per particle in the slab (incremental shear strain or rotation), at the
+particles' (x, z). For a trial band direction θ (from the horizontal x axis, counter-clockwise,
+0 ≤ θ < 180°) the points are projected on the normal n = (−sin θ, cos θ), s = −x·sin θ + z·cos θ,
+and the field is averaged in bins of s (width ``bin_diameters`` × the mean grain diameter d):
+the profile P_θ(s). A straight band is a plateau of P when θ is its direction and is smeared
+over more bins at any other θ, so the count-weighted variance of P is largest at the band's
+direction (sharply: it falls linearly with the smear). The direction is the maximum of that
+variance over θ (0.5° steps, refined by a parabola through the best three).
+
+Detection criterion: with m the median of the profile at the best θ and σ the noise of a bin
+mean (1.4826·MAD of the points' values over the root of the median count per bin), a band is
+found when its peak stands (max P − m) > ``threshold`` · σ above it (default 8; uncorrelated random
+fields give about 4). Thickness: the width of the profile above m + (max P − m)/2 (full width at
+half maximum, edges interpolated), in metres and in grain diameters; position: the middle of that
+width, as the signed distance s of the band's centre line from the centre of the points. A peak
+narrower than ``min_thickness`` grain diameters (default 1) is noise, not a band.
+A second band (crossing bands) is searched in the points outside the first band, at directions
+more than ``separation`` degrees from it. The onset of localisation is the first snapshot whose
+field has a band (``onset``). Inclination from the horizontal is θ for θ ≤ 90° and 180° − θ above.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass
+class Band:
+    direction_deg: float      # θ, counter-clockwise from +x, in [0, 180)
+    inclination_deg: float    # angle from the horizontal, in [0, 90]
+    position: float           # signed distance of the centre line from the centre of the points [m]
+    thickness: float          # [m]
+    thickness_diameters: float
+    contrast: float           # (peak − median)/σ of the profile
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _profile(x, z, v, theta, h):
+    s = -x * math.sin(theta) + z * math.cos(theta)
+    lo = s.min()
+    idx = ((s - lo) / h).astype(np.int64)
+    counts = np.bincount(idx)
+    sums = np.bincount(idx, weights=v)
+    ok = counts >= 3
+    prof = np.full(counts.shape, np.nan)
+    prof[ok] = sums[ok] / counts[ok]
+    centres = lo + (np.arange(len(counts)) + 0.5) * h
+    return centres, prof, counts
+
+
+def _variance(x, z, v, theta, h):
+    _, prof, counts = _profile(x, z, v, theta, h)
+    ok = np.isfinite(prof)
+    w = counts[ok]
+    mean = np.sum(w * prof[ok]) / np.sum(w)
+    return float(np.sum(w * (prof[ok] - mean) ** 2) / np.sum(w))
+
+
+def _best_direction(x, z, v, h, step_deg, exclude=None, separation=10.0):
+    angles = np.arange(0.0, 180.0, step_deg)
+    scores = np.array([_variance(x, z, v, math.radians(a), h) for a in angles])
+    if exclude is not None:
+        gap = np.abs((angles - exclude + 90.0) % 180.0 - 90.0)
+        scores[gap < separation] = -np.inf
+    k = int(np.argmax(scores))
+    a0 = angles[k]
+    s_m, s_0, s_p = scores[k - 1], scores[k], scores[(k + 1) % len(scores)]
+    den = s_m - 2 * s_0 + s_p
+    shift = 0.5 * (s_m - s_p) / den if np.isfinite(den) and den < 0 else 0.0
+    return float((a0 + max(-1.0, min(1.0, shift)) * step_deg) % 180.0)
+
+
+def _measure(x, z, v, theta_deg, h, diameter, threshold, min_thickness):
+    centres, prof, counts = _profile(x, z, v, math.radians(theta_deg), h)
+    ok = np.isfinite(prof)
+    m = float(np.median(prof[ok]))
+    # the noise of a bin mean: the points' robust scatter over the root of a bin's count
+    spread = 1.4826 * float(np.median(np.abs(v - np.median(v))))
+    sigma = spread / math.sqrt(float(np.median(counts[ok])))
+    k = int(np.nanargmax(prof))
+    peak = float(prof[k])
+    contrast = (peak - m) / sigma if sigma > 0 else math.inf
+    if not contrast > threshold:
+        return None
+    half = m + 0.5 * (peak - m)
+    i = k
+    while i > 0 and np.isfinite(prof[i - 1]) and prof[i - 1] > half:
+        i -= 1
+    j = k
+    while j < len(prof) - 1 and np.isfinite(prof[j + 1]) and prof[j + 1] > half:
+        j += 1
+
+    def edge(a, b):  # where the profile crosses ``half`` between bins a (below) and b (above)
+        if a < 0 or a >= len(prof) or not np.isfinite(prof[a]):
+            return centres[b] - 0.5 * h * np.sign(b - a if a != b else 1)
+        t = (half - prof[a]) / (prof[b] - prof[a])
+        return centres[a] + t * (centres[b] - centres[a])
+
+    left, right = edge(i - 1, i), edge(j + 1, j)
+    s_mid = 0.5 * (left + right)
+    # centre line relative to the centre of the points
+    cx, cz = float(np.mean(x)), float(np.mean(z))
+    theta = math.radians(theta_deg)
+    s_mid -= -cx * math.sin(theta) + cz * math.cos(theta)
+    thickness = float(right - left)
+    if thickness < min_thickness * diameter:
+        return None  # a spike of one bin is noise, not a band
+    inclination = theta_deg if theta_deg <= 90 else 180.0 - theta_deg
+    return Band(theta_deg, inclination, float(s_mid), thickness, thickness / diameter, float(contrast))
+
+
+def find_bands(x, z, value, diameter: float, max_bands: int = 2, threshold: float = 8.0, bin_diameters: float = 0.5,
+               step_deg: float = 0.5, separation: float = 10.0, min_thickness: float = 1.0) -> list[Band]:
+    """The shear bands of a field (see the module doc), strongest first; [] for none."""
+    x, z, v = (np.asarray(a, dtype=np.float64) for a in (x, z, value))
+    ok = np.isfinite(x) & np.isfinite(z) & np.isfinite(v)
+    x, z, v = x[ok], z[ok], v[ok] - np.median(v[ok])
+    h = bin_diameters * diameter
+    bands: list[Band] = []
+    keep = np.ones(len(v), dtype=bool)
+    exclude = None
+    for _ in range(max_bands):
+        if np.count_nonzero(keep) < 50:
+            break
+        theta = _best_direction(x[keep], z[keep], v[keep], h, step_deg, exclude, separation)
+        band = _measure(x[keep], z[keep], v[keep], theta, h, diameter, threshold, min_thickness)
+        if band is None:
+            break
+        bands.append(band)
+        t = math.radians(theta)
+        s = -(x - x.mean()) * math.sin(t) + (z - z.mean()) * math.cos(t)
+        keep &= np.abs(s - band.position) > 0.75 * band.thickness + h  # the next band is looked for outside this one
+        exclude = theta
+    return bands
+
+
+def onset(strains, fields, diameter: float, **options) -> float:
+    """The first axial strain of a snapshot series whose field (x, z, value) has a band, or NaN."""
+    for strain, (x, z, value) in zip(strains, fields):
+        if find_bands(x, z, value, diameter, max_bands=1, **options):
+            return float(strain)
+    return math.nan

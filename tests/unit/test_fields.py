@@ -1,0 +1,54 @@
+"""Particle fields: rotation angles, voxel porosity against analytic values."""
+
+import math
+
+import numpy as np
+import pytest
+
+from granulab.analysis.fields import local_porosity, rotation_angle, voxel_porosity
+
+
+def quat(axis, angle):
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
+
+
+def mul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def test_rotation_angle_between_orientations():
+    q0 = quat([1, 2, 3], 0.7)
+    for angle in (0.0, 1e-4, 0.3, 2.5, math.pi):
+        q1 = mul(quat([-1, 0.5, 2], angle), q0)
+        assert rotation_angle(q0, q1) == pytest.approx(angle, abs=1e-12)
+        assert rotation_angle(q0, -q1) == pytest.approx(angle, abs=1e-12)  # q and −q are one rotation
+
+
+def test_voxel_porosity_of_a_simple_cubic_lattice():
+    r = 0.005
+    idx = np.stack(np.meshgrid(*[np.arange(6)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    centres = (idx + 0.5) * 2 * r
+    lo, hi = np.zeros(3), np.full(3, 12 * r)
+    exact = 1 - math.pi / 6
+    coarse = voxel_porosity(centres, np.full(len(centres), r), lo, hi, r / 5)
+    fine = voxel_porosity(centres, np.full(len(centres), r), lo, hi, r / 20)
+    # the voxel error is of order (surface/volume)·h: 3/r · h
+    assert abs(coarse - exact) < 3 / r * (r / 5) * 0.1
+    assert abs(fine - exact) < abs(coarse - exact) + 1e-3 and abs(fine - exact) < 3e-3
+
+
+def test_overlapping_spheres_count_once_and_local_maps_follow_the_box():
+    r = 0.01
+    centres = np.array([[0.03, 0.03, 0.03], [0.035, 0.03, 0.03]])  # a two-sphere clump, d = r/2
+    lo, hi = np.zeros(3), np.array([0.06, 0.06, 0.06])
+    d = 0.005
+    lens = math.pi * (4 * r + d) * (2 * r - d) ** 2 / 12
+    union = 2 * 4 / 3 * math.pi * r ** 3 - lens
+    assert voxel_porosity(centres, np.full(2, r), lo, hi, r / 25) == pytest.approx(1 - union / 0.06 ** 3, abs=2e-4)
+    cells = local_porosity(centres, np.full(2, r), lo, hi, r / 10, cells=(2, 2, 2))
+    assert cells.shape == (2, 2, 2)
+    assert np.mean(cells) == pytest.approx(voxel_porosity(centres, np.full(2, r), lo, hi, r / 10), abs=1e-12)
