@@ -151,7 +151,7 @@ def run(spec, folder: str | Path | None = None, progress: bool | None = None, lo
     to resume: :func:`resume`). A run that fails keeps its history and summary (with the error)
     in the folder and re-raises.
     """
-    from .lab.compression import attach_recorders
+    from .lab.compression import attach_recorders, attach_snapshots
 
     spec = _resolve(spec)
     out = free_folder(Path(folder) if folder is not None else Path(spec.output.folder))
@@ -167,6 +167,8 @@ def run(spec, folder: str | Path | None = None, progress: bool | None = None, lo
                  threads=_threads(), initial_size=test.size0.tolist(),
                  preparation_seconds=time.perf_counter() - t_start)
     attach_recorders(test, spec.record.every_steps, spec.record.every_strain)
+    if spec.record.snapshots:
+        attach_snapshots(test, out / "snapshots.h5", spec.record.snapshot_every_strain)
     return _drive(spec, out, test, facts, progress, log)
 
 
@@ -174,7 +176,7 @@ def resume(folder: str | Path, progress: bool | None = None, log=print) -> Resul
     """Continue the run of a results folder from its checkpoint; the history it ends with is bit
     for bit the one an uninterrupted run gives."""
     from .io.samples import load_state
-    from .lab.compression import resume_test, set_recorder_intervals
+    from .lab.compression import attach_snapshots, resume_test, set_recorder_intervals
 
     folder = Path(folder)
     checkpoint = folder / "checkpoint.h5"
@@ -187,6 +189,10 @@ def resume(folder: str | Path, progress: bool | None = None, log=print) -> Resul
     sim, meta = load_state(checkpoint)
     test = resume_test(sim, spec.test, meta["test"])
     set_recorder_intervals(test, spec.record.every_steps, spec.record.every_strain)
+    if spec.record.snapshots:
+        sim.updaters = [u for u in sim.updaters if u.name != "snapshots"]
+        attach_snapshots(test, folder / "snapshots.h5", spec.record.snapshot_every_strain,
+                         resume_step=sim.step - test.step0, next_due=meta["test"]["updaters"]["snapshots"])
     log(f"resuming {folder} at step {sim.step - test.step0} (axial strain {100 * test.axial_strain():.2f} %)")
     facts = dict(meta["facts"], threads=_threads(), resumed_at_step=sim.step - test.step0)
     return _drive(spec, folder, test, facts, progress, log)

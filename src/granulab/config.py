@@ -202,6 +202,9 @@ class RecordSpec(_Spec):
 
     every_steps: Annotated[int, Field(ge=1)] = Field(1000, description="a row every this many steps")
     every_strain: Annotated[float, Field(gt=0, lt=0.5)] = Field(0.0025, description="and at every this much axial strain [-]")
+    snapshots: bool = Field(True, description="write particle snapshots (positions, rotations, contacts) to snapshots.h5")
+    snapshot_every_strain: Annotated[float, Field(gt=0, lt=0.5)] = Field(
+        0.0025, description="a particle snapshot at every this much axial strain [-]")
 
 
 class OutputSpec(_Spec):

@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import granulab
@@ -104,4 +105,11 @@ def test_interrupted_run_resumes_to_the_same_history(tmp_path):
                              capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     assert history.read_text() == (tmp_path / "full" / "history.csv").read_text()
+    from granulab.io.snapshots import read_snapshots
+
+    full, cut = read_snapshots(tmp_path / "full" / "snapshots.h5"), read_snapshots(tmp_path / "cut" / "snapshots.h5")
+    assert len(full) == len(cut) > 20
+    for a, b in zip(full, cut):
+        assert a["step"] == b["step"] and np.array_equal(a["sphere_pos"], b["sphere_pos"])
+        assert np.array_equal(a["contact_normal_force"], b["contact_normal_force"])
     assert not (tmp_path / "cut" / "checkpoint.h5").exists()  # finished: nothing left to resume

@@ -49,6 +49,17 @@ def test_triaxial_holds_the_confining_stress_and_peaks(sample_file, tmp_path):
     # recorded at every 0.25 % of strain at least
     assert np.max(np.diff(h["axial_strain"])) < 0.0025 + 1e-9
     assert res.summary["status"] == "finished" and res.summary["stop_reason"] == "axial strain"
+    # particle snapshots at every 0.25 % of strain, with consistent contact data
+    from granulab.io.snapshots import read_snapshots
+
+    snaps = read_snapshots(res.folder / "snapshots.h5")
+    assert len(snaps) == 1 + int(0.04 / 0.0025 + 1e-9)
+    strains = [s["axial_strain"] for s in snaps]
+    assert np.allclose(np.diff(strains), 0.0025, rtol=0.02)
+    last = snaps[-1]
+    assert last["sphere_pos"].shape == (len(last["sphere_radius"]), 3)
+    walls_touching = last["sphere_contacts"].sum() - 2 * len(last["contact_pair"])
+    assert walls_touching > 0 and np.all(last["contact_normal_force"] > 0)
 
 
 def test_plane_strain_keeps_y_fixed_and_top_loading_keeps_the_bottom(sample_file, tmp_path):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -199,6 +200,32 @@ def attach_recorders(test: CompressionTest, every_steps: int, every_strain: floa
     test.record()
     sim.add_updater(test.record, every=every_steps, name="recorder (steps)")
     sim.add_updater(test.record, every=steps_per_strain(test, every_strain), name="recorder (strain)")
+
+
+def attach_snapshots(test: CompressionTest, path: Path, every_strain: float, resume_step: int | None = None,
+                     next_due: int | None = None) -> None:
+    """Write a particle snapshot (io.snapshots) now and at every ``every_strain`` of axial strain
+    into ``path``. On a resume (``resume_step``: the checkpoint's test step, ``next_due``: the
+    simulation step of the next snapshot, from the checkpoint) the snapshots after it are dropped
+    first."""
+    from ..io.snapshots import drop_snapshots_after, write_snapshot
+
+    sim = test.sim
+    counter = {"index": 0}
+
+    def snapshot(_sim=None):
+        write_snapshot(path, sim, counter["index"], sim.step - test.step0, sim.time - test.time0, test.axial_strain())
+        counter["index"] += 1
+
+    every = steps_per_strain(test, every_strain)
+    if resume_step is None:
+        path.unlink(missing_ok=True)
+        snapshot()
+        sim.add_updater(snapshot, every=every, name="snapshots")
+    else:
+        counter["index"] = drop_snapshots_after(path, resume_step)
+        u = sim.add_updater(snapshot, every=every, name="snapshots")
+        u.next_due = int(next_due)
 
 
 def test_state(test: CompressionTest) -> dict:

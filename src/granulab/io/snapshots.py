@@ -1,0 +1,99 @@
+"""Particle snapshots of a test (HDF5 via h5py): the raw data of the particle fields.
+
+``snapshots.h5`` in the results folder holds one group per snapshot, ``/NNNNN`` with attributes
+step, time, axial_strain and the datasets (spheres in id order, clumps in index order):
+
+    sphere_pos (N, 3) [m], sphere_radius (N,) [m], sphere_clump (N,) (−1: free-standing),
+    sphere_ori (N, 4) (a member's is its clump's), sphere_vel (N, 3) [m/s], sphere_angvel (N, 3) [rad/s],
+    sphere_contacts (N,) (particle and wall contacts),
+    clump_pos, clump_ori, clump_vel, clump_angvel,
+    contact_pair (C, 2) sphere ids, contact_normal_force (C,) [N], contact_shear_force (C,) [N],
+    contact_point (C, 3) [m] (midway between the surfaces), wall_pos (W,) [m]
+
+Snapshots are appended as the test goes; a resumed run first drops the snapshots written after
+its checkpoint, so the file ends as the uninterrupted run's.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ..engine.simulation import Simulation
+
+
+def contact_table(sim: Simulation):
+    """Active sphere–sphere contacts: (ids (C, 2), |Fn| (C,), |Fs| (C,), contact points (C, 3))."""
+    p, s = sim.neighbors.pairs, sim.spheres
+    on = np.flatnonzero(p.active)
+    i = p.first_of_pair()[on]
+    j = p.neighbor[on].astype(np.int64)
+    force = p.force[on]
+    normal = p.normal[on]
+    fn = np.abs(np.sum(force * normal, axis=1))
+    fs = np.sqrt(np.maximum(np.sum(force * force, axis=1) - fn * fn, 0.0))
+    # point midway between the two surfaces along the normal (normal from i to j)
+    point = s.pos[i] + normal * (s.radius[i] - 0.5 * p.overlap[on])[:, None]
+    ids = np.stack([s.ids[i], s.ids[j]], axis=1)
+    return ids, fn, fs, point
+
+
+def sphere_contact_counts(sim: Simulation) -> np.ndarray:
+    """Contacts of each sphere slot in the last step (particles and walls)."""
+    p = sim.neighbors.pairs
+    on = np.flatnonzero(p.active)
+    count = np.bincount(p.first_of_pair()[on], minlength=sim.spheres.count)
+    count += np.bincount(p.neighbor[on].astype(np.int64), minlength=sim.spheres.count)
+    return count + np.sum(sim.wall_active, axis=1)
+
+
+def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, time: float, axial_strain: float) -> None:
+    s, c = sim.spheres, sim.clumps
+    ori = s.ori.copy()
+    members = s.clump >= 0
+    ori[members] = c.ori[s.clump[members]]
+    order = np.argsort(s.ids)
+    ids, fn, fs, point = contact_table(sim)
+    with h5py.File(path, "a") as f:
+        name = f"{index:05d}"
+        if name in f:
+            del f[name]
+        g = f.create_group(name)
+        g.attrs.update(step=step, time=time, axial_strain=axial_strain)
+        for key, value in (("sphere_pos", s.pos), ("sphere_radius", s.radius), ("sphere_clump", s.clump),
+                           ("sphere_ori", ori), ("sphere_vel", s.vel), ("sphere_angvel", s.angvel),
+                           ("sphere_contacts", sphere_contact_counts(sim))):
+            g.create_dataset(key, data=value[order], compression="gzip", compression_opts=1)
+        for key in ("pos", "ori", "vel", "angvel"):
+            g[f"clump_{key}"] = getattr(c, key)
+        g.create_dataset("contact_pair", data=ids, compression="gzip", compression_opts=1)
+        g.create_dataset("contact_normal_force", data=fn, compression="gzip", compression_opts=1)
+        g.create_dataset("contact_shear_force", data=fs, compression="gzip", compression_opts=1)
+        g.create_dataset("contact_point", data=point, compression="gzip", compression_opts=1)
+        g["wall_pos"] = sim.walls.pos
+
+
+def drop_snapshots_after(path: str | Path, step: int) -> int:
+    """Delete the snapshots of steps after ``step`` (a resume); returns how many are left."""
+    path = Path(path)
+    if not path.is_file():
+        return 0
+    with h5py.File(path, "a") as f:
+        for name in list(f):
+            if f[name].attrs["step"] > step:
+                del f[name]
+        return len(f)
+
+
+def read_snapshots(path: str | Path) -> list[dict]:
+    """All snapshots as dicts of arrays (plus step, time, axial_strain), in order."""
+    with h5py.File(path, "r") as f:
+        out = []
+        for name in sorted(f):
+            g = f[name]
+            snap = {k: g[k][()] for k in g}
+            snap.update({k: g.attrs[k] for k in ("step", "time", "axial_strain")})
+            out.append(snap)
+    return out
