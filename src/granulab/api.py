@@ -283,6 +283,11 @@ def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log) -> Result
         (out / "checkpoint.h5").unlink(missing_ok=True)  # finished: nothing to resume
     if spec.output.plots and len(history["step"]) >= 2:
         res.plot()
+    if spec.output.vtk and spec.record.snapshots and error is None and reason != "interrupted":
+        t_out = time.perf_counter()
+        write_vtk(out)
+        summary["vtk_seconds"] = time.perf_counter() - t_out
+        rio.write_summary(out, summary)
     if error is not None:
         log(f"the run stopped; what was recorded is in {out}")
         raise error
@@ -294,6 +299,17 @@ def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log) -> Result
 
 class RunInterrupted(Exception):
     """A run stopped by Ctrl-C or SIGTERM after writing its checkpoint; str() is the resume command."""
+
+
+def write_vtk(folder: str | Path) -> list[Path]:
+    """The vtk/ folder of a results folder, from its snapshots.h5 (io.vtk)."""
+    from .analysis.fields import particle_fields
+    from .io.snapshots import read_snapshots
+    from .io.vtk import write_series
+
+    folder = Path(folder)
+    snaps = read_snapshots(folder / "snapshots.h5")
+    return write_series(folder / "vtk", snaps, particle_fields(snaps))
 
 
 def report(folder: str | Path) -> Results:

@@ -215,6 +215,7 @@ class OutputSpec(_Spec):
         None, description="write a checkpoint every this many steps (none: only by time)")
     checkpoint_every_minutes: Optional[Positive] = Field(10.0, description="write a checkpoint every this many minutes of wall clock")
     plots: bool = Field(True, description="write the PNG plots")
+    vtk: bool = Field(True, description="write ParaView files of the snapshots into vtk/ (needs record.snapshots)")
     progress: bool = Field(True, description="show a progress bar on the terminal")
 
 

@@ -53,9 +53,10 @@ def test_triaxial_holds_the_confining_stress_and_peaks(sample_file, tmp_path):
     from granulab.io.snapshots import read_snapshots
 
     snaps = read_snapshots(res.folder / "snapshots.h5")
-    assert len(snaps) == 1 + int(0.04 / 0.0025 + 1e-9)
-    strains = [s["axial_strain"] for s in snaps]
-    assert np.allclose(np.diff(strains), 0.0025, rtol=0.02)
+    strains = np.array([s["axial_strain"] for s in snaps])
+    assert len(snaps) in (17, 18) and strains[0] == 0.0  # every 0.25 %, and at the end
+    assert np.allclose(np.diff(strains[:17]), 0.0025, rtol=0.02)
+    assert strains[-1] == pytest.approx(h["axial_strain"][-1], abs=1e-12)
     last = snaps[-1]
     assert last["sphere_pos"].shape == (len(last["sphere_radius"]), 3)
     walls_touching = last["sphere_contacts"].sum() - 2 * len(last["contact_pair"])

@@ -89,3 +89,41 @@ def local_porosity(centres, radii, lo, hi, voxel: float, cells=(4, 1, 8)) -> np.
                 block = solid[edges[0][i]:edges[0][i + 1], edges[1][j]:edges[1][j + 1], edges[2][k]:edges[2][k + 1]]
                 out[i, j, k] = 1.0 - block.mean() if block.size else math.nan
     return out
+
+
+def particle_fields(snapshots: list[dict], strain: bool = True) -> list[dict[str, np.ndarray]]:
+    """The per-sphere fields of every snapshot (SPEC section 4), for output and pictures:
+
+    displacement (N, 3) and its magnitude since the first snapshot [m]; velocity (N, 3) [m/s];
+    rotation_increment since the previous snapshot and rotation_accumulated (the sum of the
+    increments) [rad]; contacts, contacts_change_start, contacts_change_last; with ``strain``,
+    shear_strain_increment and shear_strain (cumulative) from the Delaunay tessellation of the
+    sphere centres (analysis.strain, ε_q), and volumetric_strain (cumulative). Clump members
+    carry their clump's rotation (their orientation is the clump's).
+    """
+    from .strain import StrainField
+
+    out = []
+    first = snapshots[0]
+    accumulated = np.zeros(len(first["sphere_radius"]))
+    for k, snap in enumerate(snapshots):
+        prev = snapshots[k - 1] if k else snap
+        inc = rotation_angle(prev["sphere_ori"], snap["sphere_ori"]) if k else np.zeros_like(accumulated)
+        accumulated = accumulated + inc
+        disp = snap["sphere_pos"] - first["sphere_pos"]
+        f = dict(displacement=disp, displacement_magnitude=np.linalg.norm(disp, axis=1), velocity=snap["sphere_vel"],
+                 rotation_increment=inc, rotation_accumulated=accumulated.copy(),
+                 contacts=snap["sphere_contacts"].astype(np.float64),
+                 contacts_change_start=(snap["sphere_contacts"] - first["sphere_contacts"]).astype(np.float64),
+                 contacts_change_last=(snap["sphere_contacts"] - prev["sphere_contacts"]).astype(np.float64))
+        if strain:
+            if k:
+                incr = StrainField().compute(prev["sphere_pos"], snap["sphere_pos"])
+                total = StrainField().compute(first["sphere_pos"], snap["sphere_pos"])
+                f.update(shear_strain_increment=incr.point_shear, shear_strain=total.point_shear,
+                         volumetric_strain=total.point_volumetric)
+            else:
+                zero = np.zeros_like(accumulated)
+                f.update(shear_strain_increment=zero, shear_strain=zero, volumetric_strain=zero)
+        out.append(f)
+    return out

@@ -72,6 +72,7 @@ class CompressionTest:
     step0: int
     time0: float
     history: dict = field(default_factory=lambda: {name: [] for name, _, _ in HISTORY_COLUMNS})
+    at_end: list = field(default_factory=list)  # callables run when the test reaches its end
 
     @property
     def walls(self):
@@ -211,11 +212,18 @@ def attach_snapshots(test: CompressionTest, path: Path, every_strain: float, res
     from ..io.snapshots import drop_snapshots_after, write_snapshot
 
     sim = test.sim
-    counter = {"index": 0}
+    counter = {"index": 0, "step": None}
 
     def snapshot(_sim=None):
         write_snapshot(path, sim, counter["index"], sim.step - test.step0, sim.time - test.time0, test.axial_strain())
         counter["index"] += 1
+        counter["step"] = sim.step
+
+    def final():
+        if counter["step"] != sim.step:
+            snapshot()
+
+    test.at_end.append(final)
 
     every = steps_per_strain(test, every_strain)
     if resume_step is None:
@@ -338,4 +346,6 @@ def run_test(test: CompressionTest, chunk: int, progress: Callable[[dict], None]
             pass
         raise
     test.record()
+    for fn in test.at_end:
+        fn()
     return reason
