@@ -26,11 +26,11 @@ def resume(folder, progress=None, **options):
     return _resume(folder, progress=progress, **options)
 
 
-def report(folder):
+def report(folder, fields=False):
     """Re-make summary and plots of a results folder; see :func:`granulab.api.report`."""
     from .api import report as _report
 
-    return _report(folder)
+    return _report(folder, fields=fields)
 
 
 __all__ += ["run", "resume", "report"]

@@ -283,10 +283,11 @@ def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log) -> Result
         (out / "checkpoint.h5").unlink(missing_ok=True)  # finished: nothing to resume
     if spec.output.plots and len(history["step"]) >= 2:
         res.plot()
-    if spec.output.vtk and spec.record.snapshots and error is None and reason != "interrupted":
+    if spec.record.snapshots and error is None and reason != "interrupted":
         t_out = time.perf_counter()
-        write_vtk(out)
-        summary["vtk_seconds"] = time.perf_counter() - t_out
+        summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
+                                      slab_thickness=spec.output.slab_thickness))
+        summary["field_output_seconds"] = time.perf_counter() - t_out
         rio.write_summary(out, summary)
     if error is not None:
         log(f"the run stopped; what was recorded is in {out}")
@@ -301,23 +302,54 @@ class RunInterrupted(Exception):
     """A run stopped by Ctrl-C or SIGTERM after writing its checkpoint; str() is the resume command."""
 
 
-def write_vtk(folder: str | Path) -> list[Path]:
-    """The vtk/ folder of a results folder, from its snapshots.h5 (io.vtk)."""
+def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
+                   slab_thickness: float | None = None) -> dict:
+    """Particle fields of a results folder from its snapshots.h5: the vtk/ files, the shear bands
+    (analysis.shearband on the incremental shear strain of the central x–z slab at every
+    snapshot) and, with ``pictures``, plots/fields/. Returns the band results for summary.json."""
     from .analysis.fields import particle_fields
+    from .analysis.shearband import find_bands
     from .io.snapshots import read_snapshots
-    from .io.vtk import write_series
 
     folder = Path(folder)
     snaps = read_snapshots(folder / "snapshots.h5")
-    return write_series(folder / "vtk", snaps, particle_fields(snaps))
+    fields = particle_fields(snaps)
+    diameter = 2.0 * float(np.mean(snaps[0]["sphere_radius"]))
+    w = snaps[0]["wall_pos"]
+    thickness = slab_thickness if slab_thickness is not None else min(w[3] - w[2], 6 * diameter)
+    from .io.field_plots import slab_mask
+
+    bands = []
+    for k, (snap, f) in enumerate(zip(snaps, fields)):
+        if k == 0:
+            bands.append([])
+            continue
+        m = slab_mask(snap, thickness)
+        pos = snap["sphere_pos"][m]
+        bands.append(find_bands(pos[:, 0], pos[:, 2], f["shear_strain_increment"][m], diameter))
+    onset = next((float(s["axial_strain"]) for s, b in zip(snaps, bands) if b), None)
+    last = next((b for b in reversed(bands) if b), [])
+    if vtk:
+        from .io.vtk import write_series
+
+        write_series(folder / "vtk", snaps, fields)
+    if pictures:
+        from .io.field_plots import plot_fields
+
+        plot_fields(snaps, fields, bands, folder / "plots" / "fields", thickness)
+    return dict(shear_bands=[b.as_dict() for b in last], band_onset_strain=onset, slab_thickness=thickness,
+                mean_grain_diameter=diameter)
 
 
-def report(folder: str | Path) -> Results:
-    """Re-make the summary and plots of a results folder from its history."""
+def report(folder: str | Path, fields: bool = False) -> Results:
+    """Re-make the summary and plots of a results folder from its history; with ``fields`` also
+    the particle-field pictures (plots/fields/), vtk/ files and shear bands from its snapshots."""
     folder = Path(folder)
     res = Results.load(folder)
     facts = {k: v for k, v in res.summary.items() if k not in macro_results([0, 1, 2], [0, 0, 0], [1, 1, 1], [1, 1, 1])}
     res.summary = summarize(res.history, facts)
+    if fields:
+        res.summary.update(analyse_fields(folder, vtk=True, pictures=True, slab_thickness=facts.get("slab_thickness")))
     rio.write_summary(folder, res.summary)
     res.plot()
     return res

@@ -73,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="re-make the summary and plots of a results folder",
                          description="Recompute summary.json and plots/*.png from a results folder's history.")
     rep.add_argument("folder", help="results folder written by granulab run")
+    rep.add_argument("--fields", action="store_true", help="also the particle-field pictures, vtk/ files and shear bands")
     return parser
 
 
@@ -87,6 +88,9 @@ def _print_summary(res) -> None:
           f"E = {fmt('e_modulus', ' MPa', 1e-6)}, dilatancy angle {fmt('dilatancy_deg', '°')}")
     print(f"shear-band angles: Mohr–Coulomb {fmt('mohr_coulomb', '°')}, Roscoe {fmt('roscoe', '°')}, "
           f"Arthur {fmt('arthur', '°')}")
+    for b in s.get("shear_bands") or []:
+        print(f"shear band: {b['inclination_deg']:.1f}° from the horizontal, {b['thickness_diameters']:.1f} grain "
+              f"diameters thick (onset at ε1 = {100 * s['band_onset_strain']:.2f} %)")
     print(f"{s.get('steps')} steps in {fmt('seconds', ' s')} ({fmt('steps_per_s', ' steps/s', 1, 0)}); "
           f"results in {res.folder}/")
 
@@ -150,7 +154,7 @@ def _keys(args) -> int:
 def _report(args) -> int:
     from . import api
 
-    res = api.report(args.folder)
+    res = api.report(args.folder, fields=args.fields)
     _print_summary(res)
     return 0
 

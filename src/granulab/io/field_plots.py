@@ -1,0 +1,157 @@
+"""Pictures of the particle fields in a central x–z slab (matplotlib), and their animation.
+
+For every snapshot, the spheres whose centre lies within ``thickness``/2 of the sample's middle y
+are drawn at (x, z), coloured by a field, with one colour scale per field for the whole test
+(0 to the 99th percentile over all snapshots, or symmetric for signed fields): incremental and
+accumulated rotation, contact-number change, incremental shear strain; the force chains are the
+contacts with both spheres in the slab, drawn with a width proportional to the normal force. The
+measured shear bands (analysis.shearband) are drawn over the incremental fields. At the end: the
+pathlines of the slab's spheres, and a GIF of the incremental shear strain over the test.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
+FIELDS = (("rotation_increment", "incremental rotation [rad]", "viridis", False),
+          ("rotation_accumulated", "accumulated rotation [rad]", "viridis", False),
+          ("contacts_change_last", "contact-number change since the last snapshot", "coolwarm", True),
+          ("shear_strain_increment", "incremental shear strain ε_q", "magma", False))
+
+
+def slab_mask(snapshot: dict, thickness: float) -> np.ndarray:
+    y = snapshot["sphere_pos"][:, 1]
+    w = snapshot["wall_pos"]
+    middle = 0.5 * (w[2] + w[3])
+    return np.abs(y - middle) <= 0.5 * thickness
+
+
+def colour_limits(values: list[np.ndarray], signed: bool) -> tuple[float, float]:
+    data = np.concatenate([v[np.isfinite(v)] for v in values]) if values else np.zeros(1)
+    if data.size == 0:
+        return 0.0, 1.0
+    top = float(np.percentile(np.abs(data) if signed else data, 99)) or 1.0
+    return (-top, top) if signed else (0.0, top)
+
+
+def _band_lines(ax, bands, snapshot):
+    w = snapshot["wall_pos"]
+    x = snapshot["sphere_pos"][:, 0]
+    z = snapshot["sphere_pos"][:, 2]
+    cx, cz = float(np.mean(x)), float(np.mean(z))
+    for b in bands:
+        t = math.radians(b.direction_deg)
+        d = np.array([math.cos(t), math.sin(t)])
+        n = np.array([-math.sin(t), math.cos(t)])
+        c = np.array([cx, cz]) + b.position * n
+        length = 2 * max(w[1] - w[0], w[5] - w[4])
+        for off in (-0.5 * b.thickness, 0.5 * b.thickness):
+            p0, p1 = c + off * n - length * d, c + off * n + length * d
+            ax.plot([p0[0], p1[0]], [p0[1], p1[1]], color="cyan", lw=1.0, ls="--")
+    ax.set_xlim(w[0], w[1])
+    ax.set_ylim(w[4], w[5])
+
+
+def _scatter(ax, snapshot, mask, values, limits, cmap, title):
+    pos, r = snapshot["sphere_pos"][mask], snapshot["sphere_radius"][mask]
+    w = snapshot["wall_pos"]
+    ax.set_xlim(w[0], w[1])
+    ax.set_ylim(w[4], w[5])
+    ax.set_aspect("equal")
+    ax.apply_aspect()
+    # marker diameter in points from the radius in metres: the axes' width in points over its span
+    points_per_metre = ax.get_window_extent().width * 72.0 / ax.figure.dpi / max(w[1] - w[0], 1e-12)
+    sc = ax.scatter(pos[:, 0], pos[:, 2], s=(2 * r * points_per_metre) ** 2, c=values[mask], cmap=cmap,
+                    vmin=limits[0], vmax=limits[1], linewidths=0)
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    return sc
+
+
+def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], folder: Path,
+                thickness: float) -> list[Path]:
+    """All field pictures of a test into ``folder`` (plots/fields/); returns their paths."""
+    folder.mkdir(parents=True, exist_ok=True)
+    masks = [slab_mask(s, thickness) for s in snapshots]
+    written = []
+    for key, label, cmap, signed in FIELDS:
+        limits = colour_limits([f[key][m] for f, m in zip(fields[1:], masks[1:])] or [fields[0][key]], signed)
+        for k, (snap, f, mask) in enumerate(zip(snapshots, fields, masks)):
+            if k == 0 and key != "rotation_accumulated":
+                continue  # no increment at the first snapshot
+            fig, ax = plt.subplots(figsize=(4.2, 7.0))
+            sc = _scatter(ax, snap, mask, f[key], limits, cmap, f"{label}\nε1 = {100 * snap['axial_strain']:.2f} %")
+            fig.colorbar(sc, ax=ax, shrink=0.7)
+            if key in ("shear_strain_increment", "rotation_increment") and bands[k]:
+                _band_lines(ax, bands[k], snap)
+            path = folder / f"{key}_{k:05d}.png"
+            fig.savefig(path, dpi=100, bbox_inches="tight")
+            plt.close(fig)
+            written.append(path)
+    for k, (snap, mask) in enumerate(zip(snapshots, masks)):
+        ids = np.flatnonzero(mask)
+        inside = np.zeros(len(mask), dtype=bool)
+        inside[ids] = True
+        pairs = snap["contact_pair"]
+        keep = inside[pairs[:, 0]] & inside[pairs[:, 1]]
+        fn = snap["contact_normal_force"][keep]
+        p = snap["sphere_pos"]
+        segs = np.stack([p[pairs[keep, 0]][:, [0, 2]], p[pairs[keep, 1]][:, [0, 2]]], axis=1)
+        fig, ax = plt.subplots(figsize=(4.2, 7.0))
+        top = float(np.percentile(fn, 99)) if fn.size else 1.0
+        ax.add_collection(LineCollection(segs, linewidths=3.0 * np.clip(fn / top, 0, 1), colors="k"))
+        w = snap["wall_pos"]
+        ax.set_xlim(w[0], w[1])
+        ax.set_ylim(w[4], w[5])
+        ax.set_aspect("equal")
+        ax.set_title(f"force chains (width ∝ normal force)\nε1 = {100 * snap['axial_strain']:.2f} %", fontsize=9)
+        path = folder / f"force_chains_{k:05d}.png"
+        fig.savefig(path, dpi=100, bbox_inches="tight")
+        plt.close(fig)
+        written.append(path)
+    # pathlines of the slab's spheres over the whole test
+    mask = masks[0]
+    tracks = np.stack([s["sphere_pos"][mask][:, [0, 2]] for s in snapshots], axis=1)
+    fig, ax = plt.subplots(figsize=(4.2, 7.0))
+    ax.add_collection(LineCollection(tracks, linewidths=0.6, colors="C0"))
+    w = snapshots[0]["wall_pos"]
+    ax.set_xlim(w[0], w[1])
+    ax.set_ylim(w[4], w[5])
+    ax.set_aspect("equal")
+    ax.set_title("pathlines", fontsize=9)
+    path = folder / "pathlines.png"
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    written.append(path)
+    written.append(animate(snapshots, fields, masks, bands, folder / "shear_strain_increment.gif"))
+    return written
+
+
+def animate(snapshots, fields, masks, bands, path: Path, key: str = "shear_strain_increment") -> Path:
+    """A GIF of one incremental field over the test (one frame per snapshot after the first)."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    limits = colour_limits([f[key][m] for f, m in zip(fields[1:], masks[1:])] or [fields[0][key]], False)
+    fig, ax = plt.subplots(figsize=(4.2, 7.0))
+    frames = list(range(1, len(snapshots))) or [0]
+
+    def draw(k):
+        ax.clear()
+        _scatter(ax, snapshots[k], masks[k], fields[k][key], limits, "magma",
+                 f"incremental shear strain, ε1 = {100 * snapshots[k]['axial_strain']:.2f} %")
+        if bands[k]:
+            _band_lines(ax, bands[k], snapshots[k])
+
+    anim = FuncAnimation(fig, draw, frames=frames)
+    anim.save(path, writer=PillowWriter(fps=4), dpi=80)
+    plt.close(fig)
+    return path
