@@ -103,9 +103,13 @@ def particle_fields(snapshots: list[dict], strain: bool = True) -> list[dict[str
     """
     from .strain import StrainField
 
+    from scipy.spatial import Delaunay
+
     out = []
     first = snapshots[0]
     accumulated = np.zeros(len(first["sphere_radius"]))
+    first_tets = Delaunay(first["sphere_pos"]).simplices if strain and len(snapshots) > 1 else None
+    prev_tets = first_tets
     for k, snap in enumerate(snapshots):
         prev = snapshots[k - 1] if k else snap
         inc = rotation_angle(prev["sphere_ori"], snap["sphere_ori"]) if k else np.zeros_like(accumulated)
@@ -118,8 +122,11 @@ def particle_fields(snapshots: list[dict], strain: bool = True) -> list[dict[str
                  contacts_change_last=(snap["sphere_contacts"] - prev["sphere_contacts"]).astype(np.float64))
         if strain:
             if k:
-                incr = StrainField().compute(prev["sphere_pos"], snap["sphere_pos"])
-                total = StrainField().compute(first["sphere_pos"], snap["sphere_pos"])
+                # one tessellation per snapshot: it is the reference of the next increment
+                incr = StrainField().compute(prev["sphere_pos"], snap["sphere_pos"], prev_tets)
+                total = StrainField().compute(first["sphere_pos"], snap["sphere_pos"], first_tets)
+                if k + 1 < len(snapshots):
+                    prev_tets = Delaunay(snap["sphere_pos"]).simplices
                 f.update(shear_strain_increment=incr.point_shear, shear_strain=total.point_shear,
                          volumetric_strain=total.point_volumetric)
             else:
