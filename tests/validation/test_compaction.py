@@ -77,7 +77,7 @@ def test_refd_reaches_a_target_porosity(porosity_range):
     target = densest + 0.4 * (loosest - densest)
     sim = build_cloud_sim()
     result = compact_to_porosity(sim, 200e3, target, densest)
-    assert abs(result.porosity - target) <= 0.005
+    assert abs(result.porosity - target) <= 0.005 * target  # within 0.5 %
     assert box_porosity(sim) == pytest.approx(result.porosity)
     assert wall_stresses(sim).mean() == pytest.approx(200e3, rel=0.01)
     assert sim.unbalanced_force() < 0.03

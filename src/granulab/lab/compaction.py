@@ -116,32 +116,55 @@ def compact_to_porosity(sim: Simulation, target_stress: float, target_porosity: 
 
     The sample is compacted with material ``material``'s current friction (high: a loose packing),
     then tan φ is lowered step by step, re-compacting at the same stress each time, until the box
-    porosity is within 0.3 × ``tolerance`` above the target. ``minimum_porosity`` is the densest the
-    sample can get (compaction at zero friction, see :func:`minimum_porosity`); a target outside
-    [minimum, porosity at the starting friction] is a SpecError that gives the reachable range.
-    The steps shrink as the porosity nears the target, so the last one does not overshoot much.
+    porosity is within ``tolerance`` (relative, default 0.5 %) of the target. ``minimum_porosity``
+    is the densest the sample can get (compaction at zero friction, see :func:`minimum_porosity`);
+    a target outside [minimum, porosity at the starting friction] is a SpecError that gives the
+    reachable range. A step that overshoots (porosity below the band: compaction cannot be
+    undone) is taken back — the state before it is restored — and retried halfway, so tan φ is
+    bracketed between a value that leaves the sample too loose and one that makes it too dense.
+    Where the porosity jumps across the band at a friction change too small to resolve (a small
+    sample collapsing), the result is the closer of the states on either side.
     """
+    import copy
+
     result = compact(sim, target_stress, **compact_options)
     loosest = result.porosity
-    if not (minimum_porosity - tolerance <= target_porosity <= loosest + tolerance):
+    band = tolerance * target_porosity
+    if not (minimum_porosity - band <= target_porosity <= loosest + band):
         raise SpecError("target_porosity", target_porosity,
                         f"a porosity this sample can reach at {target_stress:.4g} Pa: between {minimum_porosity:.4f} "
                         f"(zero friction) and {loosest:.4f} (friction "
                         f"{sim.materials.materials[material].friction_deg:g}°)")
     steps, seconds = result.steps, result.seconds
-    aim = target_porosity + 0.3 * tolerance  # stop just above the target: the steps cannot be undone
-    while result.porosity > aim:
-        friction = sim.materials.materials[material].friction_deg
-        if friction == 0.0:
-            break  # as dense as friction allows
+    hi = math.tan(math.radians(sim.materials.materials[material].friction_deg))  # leaves the sample too loose
+    lo = 0.0                                                                    # makes it too dense
+    best = None  # the closest state below the band, if a step overshot
+    while result.porosity > target_porosity + band and hi - lo > 1e-4 * max(hi, 1e-3):
         # the share of the remaining porosity range still to go sets the size of the step
         left = (result.porosity - target_porosity) / max(result.porosity - minimum_porosity, 1e-12)
         factor = 0.7 if left > 0.5 else (0.9 if left > 0.2 else 0.97)
-        new = math.degrees(math.atan(math.tan(math.radians(friction)) * factor))
-        sim.materials.set_friction(material, new if new > 0.01 else 0.0)
-        result = compact(sim, target_stress, **compact_options)
-        steps += result.steps
-        seconds += result.seconds
+        trial = max(hi * factor, 0.5 * (lo + hi)) if lo > 0 else hi * factor
+        if trial < 1e-4:
+            trial = 0.0
+        saved = copy.deepcopy(sim)
+        sim.materials.set_friction(material, math.degrees(math.atan(trial)))
+        attempt = compact(sim, target_stress, **compact_options)
+        steps += attempt.steps
+        seconds += attempt.seconds
+        if attempt.porosity < target_porosity - band and trial > 0:
+            if best is None or target_porosity - attempt.porosity < best[0]:
+                best = (target_porosity - attempt.porosity, copy.deepcopy(sim), attempt)
+            sim.__dict__.update(saved.__dict__)  # overshoot: back to the state before this step
+            lo = trial
+        else:
+            hi, result = trial, attempt
+            if trial == 0.0:
+                break  # as dense as friction allows
+    # a sample whose porosity jumps across the band (a collapse at a small friction change:
+    # small samples) ends in the closer of the two states around the target
+    if best is not None and result.porosity - target_porosity > best[0]:
+        sim.__dict__.update(best[1].__dict__)
+        result = best[2]
     result.steps, result.seconds = steps, seconds
     return result
 
