@@ -31,3 +31,32 @@ def test_one_and_two_threads_identical(restore_threads):
     assert np.array_equal(f1, f2)
     assert np.abs(f1).max() > 0
     assert one.contact_count() == two.contact_count()
+
+
+def clump_run(threads):
+    from granulab.config import preparation_spec
+    from granulab.lab.preparation import initial_simulation
+
+    numba.set_num_threads(threads)
+    spec = preparation_spec({"particles": {"shape": "mix", "mix": [{"shape": "B", "fraction": 0.7},
+                                                                   {"shape": "A", "fraction": 0.3}]},
+                             "cloud": {"box": [0.03, 0.03, 0.05], "porosity": 0.8, "seed": 4}})
+    sim = initial_simulation(spec)
+    sim.spheres.vel[:] = np.random.default_rng(3).normal(0.0, 0.5, sim.spheres.vel.shape)
+    sim.clumps.vel[:] = np.random.default_rng(4).normal(0.0, 0.5, sim.clumps.vel.shape)
+    for c in range(sim.clumps.count):
+        sim.clumps.set_angular_velocity(c, np.random.default_rng(c).normal(0.0, 50.0, 3))
+    sim.clumps.place_members(sim.spheres)
+    sim.gravity[:] = (0.0, 0.0, -2000.0)  # a heap on the floor: many contacts, quickly
+    sim.run(3000)
+    assert sim.neighbors.builds > 3 and sim.contact_count()[0] > 40
+    return sim
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_clumps_one_and_two_threads_identical(restore_threads):
+    one, two = clump_run(1), clump_run(2)
+    for name in ("pos", "vel", "angvel", "angmom", "ori", "force", "torque"):
+        assert np.array_equal(getattr(one.clumps, name), getattr(two.clumps, name)), name
+    assert np.array_equal(one.spheres.by_id("pos"), two.spheres.by_id("pos"))
+    assert np.array_equal(one.walls.force, two.walls.force)
