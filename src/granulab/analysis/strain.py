@@ -44,18 +44,17 @@ class StrainField:
         regular = edges ** 3 / (6.0 * np.sqrt(2.0))
         keep = volume > self.min_quality * regular
         tet, dX, dx, volume = tet[keep], dX[keep], dx[keep], volume[keep]
-        F = dx @ np.linalg.inv(dX)
+        F = dx @ _inverse3(dX)
         eye = np.eye(3)
         strain = -(0.5 * (F + np.transpose(F, (0, 2, 1))) - eye)
         self.tetrahedra, self.gradient, self.strain, self.volume = tet, F, strain, volume
         n = X.shape[0]
-        weight = np.zeros(n)
-        acc = np.zeros((n, 3, 3))
-        for k in range(4):
-            np.add.at(weight, tet[:, k], volume)
-            np.add.at(acc, tet[:, k], volume[:, None, None] * strain)
+        owner = tet.reshape(-1)  # each tetrahedron's value goes to its four vertices
+        weight = np.bincount(owner, weights=np.repeat(volume, 4), minlength=n)
+        weighted = (volume[:, None] * strain.reshape(-1, 9)).repeat(4, axis=0)
+        acc = np.stack([np.bincount(owner, weights=weighted[:, c], minlength=n) for c in range(9)], axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
-            self.point_strain = acc / weight[:, None, None]
+            self.point_strain = (acc / weight[:, None]).reshape(n, 3, 3)
         self.point_volumetric = np.trace(self.point_strain, axis1=1, axis2=2)
         self.point_shear = deviatoric_strain(self.point_strain)
         return self
@@ -66,3 +65,15 @@ def deviatoric_strain(strain: np.ndarray) -> np.ndarray:
     tr = np.trace(strain, axis1=-2, axis2=-1)
     dev = strain - tr[..., None, None] / 3.0 * np.eye(3)
     return np.sqrt(2.0 / 3.0 * np.sum(dev * dev, axis=(-2, -1)))
+
+
+def _inverse3(m: np.ndarray) -> np.ndarray:
+    """Inverses of 3 × 3 matrices (..., 3, 3) by cofactors (faster than a general solver here)."""
+    a, b, c = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
+    d, e, f = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
+    g, h, i = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
+    co = np.stack([np.stack([e * i - f * h, c * h - b * i, b * f - c * e], -1),
+                   np.stack([f * g - d * i, a * i - c * g, c * d - a * f], -1),
+                   np.stack([d * h - e * g, b * g - a * h, a * e - b * d], -1)], -2)
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return co / det[..., None, None]
