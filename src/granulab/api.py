@@ -30,6 +30,8 @@ from .io import results as rio
 from .lab.compression import HISTORY_COLUMNS, run_test, setup_test
 
 UNITS = {name: unit for name, unit, _ in HISTORY_COLUMNS}
+BAND_MARGIN = 2.5          # grain diameters along the walls left out of the band search
+BAND_MIN_THICKNESS = 2.0   # grain diameters: a thinner peak in a measured field is not a band
 
 # The built-in demo: 3,000 spheres compacted to 200 kPa without friction (dense), then a triaxial
 # test with frictionless platens to 10 % axial strain. Under a minute on 2 cores.
@@ -286,7 +288,7 @@ def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log) -> Result
     if spec.record.snapshots and error is None and reason != "interrupted":
         t_out = time.perf_counter()
         summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
-                                      slab_thickness=spec.output.slab_thickness))
+                                      slab_thickness=spec.output.slab_thickness, bands=spec.output.bands))
         summary["field_output_seconds"] = time.perf_counter() - t_out
         rio.write_summary(out, summary)
     if error is not None:
@@ -303,7 +305,7 @@ class RunInterrupted(Exception):
 
 
 def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
-                   slab_thickness: float | None = None) -> dict:
+                   slab_thickness: float | None = None, bands: bool = True) -> dict:
     """Particle fields of a results folder from its snapshots.h5: the vtk/ files, the shear bands
     (analysis.shearband on the incremental shear strain of the central x–z slab at every
     snapshot) and, with ``pictures``, plots/fields/. Returns the band results for summary.json."""
@@ -319,14 +321,21 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     thickness = slab_thickness if slab_thickness is not None else min(w[3] - w[2], 6 * diameter)
     from .io.field_plots import slab_mask
 
+    measure_bands = bands
     bands = []
     for k, (snap, f) in enumerate(zip(snaps, fields)):
-        if k == 0:
+        if k == 0 or not measure_bands:
             bands.append([])
             continue
-        m = slab_mask(snap, thickness)
-        pos = snap["sphere_pos"][m]
-        bands.append(find_bands(pos[:, 0], pos[:, 2], f["shear_strain_increment"][m], diameter))
+        # the slab, less a boundary layer of BAND_MARGIN grain diameters along the walls, where
+        # the tessellation's hull tetrahedra give large spurious strains
+        pos = snap["sphere_pos"]
+        wp = snap["wall_pos"]
+        margin = BAND_MARGIN * diameter
+        m = slab_mask(snap, thickness) & (pos[:, 0] > wp[0] + margin) & (pos[:, 0] < wp[1] - margin) & \
+            (pos[:, 2] > wp[4] + margin) & (pos[:, 2] < wp[5] - margin)
+        bands.append(find_bands(pos[m, 0], pos[m, 2], f["shear_strain_increment"][m], diameter,
+                                min_thickness=BAND_MIN_THICKNESS))
     onset = next((float(s["axial_strain"]) for s, b in zip(snaps, bands) if b), None)
     last = next((b for b in reversed(bands) if b), [])
     if vtk:
@@ -337,8 +346,10 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
         from .io.field_plots import plot_fields
 
         plot_fields(snaps, fields, bands, folder / "plots" / "fields", thickness)
-    return dict(shear_bands=[b.as_dict() for b in last], band_onset_strain=onset, slab_thickness=thickness,
-                mean_grain_diameter=diameter)
+    out = dict(slab_thickness=thickness, mean_grain_diameter=diameter)
+    if measure_bands:
+        out.update(shear_bands=[b.as_dict() for b in last], band_onset_strain=onset)
+    return out
 
 
 def report(folder: str | Path, fields: bool = False) -> Results:

@@ -57,8 +57,9 @@ def test_run_writes_vtk_series_that_vtk_reads(tmp_path):
 def test_report_fields_draws_every_field_and_measures_bands(tmp_path):
     spec = {**SPEC, "test": {"max_axial_strain": 0.005}, "output": {"plots": False, "folder": str(tmp_path / "f")}}
     res = granulab.run(spec, progress=False, log=lambda m: None)
-    assert "shear_bands" in res.summary and res.summary["slab_thickness"] > 0
+    assert res.summary["slab_thickness"] > 0
     res = granulab.report(tmp_path / "f", fields=True)
+    assert "shear_bands" in res.summary and "band_onset_strain" in res.summary
     pics = tmp_path / "f" / "plots" / "fields"
     for key in ("rotation_increment", "rotation_accumulated", "contacts_change_last", "shear_strain_increment",
                 "force_chains"):
