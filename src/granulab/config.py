@@ -284,6 +284,7 @@ class CampaignSpec(_Spec):
 
     base: Union[str, dict] = Field(description="the base run spec: a file (relative to the campaign file) or a table")
     folder: str = Field("campaign", description="campaign folder (relative to the current directory)")
+    set: dict = Field(default_factory=dict, description="dotted spec key → value applied to every run (not in the names)")
     grid: dict[str, list] = Field(default_factory=dict, description="dotted spec key → values: every combination is a run")
     runs: list[dict] = Field(default_factory=list, description="explicit runs, each a table of dotted key → value "
                                                                "(combined with every grid point)")

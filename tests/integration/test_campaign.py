@@ -29,7 +29,8 @@ def campaign(tmp_path, **extra):
 
 
 def test_campaign_runs_reuses_the_sample_records_a_failure_and_skips_finished_runs(tmp_path):
-    spec = campaign(tmp_path, grid={"test.particle_friction_deg": [10.0, 30.0]}, runs=[{}, EXPLODE])
+    spec = campaign(tmp_path, grid={"test.particle_friction_deg": [10.0, 30.0]}, runs=[{}, EXPLODE],
+                    set={"output.vtk": False})
     runs = run_campaign(spec, tmp_path, log=lambda m: None)
     status = {r["name"]: r["summary"]["status"] for r in runs}
     assert sum(s == "finished" for s in status.values()) == 2
@@ -42,6 +43,7 @@ def test_campaign_runs_reuses_the_sample_records_a_failure_and_skips_finished_ru
     lines = (out / "table.csv").read_text().splitlines()
     assert len(lines) == 5 and "peak friction angle [°]" in lines[0]
     assert (out / "plots" / "particle_friction_deg.png").is_file()
+    assert not any((out / "runs").glob("*/vtk"))  # the campaign's "set" reached every run
     for name, s in status.items():
         if s != "finished":
             assert "SimulationError" in (out / "runs" / name / "error.txt").read_text()
@@ -49,7 +51,7 @@ def test_campaign_runs_reuses_the_sample_records_a_failure_and_skips_finished_ru
     # a second campaign run does no work for the finished runs
     finished = [n for n, s in status.items() if s == "finished"]
     stamps = {n: (out / "runs" / n / "history.csv").stat().st_mtime_ns for n in finished}
-    spec2 = campaign(tmp_path, grid={"test.particle_friction_deg": [10.0, 30.0]})
+    spec2 = campaign(tmp_path, grid={"test.particle_friction_deg": [10.0, 30.0]}, set={"output.vtk": False})
     t0 = time.perf_counter()
     runs2 = run_campaign(spec2, tmp_path, log=lambda m: None)
     assert time.perf_counter() - t0 < 5

@@ -37,7 +37,7 @@ def test_example_runs_at_a_tiny_size(path, tmp_path):
         assert len(runs) >= 4
         for overrides in runs:
             run = copy.deepcopy(base)
-            for key, value in overrides.items():
+            for key, value in {**spec.set, **overrides}.items():
                 set_dotted(run, key, value)
             run_spec(run)
         return

@@ -1,7 +1,8 @@
 """Campaigns: many runs of one base spec that differ in a few keys (``granulab sweep``).
 
 The runs are the grid's combinations (each combined with every explicit run). Each run's spec is
-the base with its overrides (dotted keys, any spec key) and is validated before anything runs.
+the base with the campaign's ``set`` keys and its own overrides (dotted keys, any spec key), and
+is validated before anything runs.
 Every distinct ``[sample.prepare]`` is prepared once into ``samples/`` and the runs load it; the
 runs go to ``runs/<name>/`` (the results folder of ``granulab run``), on a local process pool by
 default or on a Dask cluster. A finished run (summary status "finished") is skipped when the
@@ -155,7 +156,7 @@ def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print) -> list[dict
     runs = []
     for k, ov in enumerate(overrides):
         data = copy.deepcopy(base)
-        for key, value in ov.items():
+        for key, value in {**spec.set, **ov}.items():
             set_dotted(data, key, value)
         name = run_name(k, ov)
         try:
