@@ -178,7 +178,7 @@ def resume(folder: str | Path, progress: bool | None = None, log=print) -> Resul
     """Continue the run of a results folder from its checkpoint; the history it ends with is bit
     for bit the one an uninterrupted run gives."""
     from .io.samples import load_state
-    from .lab.compression import attach_snapshots, resume_test, set_recorder_intervals
+    from .lab.compression import attach_snapshots, resume_test
 
     folder = Path(folder)
     checkpoint = folder / "checkpoint.h5"
@@ -189,10 +189,8 @@ def resume(folder: str | Path, progress: bool | None = None, log=print) -> Resul
         raise SpecError("--resume", str(folder), "a results folder with a checkpoint.h5 (written by granulab run)")
     spec = run_spec(load_toml(folder / "spec.resolved.toml"), where=str(folder / "spec.resolved.toml"))
     sim, meta = load_state(checkpoint)
-    test = resume_test(sim, spec.test, meta["test"])
-    set_recorder_intervals(test, spec.record.every_steps, spec.record.every_strain)
+    test = resume_test(sim, spec.test, meta["test"], spec.record.every_steps, spec.record.every_strain)
     if spec.record.snapshots:
-        sim.updaters = [u for u in sim.updaters if u.name != "snapshots"]
         attach_snapshots(test, folder / "snapshots.h5", spec.record.snapshot_every_strain,
                          resume_step=sim.step - test.step0, next_due=meta["test"]["updaters"]["snapshots"])
     log(f"resuming {folder} at step {sim.step - test.step0} (axial strain {100 * test.axial_strain():.2f} %)")

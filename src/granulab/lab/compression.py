@@ -247,8 +247,9 @@ def test_state(test: CompressionTest) -> dict:
                 updaters={u.name: u.next_due for u in test.sim.updaters})
 
 
-def resume_test(sim: Simulation, spec: TestSpec, state: dict) -> CompressionTest:
-    """The test of a checkpoint: ``sim`` restored by load_state, ``state`` from test_state."""
+def resume_test(sim: Simulation, spec: TestSpec, state: dict, every_steps: int, every_strain: float) -> CompressionTest:
+    """The test of a checkpoint: ``sim`` restored by load_state, ``state`` from test_state, the
+    recorders at the original run's intervals (``every_steps``, ``every_strain``)."""
     size0 = np.array(state["size0"])
     servo = _servo(sim, spec, state["platen_speed"])
     if isinstance(servo, StiffnessServo) and state["servo"]:
@@ -258,23 +259,12 @@ def resume_test(sim: Simulation, spec: TestSpec, state: dict) -> CompressionTest
                            step0=int(state["step0"]), time0=float(state["time0"]),
                            history={k: list(v) for k, v in state["history"].items()})
     sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
-    # the recorders' intervals are those of the original run; their next steps come from the state
-    for name in ("recorder (steps)", "recorder (strain)"):
-        sim.add_updater(test.record, every=1, name=name)
-    for u in sim.updaters:
+    sim.add_updater(test.record, every=every_steps, name="recorder (steps)")
+    sim.add_updater(test.record, every=steps_per_strain(test, every_strain), name="recorder (strain)")
+    for u in sim.updaters:  # when each is next due comes from the checkpoint
         if u.name in state["updaters"]:
             u.next_due = int(state["updaters"][u.name])
     return test
-
-
-def set_recorder_intervals(test: CompressionTest, every_steps: int, every_strain: float) -> None:
-    """Give the recorders of a resumed test their intervals (resume_test restores only when they
-    are next due)."""
-    for u in test.sim.updaters:
-        if u.name == "recorder (steps)":
-            u.every = every_steps
-        elif u.name == "recorder (strain)":
-            u.every = steps_per_strain(test, every_strain)
 
 
 def check_stability(test: CompressionTest) -> None:
