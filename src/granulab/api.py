@@ -309,12 +309,12 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     snapshot) and, with ``pictures``, plots/fields/. Returns the band results for summary.json."""
     from .analysis.fields import particle_fields
     from .analysis.shearband import find_bands
-    from .io.snapshots import read_snapshots
+    from .io.snapshots import mean_grain_diameter, read_snapshots
 
     folder = Path(folder)
     snaps = read_snapshots(folder / "snapshots.h5")
     fields = particle_fields(snaps)
-    diameter = 2.0 * float(np.mean(snaps[0]["sphere_radius"]))
+    diameter = mean_grain_diameter(snaps[0])
     w = snaps[0]["wall_pos"]
     thickness = slab_thickness if slab_thickness is not None else min(w[3] - w[2], 6 * diameter)
     from .io.field_plots import slab_mask

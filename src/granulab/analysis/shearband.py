@@ -136,7 +136,7 @@ def find_bands(x, z, value, diameter: float, max_bands: int = 2, threshold: floa
         bands.append(band)
         t = math.radians(theta)
         s = -(x - x.mean()) * math.sin(t) + (z - z.mean()) * math.cos(t)
-        keep &= np.abs(s - band.position) > 0.75 * band.thickness + h  # the next band is looked for outside this one
+        keep &= np.abs(s - band.position) > 1.5 * band.thickness + h  # the next band is looked for well outside this one
         exclude = theta
     return bands
 

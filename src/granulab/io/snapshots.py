@@ -6,7 +6,7 @@ step, time, axial_strain and the datasets (spheres in id order, clumps in index 
     sphere_pos (N, 3) [m], sphere_radius (N,) [m], sphere_clump (N,) (−1: free-standing),
     sphere_ori (N, 4) (a member's is its clump's), sphere_vel (N, 3) [m/s], sphere_angvel (N, 3) [rad/s],
     sphere_contacts (N,) (particle and wall contacts),
-    clump_pos, clump_ori, clump_vel, clump_angvel,
+    clump_pos, clump_ori, clump_vel, clump_angvel, clump_volume [m³],
     contact_pair (C, 2) sphere ids, contact_normal_force (C,) [N], contact_shear_force (C,) [N],
     contact_point (C, 3) [m] (midway between the surfaces), wall_pos (W,) [m]
 
@@ -66,7 +66,7 @@ def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, tim
                            ("sphere_ori", ori), ("sphere_vel", s.vel), ("sphere_angvel", s.angvel),
                            ("sphere_contacts", sphere_contact_counts(sim))):
             g.create_dataset(key, data=value[order], compression="gzip", compression_opts=1)
-        for key in ("pos", "ori", "vel", "angvel"):
+        for key in ("pos", "ori", "vel", "angvel", "volume"):
             g[f"clump_{key}"] = getattr(c, key)
         g.create_dataset("contact_pair", data=ids, compression="gzip", compression_opts=1)
         g.create_dataset("contact_normal_force", data=fn, compression="gzip", compression_opts=1)
@@ -97,3 +97,16 @@ def read_snapshots(path: str | Path) -> list[dict]:
             snap.update({k: g.attrs[k] for k in ("step", "time", "axial_strain")})
             out.append(snap)
     return out
+
+
+def mean_grain_diameter(snapshot: dict) -> float:
+    """Mean diameter of the particles [m]: free-standing spheres' diameters and clumps'
+    volume-equivalent diameters (from the member radii alone in snapshots without clump volumes)."""
+    free = snapshot["sphere_clump"] < 0
+    diameters = list(2.0 * snapshot["sphere_radius"][free])
+    volume = snapshot.get("clump_volume")
+    if volume is not None and len(volume):
+        diameters += list(2.0 * (3.0 * np.asarray(volume) / (4.0 * np.pi)) ** (1.0 / 3.0))
+    elif np.any(~free):
+        diameters += list(2.0 * snapshot["sphere_radius"][~free])
+    return float(np.mean(diameters))
