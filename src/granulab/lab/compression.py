@@ -107,10 +107,9 @@ class CompressionTest:
                     unbalanced_force=sim.unbalanced_force(), kinetic_energy=sim.kinetic_energy())
 
     def record(self, sim: Simulation | None = None) -> None:
-        row = self.measure()
-        if self.history["step"] and self.history["step"][-1] == row["step"]:
-            return  # both triggers fell on the same step
-        for key, value in row.items():
+        if self.history["step"] and self.history["step"][-1] == self.sim.step - self.step0:
+            return  # both triggers fell on the same step: measured already
+        for key, value in self.measure().items():
             self.history[key].append(float(value))
 
     def history_arrays(self) -> dict[str, np.ndarray]:
@@ -290,9 +289,11 @@ def check_stability(test: CompressionTest) -> None:
             raise SimulationError(f"step {sim.step - test.step0}: sphere {s.ids[out[0]]} left the sample through wall "
                                   f"{'xyz'[w.axis[k]]}{'-' if w.side[k] > 0 else '+'} (the run is unstable: {step_hint}; "
                                   f"or lower test.strain_rate)")
+    if len(test.history["step"]) < 2:
+        return
     kinetic = sim.kinetic_energy()
-    elastic = sim.elastic_energy()
-    if len(test.history["step"]) >= 2 and elastic > 0 and kinetic > 10 * elastic:
+    elastic = sim.elastic_energy() if kinetic > 0 else 0.0
+    if elastic > 0 and kinetic > 10 * elastic:
         raise SimulationError(f"step {sim.step - test.step0}: the kinetic energy ({kinetic:.3g} J) is more than ten "
                               f"times the elastic energy in the contacts ({elastic:.3g} J): the run is unstable "
                               f"({step_hint}) or far from quasi-static (lower test.strain_rate)")
