@@ -92,10 +92,11 @@ def free_folder(folder: Path) -> Path:
 
 
 def summarize(history: dict[str, np.ndarray], facts: dict) -> dict:
-    """Derived results of the history plus the run's facts."""
+    """Derived results of the history, then the run's facts (a fact never overrides a result
+    recomputed from the history, so an old summary can be passed as the facts)."""
     derived = macro_results(history["axial_strain"], history["volumetric_strain"], history["stress_axial"],
                             history["sigma3"]) if len(history["step"]) else {}
-    return {**derived, **facts}
+    return {**derived, **{k: v for k, v in facts.items() if k not in derived}}
 
 
 class _Progress:
@@ -276,19 +277,19 @@ def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log) -> Result
                  final_axial_strain=float(history["axial_strain"][-1]) if len(history["step"]) else None)
     summary = summarize(history, facts)
     rio.write_history(out, history, UNITS)
-    rio.write_summary(out, summary)
-    rio.write_results_h5(out, history, UNITS, summary, spec_as_toml_dict(spec))
-    res = Results(out, history, summary)
-    if error is None and reason != "interrupted":
-        (out / "checkpoint.h5").unlink(missing_ok=True)  # finished: nothing to resume
-    if spec.output.plots and len(history["step"]) >= 2:
-        res.plot()
-    if spec.record.snapshots and error is None and reason != "interrupted":
+    finished = error is None and reason != "interrupted"
+    if spec.record.snapshots and finished:
         t_out = time.perf_counter()
         summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
                                       slab_thickness=spec.output.slab_thickness, bands=spec.output.bands))
         summary["field_output_seconds"] = time.perf_counter() - t_out
-        rio.write_summary(out, summary)
+    rio.write_summary(out, summary)
+    rio.write_results_h5(out, history, UNITS, summary, spec_as_toml_dict(spec))
+    res = Results(out, history, summary)
+    if finished:
+        (out / "checkpoint.h5").unlink(missing_ok=True)  # nothing to resume
+    if spec.output.plots and len(history["step"]) >= 2:
+        res.plot()
     if error is not None:
         log(f"the run stopped; what was recorded is in {out}")
         raise error
@@ -319,11 +320,10 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     thickness = slab_thickness if slab_thickness is not None else min(w[3] - w[2], 6 * diameter)
     from .io.field_plots import slab_mask
 
-    measure_bands = bands
-    bands = []
+    found = []  # the bands of each snapshot
     for k, (snap, f) in enumerate(zip(snaps, fields)):
-        if k == 0 or not measure_bands:
-            bands.append([])
+        if k == 0 or not bands:
+            found.append([])
             continue
         # the slab, less a boundary layer of BAND_MARGIN grain diameters along the walls, where
         # the tessellation's hull tetrahedra give large spurious strains
@@ -332,10 +332,10 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
         margin = BAND_MARGIN * diameter
         m = slab_mask(snap, thickness) & (pos[:, 0] > wp[0] + margin) & (pos[:, 0] < wp[1] - margin) & \
             (pos[:, 2] > wp[4] + margin) & (pos[:, 2] < wp[5] - margin)
-        bands.append(find_bands(pos[m, 0], pos[m, 2], f["shear_strain_increment"][m], diameter,
+        found.append(find_bands(pos[m, 0], pos[m, 2], f["shear_strain_increment"][m], diameter,
                                 min_thickness=BAND_MIN_THICKNESS))
-    onset = next((float(s["axial_strain"]) for s, b in zip(snaps, bands) if b), None)
-    last = next((b for b in reversed(bands) if b), [])
+    onset = next((float(s["axial_strain"]) for s, b in zip(snaps, found) if b), None)
+    last = next((b for b in reversed(found) if b), [])
     if vtk:
         from .io.vtk import write_series
 
@@ -343,9 +343,9 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     if pictures:
         from .io.field_plots import plot_fields
 
-        plot_fields(snaps, fields, bands, folder / "plots" / "fields", thickness)
+        plot_fields(snaps, fields, found, folder / "plots" / "fields", thickness)
     out = dict(slab_thickness=thickness, mean_grain_diameter=diameter)
-    if measure_bands:
+    if bands:
         out.update(shear_bands=[b.as_dict() for b in last], band_onset_strain=onset)
     return out
 
@@ -355,10 +355,10 @@ def report(folder: str | Path, fields: bool = False) -> Results:
     the particle-field pictures (plots/fields/), vtk/ files and shear bands from its snapshots."""
     folder = Path(folder)
     res = Results.load(folder)
-    facts = {k: v for k, v in res.summary.items() if k not in macro_results([0, 1, 2], [0, 0, 0], [1, 1, 1], [1, 1, 1])}
-    res.summary = summarize(res.history, facts)
+    res.summary = summarize(res.history, res.summary)
     if fields:
-        res.summary.update(analyse_fields(folder, vtk=True, pictures=True, slab_thickness=facts.get("slab_thickness")))
+        res.summary.update(analyse_fields(folder, vtk=True, pictures=True,
+                                          slab_thickness=res.summary.get("slab_thickness")))
     rio.write_summary(folder, res.summary)
     res.plot()
     return res
