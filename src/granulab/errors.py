@@ -21,6 +21,10 @@ class SpecError(GranulabError, ValueError):
         prefix = f"{where}: " if where else ""
         super().__init__(f"{prefix}{key} = {value!r} is invalid: {allowed}")
 
+    def __reduce__(self):
+        # rebuilt from its fields, so that it crosses process boundaries (process pools, Dask)
+        return type(self), (self.key, self.value, self.allowed, self.where)
+
 
 class SimulationError(GranulabError, RuntimeError):
     """A run that cannot go on (unstable, NaN, particles escaping); the message says what happened."""

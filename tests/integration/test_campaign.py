@@ -59,6 +59,15 @@ def test_campaign_runs_reuses_the_sample_records_a_failure_and_skips_finished_ru
     assert {n: (out / "runs" / n / "history.csv").stat().st_mtime_ns for n in finished} == stamps
 
 
+def test_a_sample_that_cannot_be_prepared_fails_only_its_runs(tmp_path):
+    # porosity 0.3 is too dense a cloud to place: that sample's preparation fails in its worker
+    spec = campaign(tmp_path, grid={"sample.prepare.cloud.porosity": [0.8, 0.3]}, set={"output.vtk": False})
+    runs = run_campaign(spec, tmp_path, log=lambda m: None)
+    status = [r["summary"]["status"] for r in runs]
+    assert status[0] == "finished"
+    assert status[1].startswith("failed: sample preparation: SpecError") and "loose enough" in status[1]
+
+
 def test_campaign_on_a_dask_local_cluster(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:

@@ -88,3 +88,14 @@ def test_non_finite_velocity_given_directly():
     spheres.vel[0, 2] = math.inf
     with pytest.raises(SpecError, match="vel of sphere 0"):
         Simulation(spheres, WallState.box((-1, -1, -1), (1, 1, 1)), mats, dt=1e-6)
+
+
+def test_spec_error_survives_pickling():
+    # campaign workers send their errors back to the main process
+    import pickle
+
+    from granulab.errors import SpecError
+
+    err = pickle.loads(pickle.dumps(SpecError("cloud.count", 10, "at least 20", where="spec.toml")))
+    assert (err.key, err.value, err.allowed, err.where) == ("cloud.count", 10, "at least 20", "spec.toml")
+    assert str(err) == "spec.toml: cloud.count = 10 is invalid: at least 20"

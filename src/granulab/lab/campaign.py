@@ -170,9 +170,9 @@ def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print) -> list[dict
     todo = []
     for r in runs:
         folder = out / "runs" / r["name"]
-        summary = folder / "summary.json"
-        if summary.is_file() and json.loads(summary.read_text()).get("status") == "finished":
-            r["summary"] = json.loads(summary.read_text())
+        summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").is_file() else {}
+        if summary.get("status") == "finished":
+            r["summary"] = summary
             continue
         if folder.exists():  # a failed or interrupted run: keep it aside and run again
             previous = folder.with_name(folder.name + ".previous")
@@ -189,7 +189,7 @@ def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print) -> list[dict
                 prepare = r["spec"]["sample"].get("prepare")
                 if prepare is None:
                     continue
-                key = sample_key(prepare)
+                key = r["sample_key"] = sample_key(prepare)
                 path = (out / "samples" / f"{key}.h5").resolve()
                 samples.setdefault(key, (prepare, path))
                 r["spec"]["sample"] = {"file": str(path)}
@@ -206,10 +206,8 @@ def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print) -> list[dict
                     failed_samples[key] = f"failed: sample preparation: {type(exc).__name__}: {exc}"
             futures = {}
             for r in todo:
-                path = r["spec"]["sample"].get("file")
-                bad = next((msg for key, msg in failed_samples.items() if path and key in path), None)
-                if bad:
-                    r["summary"] = {"status": bad}
+                if r.get("sample_key") in failed_samples:
+                    r["summary"] = {"status": failed_samples[r["sample_key"]]}
                     continue
                 futures[r["name"]] = executor.submit(_run_one, r["spec"], str(out / "runs" / r["name"]),
                                                      spec.threads_per_run)
