@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import SimulationError, SpecError
 from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
 from .kernels.step import advance
+from .membrane import MembraneContacts, MembraneState
 from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
 from .state import ClumpState, SphereState, WallState, check_inside_walls, first_non_finite
@@ -46,17 +47,21 @@ class Simulation:
     dt: time step [s] (must not exceed the P-wave critical step); damping: Cundall ratio λ [-] in
     [0, 1); gravity: acceleration vector [m/s²]; skin: Verlet skin [m] (default 0.1 × mean radius);
     clumps: the rigid clumps whose members are spheres with ``spheres.clump >= 0`` (none: every
-    sphere is a body of its own). neighbors: a NeighborList already built for exactly this state
+    sphere is a body of its own). membrane: the membrane sheets (none: rigid walls only).
+    neighbors: a NeighborList already built for exactly this state
     (a restored checkpoint), used as it is instead of a fresh build.
     """
 
     def __init__(self, spheres: SphereState, walls: WallState, materials: MaterialTable, dt: float,
                  damping: float = 0.0, gravity=(0.0, 0.0, 0.0), skin: float | None = None,
-                 reorder: bool = True, clumps: ClumpState | None = None, neighbors: NeighborList | None = None):
+                 reorder: bool = True, clumps: ClumpState | None = None, neighbors: NeighborList | None = None,
+                 membrane: MembraneState | None = None):
         self.spheres = spheres
         self.walls = walls
         self.materials = materials
         self.clumps = clumps if clumps is not None else ClumpState.empty()
+        self.membrane = membrane if membrane is not None else MembraneState.empty()
+        self.membrane_contacts = MembraneContacts()
         self._check_clumps()
         for name in ("mass", "inertia", "radius"):
             values = getattr(spheres, name)
@@ -97,6 +102,7 @@ class Simulation:
         else:
             self.neighbors = neighbors
             self.clumps.refresh_members(spheres)
+            self.membrane_contacts.build(spheres, self.membrane, self.neighbors.skin)
         self.step = 0
         self.time = 0.0
         self.updaters: list[Updater] = []
@@ -140,6 +146,20 @@ class Simulation:
         """Rebuild the neighbour lists now (run() does it whenever the skin is used up)."""
         self.neighbors.build(self.spheres, self.walls, self.wall_history)
         self.clumps.refresh_members(self.spheres)
+        self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin)
+
+    def attach_membrane(self, membrane: MembraneState) -> None:
+        """Put ``membrane`` into the simulation (replacing any other) and rebuild the lists."""
+        self.membrane = membrane
+        self.membrane_contacts = MembraneContacts()
+        self.rebuild()
+
+    def _membrane_moved_beyond(self, limit: float) -> bool:
+        m = self.membrane
+        if m.node_count == 0:
+            return False
+        at_build = self.membrane_contacts.node_pos_at_build
+        return bool(np.max(np.sum((m.node_pos - at_build) ** 2, axis=1)) > limit * limit)
 
     def scale_radii(self, factor: float) -> None:
         """Grow (factor m > 1) or shrink every sphere about its centre, as internal compaction does:
@@ -178,7 +198,7 @@ class Simulation:
                 chunk = min(chunk, u.next_due - self.step)
             # an updater may have moved a wall by position, or grown the spheres
             limit = self.neighbors.travel_limit(self.spheres)
-            if self.neighbors.moved_beyond(self.spheres, self.walls, limit):
+            if self.neighbors.moved_beyond(self.spheres, self.walls, limit) or self._membrane_moved_beyond(limit):
                 self.rebuild()
                 limit = self.neighbors.travel_limit(self.spheres)
             done, must_rebuild = self._advance(chunk, limit * limit)
@@ -213,7 +233,16 @@ class Simulation:
                        wshear, wactive, wbuf, nb.wall_start, nb.wall_list, nb.wall_owner,
                        nb.wall_pos_at_build,
                        s.clump, s.offset, c.member_start, c.members, c.pos, c.vel, c.angvel, c.angmom, c.ori,
-                       1.0 / c.mass, c.inertia, c.fixed, c.force, c.torque)
+                       1.0 / c.mass, c.inertia, c.fixed, c.force, c.torque, s.external, self._membrane_args(),
+                       float(self.membrane.stiffness), bool(self.membrane.tension_only), float(self.membrane.pressure),
+                       bool(self.membrane.follower), int(self.membrane.material))
+
+    def _membrane_args(self) -> tuple:
+        m, k = self.membrane, self.membrane_contacts
+        return (m.node_pos, m.node_vel, m.node_force, 1.0 / np.where(m.node_mass > 0, m.node_mass, 1.0), m.node_normal,
+                m.node_plane, k.node_pos_at_build, m.tri, m.tri_dir, m.tri_force, m.edge_start, m.edge_other,
+                m.edge_rest_of, m.tri_start, m.tri_list, m.region, k.start, k.tri, k.region, k.geom, k.shear, k.normal,
+                k.active, k.react, k.node_start, k.node_slot, k.node_corner)
 
     # --- measures
     def unbalanced_force(self) -> float:
@@ -252,8 +281,9 @@ class Simulation:
         return float(pair_elastic_energy(p.force, p.overlap, p.normal, p.stiffness, p.active)) + wall_part
 
     def contact_count(self) -> tuple[int, int]:
-        """(sphere–sphere contacts, sphere–wall contacts) of the last step."""
-        return int(np.count_nonzero(self.neighbors.pairs.active)), int(np.count_nonzero(self.wall_active))
+        """(sphere–sphere contacts, sphere–wall and sphere–membrane contacts) of the last step."""
+        walls = int(np.count_nonzero(self.wall_active)) + self.membrane_contacts.contact_count()
+        return int(np.count_nonzero(self.neighbors.pairs.active)), walls
 
     def coordination_number(self) -> float:
         """Mean number of contacts per free body (sphere or clump), walls included [-]."""

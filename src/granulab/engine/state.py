@@ -55,6 +55,8 @@ class SphereState:
     # relative to the clump's centre of mass in the clump's principal frame [m]
     clump: np.ndarray = field(default=None)
     offset: np.ndarray = field(default=None)
+    # a constant external force on each sphere [N] (the equivalent-force boundary sets it)
+    external: np.ndarray = field(default=None)
 
     def __post_init__(self):
         if self.force is None:
@@ -65,13 +67,15 @@ class SphereState:
             self.clump = np.full(self.pos.shape[0], -1, dtype=np.int64)
         if self.offset is None:
             self.offset = np.zeros_like(self.pos)
+        if self.external is None:
+            self.external = np.zeros_like(self.pos)
 
     @property
     def count(self) -> int:
         return self.pos.shape[0]
 
     PER_SPHERE = ("pos", "vel", "angvel", "ori", "radius", "mass", "inertia", "material", "fixed", "ids",
-                  "force", "torque", "clump", "offset")
+                  "force", "torque", "clump", "offset", "external")
 
     def permute(self, order: np.ndarray) -> None:
         """Reorder every per-sphere array: new slot k holds old slot order[k]."""

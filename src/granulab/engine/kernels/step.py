@@ -13,6 +13,7 @@ from numba import njit, prange
 from . import FASTMATH
 from .contacts import CHUNK, sphere_pair_forces, wall_contact
 from .integrate import leapfrog_clump, leapfrog_sphere
+from .membrane import move_nodes, node_forces, pressure_loads, region_bounds, sphere_membrane
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
@@ -25,7 +26,8 @@ def advance(nsteps, dt, damping, gravity,
             wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_force, wall_contacts,
             wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build,
             clump, offset, member_start, members, cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed,
-            cforce, ctorque):
+            cforce, ctorque, external, membrane, mem_stiffness, mem_tension_only, mem_pressure, mem_follower,
+            mem_material):
     """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
 
     Spheres with clump[i] >= 0 are clump members: they are not integrated themselves; their clump
@@ -34,7 +36,16 @@ def advance(nsteps, dt, damping, gravity,
     Sphere i is checked only against its candidate walls wall_list[wall_start[i]:wall_start[i+1]]
     (those within a skin at the last build). A sphere or a wall farther than sqrt(travel_limit_sq)
     from its place at the last build ends the call so that the lists are rebuilt.
+
+    external (N, 3) is a constant force on each sphere [N] (the equivalent-force boundary).
+    membrane is the tuple of MembraneState and MembraneContacts arrays (Simulation._membrane_args;
+    no nodes: no membrane); its contacts are computed with the walls', its nodes are moved after
+    the bodies (kernels.membrane).
     """
+    (node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_pos_at_build, tri, tri_dir,
+     tri_force, edge_start, edge_other, edge_rest, tri_start, tri_list, region, cand_start, cand_tri, cand_region,
+     cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner) = membrane
+    has_membrane = node_pos.shape[0] > 0
     n = pos.shape[0]
     nw = wall_axis.shape[0]
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
@@ -67,6 +78,20 @@ def advance(nsteps, dt, damping, gravity,
                 torque[i, 1] += wty
                 torque[i, 2] += wtz
                 wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
+            for i in range(a, b):
+                for d in range(3):
+                    force[i, d] += external[i, d]
+                if has_membrane:
+                    mfx, mfy, mfz, mtx, mty, mtz = sphere_membrane(
+                        i, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction, node_pos, node_vel,
+                        tri, mem_material, cand_start, cand_tri, cand_region, cand_geom, cand_shear, cand_normal,
+                        cand_active, cand_react)
+                    force[i, 0] += mfx
+                    force[i, 1] += mfy
+                    force[i, 2] += mfz
+                    torque[i, 0] += mtx
+                    torque[i, 1] += mty
+                    torque[i, 2] += mtz
             far = 0
             for i in range(a, b):
                 if clump[i] >= 0:
@@ -85,6 +110,13 @@ def advance(nsteps, dt, damping, gravity,
                 for k in range(member_start[c], member_start[c + 1]):
                     far += _is_far(members[k], pos, pos_at_build, travel_limit_sq)
                 moved_far += far
+        if has_membrane:  # loads from the positions of the step, then the nodes move
+            lo, hi, use_y = region_bounds(wall_pos, region)
+            pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force)
+            node_forces(node_pos, mem_stiffness, mem_tension_only, edge_start, edge_other, edge_rest,
+                        tri_start, tri_list, tri_force, ncand_start, ncand_slot, ncand_corner, cand_react, node_force)
+            moved_far += move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
+                                    lo, hi, use_y, node_pos_at_build, travel_limit_sq)
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt

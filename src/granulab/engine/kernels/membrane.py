@@ -1,0 +1,399 @@
+"""Membrane kernels: sphere–triangle contact, edge springs, pressure loads, node integration.
+
+A membrane is a set of nodes (point masses) joined into triangles; the triangle edges are axial
+springs and the triangles carry the confining pressure. Geometry and loads (SI units):
+
+* closest point q of a sphere centre p on triangle (a, b, c), with its barycentric weights
+  (wa, wb, wc) and region: 0 face, 1–3 vertex a, b, c, 4 edge ab, 5 edge bc, 6 edge ca
+  (Ericson, Real-Time Collision Detection, 5.1.5);
+* contact iff |p − q| < r: n = (p − q)/|p − q| (from the membrane to the sphere), un = r − |p − q|,
+  the linear FrictPhys law of the walls (laws.contact_force) with the membrane as body 1; its
+  reaction F goes to the three nodes as wa·F, wb·F, wc·F;
+* one contact per touched *feature* of a sheet: a sphere over a shared edge or vertex gets its
+  closest point on that edge/vertex from every triangle around it; only the first (in candidate
+  order) counts, and an edge or vertex contact is dropped when a triangle that contains it is
+  touched on its face (the face point is the nearer one of the same surface);
+* edge spring between nodes i, j: f = k·(L − L0), force f·(xj − xi)/L on i (zero for L < L0 when
+  tension-only);
+* pressure σ on the part of a triangle inside the active region (between the platens, and between
+  the y walls when they bound the region; the triangle is clipped to it): area vector A (outward),
+  follower load F = −σ·A, fixed-direction load F = −σ·|A·d|·d (d the triangle's initial outward
+  normal: "σ3 times the area projected on the face plane"); each node gets F/3.
+
+Every sum runs in a fixed order (per sphere over its candidates, per node over its edges,
+triangles and contact slots), so results do not depend on the thread count.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from . import FASTMATH
+from .laws import contact_force, cross, damp, pair_stiffness, rotate_shear
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _dot(ax, ay, az, bx, by, bz):
+    return ax * bx + ay * by + az * bz
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Closest point q of triangle (a, b, c) to p: (qx, qy, qz, wa, wb, wc, region), see the module doc."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    d1 = _dot(abx, aby, abz, px - ax, py - ay, pz - az)
+    d2 = _dot(acx, acy, acz, px - ax, py - ay, pz - az)
+    if d1 <= 0.0 and d2 <= 0.0:
+        return ax, ay, az, 1.0, 0.0, 0.0, 1
+    d3 = _dot(abx, aby, abz, px - bx, py - by, pz - bz)
+    d4 = _dot(acx, acy, acz, px - bx, py - by, pz - bz)
+    if d3 >= 0.0 and d4 <= d3:
+        return bx, by, bz, 0.0, 1.0, 0.0, 2
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return ax + v * abx, ay + v * aby, az + v * abz, 1.0 - v, v, 0.0, 4
+    d5 = _dot(abx, aby, abz, px - cx, py - cy, pz - cz)
+    d6 = _dot(acx, acy, acz, px - cx, py - cy, pz - cz)
+    if d6 >= 0.0 and d5 <= d6:
+        return cx, cy, cz, 0.0, 0.0, 1.0, 3
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return ax + w * acx, ay + w * acy, az + w * acz, 1.0 - w, 0.0, w, 6
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return bx + w * (cx - bx), by + w * (cy - by), bz + w * (cz - bz), 0.0, 1.0 - w, w, 5
+    denom = 1.0 / (va + vb + vc)
+    v = vb * denom
+    w = vc * denom
+    return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, 1.0 - v - w, v, w, 0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _feature(tri, t, region):
+    """Nodes (f0, f1) of the feature of triangle t in ``region`` (a vertex has f1 = -1; a face -1, -1)."""
+    if region == 0:
+        return -1, -1
+    if region <= 3:
+        return tri[t, region - 1], -1
+    a = tri[t, region - 4]
+    b = tri[t, (region - 3) % 3]
+    return (a, b) if a < b else (b, a)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _has_node(tri, t, node):
+    return tri[t, 0] == node or tri[t, 1] == node or tri[t, 2] == node
+
+
+@njit(cache=True, error_model="numpy")
+def _covered(c, start, end, tri, cand_tri, cand_region):
+    """True if the edge/vertex contact of candidate c is counted elsewhere (see the module doc)."""
+    t = cand_tri[c]
+    f0, f1 = _feature(tri, t, cand_region[c])
+    for k in range(start, end):
+        reg = cand_region[k]
+        if k == c or reg < 0:
+            continue
+        t2 = cand_tri[k]
+        if reg == 0:  # a face that contains the feature
+            if _has_node(tri, t2, f0) and (f1 < 0 or _has_node(tri, t2, f1)):
+                return True
+            continue
+        g0, g1 = _feature(tri, t2, reg)
+        if f1 < 0 and g1 >= 0 and (g0 == f0 or g1 == f0):  # an edge through this vertex
+            return True
+        if k < c and g0 == f0 and g1 == f1:  # the same feature, from an earlier candidate
+            return True
+    return False
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _drop(c, cand_active, cand_react):
+    cand_active[c] = 0
+    for k in range(3):
+        for d in range(3):
+            cand_react[c, k, d] = 0.0
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+                    node_pos, node_vel, tri, mem_material, cand_start, cand_tri, cand_region, cand_geom,
+                    cand_shear, cand_normal, cand_active, cand_react):
+    """Membrane contacts of sphere i with its candidate triangles; returns (F, T) on the sphere.
+
+    cand_geom[c] = (qx, qy, qz, wa, wb, wc) is scratch; cand_react[c, k] is the force on node k of
+    the triangle [N] (0 when the candidate is not a counted contact); cand_shear, cand_normal,
+    cand_active are the contact history of the candidate (sphere, triangle).
+    """
+    fx = fy = fz = tx = ty = tz = 0.0
+    start = cand_start[i]
+    end = cand_start[i + 1]
+    if start == end:
+        return fx, fy, fz, tx, ty, tz
+    px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+    r = radius[i]
+    for c in range(start, end):
+        t = cand_tri[c]
+        a, b, e = tri[t, 0], tri[t, 1], tri[t, 2]
+        qx, qy, qz, wa, wb, wc, region = closest_on_triangle(
+            px, py, pz, node_pos[a, 0], node_pos[a, 1], node_pos[a, 2], node_pos[b, 0], node_pos[b, 1], node_pos[b, 2],
+            node_pos[e, 0], node_pos[e, 1], node_pos[e, 2])
+        d2 = (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+        cand_region[c] = region if d2 < r * r else -1
+        cand_geom[c, 0], cand_geom[c, 1], cand_geom[c, 2] = qx, qy, qz
+        cand_geom[c, 3], cand_geom[c, 4], cand_geom[c, 5] = wa, wb, wc
+    ms = material[i]
+    kn, ks = pair_stiffness(young[mem_material], r, poisson[mem_material], young[ms], r, poisson[ms])
+    tan_phi = tan_friction[mem_material, ms]
+    for c in range(start, end):
+        region = cand_region[c]
+        if region < 0 or (region > 0 and _covered(c, start, end, tri, cand_tri, cand_region)):
+            _drop(c, cand_active, cand_react)
+            continue
+        t = cand_tri[c]
+        a, b, e = tri[t, 0], tri[t, 1], tri[t, 2]
+        qx, qy, qz = cand_geom[c, 0], cand_geom[c, 1], cand_geom[c, 2]
+        wa, wb, wc = cand_geom[c, 3], cand_geom[c, 4], cand_geom[c, 5]
+        dx, dy, dz = px - qx, py - qy, pz - qz
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if dist > 1e-12 * r:
+            nx, ny, nz = dx / dist, dy / dist, dz / dist
+        else:  # the centre on the triangle: push along the inward normal
+            ux, uy, uz = node_pos[b, 0] - node_pos[a, 0], node_pos[b, 1] - node_pos[a, 1], node_pos[b, 2] - node_pos[a, 2]
+            vx, vy, vz = node_pos[e, 0] - node_pos[a, 0], node_pos[e, 1] - node_pos[a, 1], node_pos[e, 2] - node_pos[a, 2]
+            nx, ny, nz = cross(ux, uy, uz, vx, vy, vz)
+            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+            nx, ny, nz = -nx / norm, -ny / norm, -nz / norm
+        un = r - dist
+        if cand_active[c]:
+            ox0, oy0, oz0 = cand_normal[c, 0], cand_normal[c, 1], cand_normal[c, 2]
+            ax_, ay_, az_ = cross(ox0, oy0, oz0, nx, ny, nz)
+            theta = 0.5 * dt * (ox0 * angvel[i, 0] + oy0 * angvel[i, 1] + oz0 * angvel[i, 2])
+            fsx, fsy, fsz = rotate_shear(cand_shear[c, 0], cand_shear[c, 1], cand_shear[c, 2], ax_, ay_, az_,
+                                         theta * ox0, theta * oy0, theta * oz0)
+        else:
+            fsx, fsy, fsz = 0.0, 0.0, 0.0
+        cand_normal[c, 0], cand_normal[c, 1], cand_normal[c, 2] = nx, ny, nz
+        lever = r - 0.5 * un
+        bx_, by_, bz_ = cross(angvel[i, 0], angvel[i, 1], angvel[i, 2], -lever * nx, -lever * ny, -lever * nz)
+        vmx = wa * node_vel[a, 0] + wb * node_vel[b, 0] + wc * node_vel[e, 0]
+        vmy = wa * node_vel[a, 1] + wb * node_vel[b, 1] + wc * node_vel[e, 1]
+        vmz = wa * node_vel[a, 2] + wb * node_vel[b, 2] + wc * node_vel[e, 2]
+        vx = vel[i, 0] + bx_ - vmx
+        vy = vel[i, 1] + by_ - vmy
+        vz = vel[i, 2] + bz_ - vmz
+        fsx, fsy, fsz, gx, gy, gz = contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks, tan_phi, dt)
+        cand_shear[c, 0], cand_shear[c, 1], cand_shear[c, 2] = fsx, fsy, fsz
+        cand_active[c] = 1
+        # (gx, gy, gz) is the force on the membrane (body 1); the sphere gets the opposite
+        cand_react[c, 0, 0], cand_react[c, 0, 1], cand_react[c, 0, 2] = wa * gx, wa * gy, wa * gz
+        cand_react[c, 1, 0], cand_react[c, 1, 1], cand_react[c, 1, 2] = wb * gx, wb * gy, wb * gz
+        cand_react[c, 2, 0], cand_react[c, 2, 1], cand_react[c, 2, 2] = wc * gx, wc * gy, wc * gz
+        fx -= gx
+        fy -= gy
+        fz -= gz
+        mx, my, mz = cross(nx, ny, nz, gx, gy, gz)
+        tx += lever * mx
+        ty += lever * my
+        tz += lever * mz
+    return fx, fy, fz, tx, ty, tz
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _inside(x, y, z, lo, hi, use_y):
+    """Inside the active region: lo = (ylo, zlo), hi = (yhi, zhi)."""
+    return (lo[1] <= z) and (z <= hi[1]) and ((not use_y) or ((lo[0] <= y) and (y <= hi[0])))
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _clip(poly, count, axis, bound, keep_above, out):
+    """Sutherland–Hodgman: the part of the convex polygon poly[:count] with x_axis ≥ bound
+    (keep_above) or ≤ bound, into out; returns its vertex count."""
+    m = 0
+    for k in range(count):
+        p = poly[k]
+        q = poly[(k + 1) % count]
+        sp = (p[axis] - bound) if keep_above else (bound - p[axis])
+        sq = (q[axis] - bound) if keep_above else (bound - q[axis])
+        if sp >= 0.0:
+            out[m, 0], out[m, 1], out[m, 2] = p[0], p[1], p[2]
+            m += 1
+        if (sp >= 0.0) != (sq >= 0.0):
+            f = sp / (sp - sq)
+            for d in range(3):
+                out[m, d] = p[d] + f * (q[d] - p[d])
+            m += 1
+    return m
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def clipped_area(node_pos, tri, t, lo, hi, use_y):
+    """(A, ∫x·nx dA) of the part of triangle t inside the active region: its area vector A [m²]
+    (outward) and the integral of x·n_x over it [m³] (x is linear on the triangle, so each fan
+    triangle contributes A_x times the mean x of its corners)."""
+    a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+    inside = 0
+    for k in range(3):
+        n = tri[t, k]
+        inside += 1 if _inside(node_pos[n, 0], node_pos[n, 1], node_pos[n, 2], lo, hi, use_y) else 0
+    if inside == 3:
+        ux, uy, uz = node_pos[b, 0] - node_pos[a, 0], node_pos[b, 1] - node_pos[a, 1], node_pos[b, 2] - node_pos[a, 2]
+        vx, vy, vz = node_pos[c, 0] - node_pos[a, 0], node_pos[c, 1] - node_pos[a, 1], node_pos[c, 2] - node_pos[a, 2]
+        ax, ay, az = cross(ux, uy, uz, vx, vy, vz)
+        xm = (node_pos[a, 0] + node_pos[b, 0] + node_pos[c, 0]) / 3.0
+        return 0.5 * ax, 0.5 * ay, 0.5 * az, 0.5 * ax * xm
+    poly = np.empty((8, 3))
+    work = np.empty((8, 3))
+    for k in range(3):
+        n = tri[t, k]
+        poly[k, 0], poly[k, 1], poly[k, 2] = node_pos[n, 0], node_pos[n, 1], node_pos[n, 2]
+    m = _clip(poly, 3, 2, lo[1], True, work)
+    m = _clip(work, m, 2, hi[1], False, poly)
+    if use_y:
+        m = _clip(poly, m, 1, lo[0], True, work)
+        m = _clip(work, m, 1, hi[0], False, poly)
+    sx = sy = sz = ix = 0.0
+    for k in range(1, m - 1):
+        ux, uy, uz = poly[k, 0] - poly[0, 0], poly[k, 1] - poly[0, 1], poly[k, 2] - poly[0, 2]
+        vx, vy, vz = poly[k + 1, 0] - poly[0, 0], poly[k + 1, 1] - poly[0, 1], poly[k + 1, 2] - poly[0, 2]
+        ax, ay, az = cross(ux, uy, uz, vx, vy, vz)
+        sx += 0.5 * ax
+        sy += 0.5 * ay
+        sz += 0.5 * az
+        ix += 0.5 * ax * (poly[0, 0] + poly[k, 0] + poly[k + 1, 0]) / 3.0
+    return sx, sy, sz, ix
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def region_bounds(wall_pos, region):
+    """((ylo, zlo), (yhi, zhi), use_y) of the active region from the bounding walls' positions;
+    region = wall indices (y-, y+, z-, z+), -1 for an unbounded axis."""
+    lo = np.empty(2)
+    hi = np.empty(2)
+    use_y = region[0] >= 0
+    lo[0] = wall_pos[region[0]] if use_y else -np.inf
+    hi[0] = wall_pos[region[1]] if use_y else np.inf
+    lo[1] = wall_pos[region[2]]
+    hi[1] = wall_pos[region[3]]
+    return lo, hi, use_y
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tri_force):
+    """Total pressure load on each triangle [N] into tri_force (see the module doc)."""
+    for t in prange(tri.shape[0]):
+        ax, ay, az, _ = clipped_area(node_pos, tri, t, lo, hi, use_y)
+        if follower:
+            s = pressure
+            fx, fy, fz = -s * ax, -s * ay, -s * az
+        else:
+            dx, dy, dz = tri_dir[t, 0], tri_dir[t, 1], tri_dir[t, 2]
+            s = pressure * abs(ax * dx + ay * dy + az * dz)
+            fx, fy, fz = -s * dx, -s * dy, -s * dz
+        tri_force[t, 0], tri_force[t, 1], tri_force[t, 2] = fx, fy, fz
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest,
+                tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force):
+    """Force on every node [N]: its edge springs, a third of the pressure load of each of its
+    triangles, and the reactions of the sphere contacts on it (in that order)."""
+    for n in prange(node_pos.shape[0]):
+        fx = fy = fz = 0.0
+        for k in range(edge_start[n], edge_start[n + 1]):
+            m = edge_other[k]
+            dx = node_pos[m, 0] - node_pos[n, 0]
+            dy = node_pos[m, 1] - node_pos[n, 1]
+            dz = node_pos[m, 2] - node_pos[n, 2]
+            length = math.sqrt(dx * dx + dy * dy + dz * dz)
+            stretch = length - edge_rest[k]
+            if tension_only and stretch < 0.0:
+                continue
+            f = stiffness * stretch / length
+            fx += f * dx
+            fy += f * dy
+            fz += f * dz
+        for k in range(tri_start[n], tri_start[n + 1]):
+            t = tri_list[k]
+            fx += tri_force[t, 0] / 3.0
+            fy += tri_force[t, 1] / 3.0
+            fz += tri_force[t, 2] / 3.0
+        for k in range(cand_start[n], cand_start[n + 1]):
+            c = cand_slot[k]
+            j = cand_corner[k]
+            fx += cand_react[c, j, 0]
+            fy += cand_react[c, j, 1]
+            fz += cand_react[c, j, 2]
+        node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
+               lo, hi, use_y, node_pos_at_build, travel_limit_sq):
+    """Leapfrog with Cundall damping for every node; a node outside the active region is held by
+    the cover plates on the outer side of its face plane (n·x ≥ plane: position projected back,
+    inward velocity removed). Returns how many nodes moved beyond the travel limit."""
+    far = 0
+    for n in prange(node_pos.shape[0]):
+        im = node_inv_mass[n]
+        for d in range(3):
+            a = damp(node_force[n, d] * im, node_vel[n, d], dt, damping)
+            node_vel[n, d] += dt * a
+            node_pos[n, d] += dt * node_vel[n, d]
+        if not _inside(node_pos[n, 0], node_pos[n, 1], node_pos[n, 2], lo, hi, use_y):
+            nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
+            s = nx * node_pos[n, 0] + ny * node_pos[n, 1] + nz * node_pos[n, 2] - node_plane[n]
+            if s < 0.0:
+                node_pos[n, 0] -= s * nx
+                node_pos[n, 1] -= s * ny
+                node_pos[n, 2] -= s * nz
+                vn = nx * node_vel[n, 0] + ny * node_vel[n, 1] + nz * node_vel[n, 2]
+                if vn < 0.0:
+                    node_vel[n, 0] -= vn * nx
+                    node_vel[n, 1] -= vn * ny
+                    node_vel[n, 2] -= vn * nz
+        ex = node_pos[n, 0] - node_pos_at_build[n, 0]
+        ey = node_pos[n, 1] - node_pos_at_build[n, 1]
+        ez = node_pos[n, 2] - node_pos_at_build[n, 2]
+        far += 0 if ex * ex + ey * ey + ez * ez <= travel_limit_sq else 1
+    return far
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def triangle_candidates(pos, radius, skin, node_pos, tri, first, second, keep):
+    """keep[k] = 1 if sphere first[k] is within its radius + skin of triangle second[k]."""
+    for k in prange(first.shape[0]):
+        i = first[k]
+        t = second[k]
+        a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+        qx, qy, qz, _, _, _, _ = closest_on_triangle(
+            pos[i, 0], pos[i, 1], pos[i, 2], node_pos[a, 0], node_pos[a, 1], node_pos[a, 2],
+            node_pos[b, 0], node_pos[b, 1], node_pos[b, 2], node_pos[c, 0], node_pos[c, 1], node_pos[c, 2])
+        d2 = (pos[i, 0] - qx) ** 2 + (pos[i, 1] - qy) ** 2 + (pos[i, 2] - qz) ** 2
+        lim = radius[i] + skin
+        keep[k] = 1 if d2 <= lim * lim else 0
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def enclosed_volume(node_pos, tri, lo, hi, use_y):
+    """Σ over triangles of ∫ x·n_x dA inside the active region [m³]: the volume enclosed by the
+    membrane, the platens (and the y walls), by the divergence theorem with the field (x, 0, 0),
+    whose flux through those walls is zero."""
+    v = 0.0
+    for t in range(tri.shape[0]):
+        _, _, _, ix = clipped_area(node_pos, tri, t, lo, hi, use_y)
+        v += ix
+    return v
+
+
+def pressure_resultant(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, out):
+    """Sum of the pressure loads of all triangles [N] into out (3,) (a Python launcher: a parallel
+    kernel is not called from a serial compiled one)."""
+    f = np.zeros((tri.shape[0], 3))
+    pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, f)
+    out[:] = f.sum(axis=0)

@@ -1,0 +1,324 @@
+"""Flexible membranes: triangulated sheets of nodes (SPEC section 3, "Flexible membrane").
+
+A sheet is made of rows of nodes, every other row offset by half an edge (so that the triangles
+are nearly equilateral and the mesh nearly isotropic); the rows are joined into triangles whose
+edges are axial springs. A planar sheet covers one face; a sleeve is a closed tube around the four
+lateral faces, with a column of nodes on every vertical corner in every row, so that no triangle
+cuts a corner of the sample. The triangles are oriented with their normal (b − a) × (c − a)
+pointing out of the sample.
+
+The loads and the contact law are in kernels/membrane.py; this module holds the state, builds the
+meshes, and keeps the list of (sphere, triangle) candidates with their contact history.
+
+Edge springs: an equilateral triangular lattice of springs of stiffness k [N/m] is an isotropic
+sheet of 2-D Young modulus 2k/√3 [N/m] and Poisson ratio 1/3, whatever the edge length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import SpecError
+from .kernels.membrane import triangle_candidates
+
+
+def _csr(owner: np.ndarray, count: int, *columns: np.ndarray):
+    """CSR rows by ``owner`` (stable: the order within a row is the input order)."""
+    order = np.argsort(owner, kind="stable")
+    start = np.zeros(count + 1, dtype=np.int64)
+    np.add.at(start, owner + 1, 1)
+    return (np.cumsum(start),) + tuple(np.ascontiguousarray(c[order]) for c in columns)
+
+
+@dataclass
+class MembraneState:
+    """Nodes (M), triangles (T) and edge springs (E) of every membrane sheet of a simulation.
+
+    node_pos, node_vel [m, m/s] (M, 3); node_mass [kg]; node_normal (M, 3) and node_plane [m]: the
+    outward normal and position n·x of the face a node started on, where the cover plates hold it
+    outside the active region; tri (T, 3) node indices; tri_dir (T, 3): each triangle's initial
+    outward unit normal (the direction of the fixed-direction pressure); tri_sheet: its sheet.
+    stiffness [N/m] of every edge spring, tension_only, pressure [Pa], follower (load normal to
+    the current triangle instead of along tri_dir), material (the contact material's index),
+    region: indices of the walls (y-, y+, z-, z+) bounding the active region (-1, -1 for y when
+    the membrane itself closes the y faces).
+    """
+
+    node_pos: np.ndarray
+    node_vel: np.ndarray
+    node_mass: np.ndarray
+    node_normal: np.ndarray
+    node_plane: np.ndarray
+    tri: np.ndarray
+    tri_dir: np.ndarray
+    tri_sheet: np.ndarray
+    stiffness: float = 400.0
+    tension_only: bool = False
+    pressure: float = 0.0
+    follower: bool = False
+    material: int = 0
+    region: np.ndarray = field(default_factory=lambda: np.array([-1, -1, -1, -1], dtype=np.int64))
+    sheets: tuple = ()
+
+    PER_NODE = ("node_pos", "node_vel", "node_mass", "node_normal", "node_plane")
+    PER_TRIANGLE = ("tri", "tri_dir", "tri_sheet")
+
+    def __post_init__(self):
+        self.node_pos = np.ascontiguousarray(self.node_pos, dtype=np.float64).reshape(-1, 3)
+        self.node_vel = np.ascontiguousarray(self.node_vel, dtype=np.float64).reshape(-1, 3)
+        self.tri = np.ascontiguousarray(self.tri, dtype=np.int64).reshape(-1, 3)
+        self.region = np.asarray(self.region, dtype=np.int64)
+        m, t = self.node_count, self.tri.shape[0]
+        self.node_force = np.zeros((m, 3))
+        self.tri_force = np.zeros((t, 3))
+        pairs = np.concatenate([self.tri[:, [0, 1]], self.tri[:, [1, 2]], self.tri[:, [2, 0]]])
+        pairs = np.unique(np.sort(pairs, axis=1), axis=0) if t else np.zeros((0, 2), dtype=np.int64)
+        self.edges = pairs
+        rest = np.linalg.norm(self.node_pos[pairs[:, 1]] - self.node_pos[pairs[:, 0]], axis=1) if t else np.zeros(0)
+        self.edge_rest = rest
+        # each edge appears in the rows of both its nodes, so that a node sums its own forces
+        owner = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        other = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        self.edge_start, self.edge_other, self.edge_rest_of = _csr(owner, m, other, np.concatenate([rest, rest]))
+        self.tri_start, self.tri_list = _csr(self.tri.reshape(-1), m, np.repeat(np.arange(t, dtype=np.int64), 3))
+        if m and not (np.all(np.isfinite(self.node_mass)) and np.all(self.node_mass > 0)):
+            raise SpecError("membrane node mass", float(np.min(self.node_mass)), "a finite mass > 0 kg")
+
+    @property
+    def node_count(self) -> int:
+        return self.node_pos.shape[0]
+
+    @property
+    def triangle_count(self) -> int:
+        return self.tri.shape[0]
+
+    @classmethod
+    def empty(cls) -> "MembraneState":
+        z3 = np.zeros((0, 3))
+        return cls(node_pos=z3, node_vel=z3.copy(), node_mass=np.zeros(0), node_normal=z3.copy(),
+                   node_plane=np.zeros(0), tri=np.zeros((0, 3), dtype=np.int64), tri_dir=z3.copy(),
+                   tri_sheet=np.zeros(0, dtype=np.int64))
+
+    def area_vectors(self) -> np.ndarray:
+        """Outward area vector ½·(b − a) × (c − a) of every triangle [m²]."""
+        p = self.node_pos[self.tri]
+        return 0.5 * np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+
+    def edge_lengths(self) -> np.ndarray:
+        return np.linalg.norm(self.node_pos[self.edges[:, 1]] - self.node_pos[self.edges[:, 0]], axis=1)
+
+
+# --- meshes ------------------------------------------------------------------------------------
+
+def _row_positions(breaks: np.ndarray, edge: float, odd: bool) -> np.ndarray:
+    """Positions along a row [m]: every break (corner) and, on each side between two breaks, nodes
+    at the side's spacing a ≈ edge; odd rows are shifted by a/2 (and keep the corners)."""
+    out = []
+    for s0, s1 in zip(breaks[:-1], breaks[1:]):
+        n = max(1, int(round((s1 - s0) / edge)))
+        a = (s1 - s0) / n
+        side = s0 + a * (np.arange(n) + 0.5) if odd else s0 + a * np.arange(1, n)
+        out.append([s0])
+        out.append(side)
+    out.append([breaks[-1]])
+    return np.concatenate(out)
+
+
+def _zip_rows(lower: np.ndarray, upper: np.ndarray, ul: np.ndarray, uu: np.ndarray) -> list[tuple[int, int, int]]:
+    """Triangles joining two rows of one side (node ids lower/upper, positions ul/uu, both
+    sorted, same first and last position), counter-clockwise in (u, v): the shorter diagonal first."""
+    tris = []
+    i = j = 0
+    while i < len(lower) - 1 or j < len(upper) - 1:
+        if j == len(upper) - 1 or (i < len(lower) - 1 and ul[i + 1] - uu[j] <= uu[j + 1] - ul[i]):
+            tris.append((lower[i], lower[i + 1], upper[j]))
+            i += 1
+        else:
+            tris.append((lower[i], upper[j + 1], upper[j]))
+            j += 1
+    return tris
+
+
+def strip_mesh(breaks, v0: float, v1: float, edge: float, closed: bool):
+    """Nodes (u, v) and triangles of a strip u ∈ [breaks[0], breaks[-1]], v ∈ [v0, v1].
+
+    breaks are the corners along u (a planar sheet: its two ends; a closed sleeve: the perimeter
+    positions of its corners, the last one being the first again). Rows are ≈ edge·√3/2 apart.
+    Returns (uv (M, 2), tri (T, 3), corner (M,) bool: the node sits on a corner column).
+    """
+    breaks = np.asarray(breaks, dtype=np.float64)
+    if not (edge > 0 and v1 > v0 and np.all(np.diff(breaks) > 0)):
+        raise SpecError("membrane mesh", (list(breaks), v0, v1, edge), "increasing corners, v1 > v0 and an edge > 0 m")
+    rows = max(2, int(round((v1 - v0) / (edge * math.sqrt(3) / 2))) + 1)
+    vs = np.linspace(v0, v1, rows)
+    uv, corner, row_ids, row_u = [], [], [], []
+    count = 0
+    for r, v in enumerate(vs):
+        u = _row_positions(breaks, edge, odd=bool(r % 2))
+        on_corner = np.isin(u, breaks)
+        if closed:  # the last corner is the first one
+            u, on_corner = u[:-1], on_corner[:-1]
+        ids = np.arange(count, count + u.size)
+        count += u.size
+        uv.append(np.column_stack([u, np.full(u.size, v)]))
+        corner.append(on_corner)
+        row_ids.append(ids)
+        row_u.append(u)
+    tris = []
+    for r in range(rows - 1):
+        lo_ids, up_ids, lo_u, up_u = row_ids[r], row_ids[r + 1], row_u[r], row_u[r + 1]
+        if closed:  # close the loop: the first node again at the perimeter's end
+            lo_ids, up_ids = np.append(lo_ids, lo_ids[0]), np.append(up_ids, up_ids[0])
+            lo_u, up_u = np.append(lo_u, breaks[-1]), np.append(up_u, breaks[-1])
+        for s0, s1 in zip(breaks[:-1], breaks[1:]):  # side by side: no triangle spans a corner
+            a = (lo_u >= s0) & (lo_u <= s1)
+            b = (up_u >= s0) & (up_u <= s1)
+            tris += _zip_rows(lo_ids[a], up_ids[b], lo_u[a], up_u[b])
+    return np.concatenate(uv), np.array(tris, dtype=np.int64), np.concatenate(corner)
+
+
+@dataclass
+class Sheet:
+    """One sheet's nodes (3-D), triangles and per-node face normals, before assembly."""
+
+    name: str
+    pos: np.ndarray
+    tri: np.ndarray
+    normal: np.ndarray
+
+
+def planar_sheet(face: str, plane: float, span: tuple[float, float], height: tuple[float, float], edge: float) -> Sheet:
+    """A sheet on face 'x-' or 'x+' at x = plane, over y ∈ span and z ∈ height [m]."""
+    if face not in ("x-", "x+"):
+        raise SpecError("membrane face", face, "'x-' or 'x+'")
+    uv, tri, _ = strip_mesh([span[0], span[1]], height[0], height[1], edge, closed=False)
+    pos = np.column_stack([np.full(len(uv), plane), uv[:, 0], uv[:, 1]])
+    out = np.array([1.0 if face == "x+" else -1.0, 0.0, 0.0])
+    # (u, v) = (y, z) gives normals along +x: flip the x- sheet's triangles
+    if face == "x-":
+        tri = tri[:, [0, 2, 1]]
+    return Sheet(face, pos, tri, np.tile(out, (len(uv), 1)))
+
+
+def sleeve(lo, hi, height: tuple[float, float], edge: float) -> Sheet:
+    """A closed sleeve around the box [lo, hi] in x–y (lo, hi: (x, y) corners), z ∈ height."""
+    w, d = hi[0] - lo[0], hi[1] - lo[1]
+    breaks = np.array([0.0, w, w + d, 2 * w + d, 2 * (w + d)])
+    uv, tri, _ = strip_mesh(breaks, height[0], height[1], edge, closed=True)
+    s = uv[:, 0]
+    x = np.select([s <= w, s <= w + d, s <= 2 * w + d], [lo[0] + s, hi[0], hi[0] - (s - w - d)], lo[0])
+    y = np.select([s <= w, s <= w + d, s <= 2 * w + d], [lo[1], lo[1] + (s - w), hi[1]], hi[1] - (s - 2 * w - d))
+    pos = np.column_stack([x, y, uv[:, 1]])
+    # outward normal of the face of each node; corner nodes get the mean of their two faces
+    normal = np.zeros_like(pos)
+    tol = 1e-9 * max(w, d)
+    normal[:, 0] += np.where(np.abs(x - hi[0]) < tol, 1.0, 0.0) - np.where(np.abs(x - lo[0]) < tol, 1.0, 0.0)
+    normal[:, 1] += np.where(np.abs(y - hi[1]) < tol, 1.0, 0.0) - np.where(np.abs(y - lo[1]) < tol, 1.0, 0.0)
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    return Sheet("sleeve", pos, tri, normal)
+
+
+def assemble(sheets: list[Sheet], node_mass: float, **options) -> MembraneState:
+    """One MembraneState of several sheets; every node has mass ``node_mass`` [kg]."""
+    pos, tri, normal, tri_sheet, offset = [], [], [], [], 0
+    for k, s in enumerate(sheets):
+        pos.append(s.pos)
+        normal.append(s.normal)
+        tri.append(s.tri + offset)
+        tri_sheet.append(np.full(len(s.tri), k, dtype=np.int64))
+        offset += len(s.pos)
+    pos, tri, normal = np.concatenate(pos), np.concatenate(tri), np.concatenate(normal)
+    p = pos[tri]
+    area = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    tri_dir = area / np.linalg.norm(area, axis=1)[:, None]
+    return MembraneState(node_pos=pos, node_vel=np.zeros_like(pos), node_mass=np.full(len(pos), float(node_mass)),
+                         node_normal=normal, node_plane=np.einsum("ij,ij->i", normal, pos), tri=tri, tri_dir=tri_dir,
+                         tri_sheet=np.concatenate(tri_sheet), sheets=tuple(s.name for s in sheets), **options)
+
+
+# --- contact candidates -------------------------------------------------------------------------
+
+class MembraneContacts:
+    """The (sphere, triangle) pairs that may touch before the next rebuild (closest distance
+    below r + skin at the build), in sphere-slot order, with their contact history, and the
+    transposed list node → (candidate, corner) through which each node gathers its reactions."""
+
+    def __init__(self):
+        self.count = 0
+        self.sphere_id = np.zeros(0, dtype=np.int64)
+        self._empty(1, 0)
+
+    def _empty(self, n: int, m: int):
+        self.start = np.zeros(n + 1, dtype=np.int64)
+        self._allocate(0)
+        self.node_start = np.zeros(m + 1, dtype=np.int64)
+        self.node_slot = np.zeros(0, dtype=np.int64)
+        self.node_corner = np.zeros(0, dtype=np.int64)
+        self.node_pos_at_build = np.zeros((m, 3))
+
+    def _allocate(self, c: int):
+        self.tri = np.zeros(c, dtype=np.int64)
+        self.region = np.full(c, -1, dtype=np.int64)
+        self.geom = np.zeros((c, 6))
+        self.shear = np.zeros((c, 3))
+        self.normal = np.zeros((c, 3))
+        self.active = np.zeros(c, dtype=np.uint8)
+        self.react = np.zeros((c, 3, 3))
+        self.count = c
+
+    HISTORY = ("shear", "normal", "active")
+
+    def build(self, spheres, membrane: MembraneState, skin: float) -> None:
+        n, m, t = spheres.count, membrane.node_count, membrane.triangle_count
+        old_keys = self.sphere_id * max(t, 1) + self.tri
+        old = {name: getattr(self, name) for name in self.HISTORY}
+        if m == 0:
+            self._empty(n, 0)
+            self.sphere_id = np.zeros(0, dtype=np.int64)
+            return
+        p = membrane.node_pos[membrane.tri]
+        centre = p.mean(axis=1)
+        reach = float(np.max(np.linalg.norm(p - centre[:, None, :], axis=2))) + float(spheres.radius.max()) + skin
+        lists = cKDTree(centre).query_ball_point(spheres.pos, reach)
+        counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=n)
+        first = np.repeat(np.arange(n, dtype=np.int64), counts)
+        second = np.fromiter((j for x in lists for j in x), dtype=np.int64, count=int(counts.sum()))
+        keep = np.zeros(first.size, dtype=np.uint8)
+        triangle_candidates(spheres.pos, spheres.radius, skin, membrane.node_pos, membrane.tri, first, second, keep)
+        on = keep.astype(bool)
+        first, second = first[on], second[on]
+        order = np.lexsort((second, first))
+        first, second = first[order], second[order]
+        c = first.size
+        self._allocate(c)
+        self.tri[:] = second
+        self.start = np.zeros(n + 1, dtype=np.int64)
+        np.add.at(self.start, first + 1, 1)
+        self.start = np.cumsum(self.start)
+        self.sphere_id = spheres.ids[first].astype(np.int64)
+        if old_keys.size and c:  # carry the history of the candidates that stay, by (sphere id, triangle)
+            sort = np.argsort(old_keys)
+            old_keys = old_keys[sort]
+            keys = self.sphere_id * t + second
+            idx = np.minimum(np.searchsorted(old_keys, keys), old_keys.size - 1)
+            hit = old_keys[idx] == keys
+            for name in self.HISTORY:
+                getattr(self, name)[hit] = old[name][sort[idx[hit]]]
+        corner_node = membrane.tri[second].reshape(-1)
+        slots = np.repeat(np.arange(c, dtype=np.int64), 3)
+        corners = np.tile(np.arange(3, dtype=np.int64), c)
+        self.node_start, self.node_slot, self.node_corner = _csr(corner_node, m, slots, corners)
+        self.node_pos_at_build = membrane.node_pos.copy()
+
+    def contact_count(self) -> int:
+        return int(np.count_nonzero(self.active))
+
+    def sphere_forces(self, membrane: MembraneState) -> np.ndarray:
+        """Force of the spheres on each node [N] (M, 3), from the last step's reactions."""
+        out = np.zeros((membrane.node_count, 3))
+        np.add.at(out, membrane.tri[self.tri].reshape(-1), self.react.reshape(-1, 3))
+        return out

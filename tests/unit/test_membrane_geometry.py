@@ -1,0 +1,147 @@
+"""Membrane geometry: closest point on a triangle, meshes, pressure resultants, enclosed volume."""
+
+import math
+
+import numpy as np
+import pytest
+
+from granulab.engine.kernels.membrane import closest_on_triangle, enclosed_volume, pressure_resultant
+from granulab.engine.membrane import assemble, planar_sheet, sleeve, strip_mesh
+
+
+def brute_closest(p, a, b, c):
+    """Closest point by candidates: the projection on the plane if it falls inside, and the
+    closest point of each edge segment (clamped projection); the nearest wins."""
+    best = []
+    n = np.cross(b - a, c - a)
+    n /= np.linalg.norm(n)
+    q = p - np.dot(p - a, n) * n
+    m = np.array([b - a, c - a]).T
+    uv, *_ = np.linalg.lstsq(m, q - a, rcond=None)
+    if uv[0] >= 0 and uv[1] >= 0 and uv.sum() <= 1:
+        best.append(q)
+    for s, e in ((a, b), (b, c), (c, a)):
+        t = np.clip(np.dot(p - s, e - s) / np.dot(e - s, e - s), 0, 1)
+        best.append(s + t * (e - s))
+    best = np.array(best)
+    return best[np.argmin(np.linalg.norm(best - p, axis=1))]
+
+
+def test_closest_point_matches_brute_force_for_random_placements():
+    rng = np.random.default_rng(7)
+    regions = set()
+    for _ in range(3000):
+        a, b, c = rng.normal(size=(3, 3))
+        p = rng.normal(scale=2.0, size=3)
+        qx, qy, qz, wa, wb, wc, region = closest_on_triangle(*p, *a, *b, *c)
+        q = np.array([qx, qy, qz])
+        ref = brute_closest(p, a, b, c)
+        assert np.linalg.norm(q - ref) < 1e-9
+        assert abs(wa + wb + wc - 1) < 1e-12 and min(wa, wb, wc) >= -1e-12
+        assert np.linalg.norm(wa * a + wb * b + wc * c - q) < 1e-9
+        regions.add(region)
+        # the region says which weights vanish
+        zero = {0: (), 1: (1, 2), 2: (0, 2), 3: (0, 1), 4: (2,), 5: (0,), 6: (1,)}[region]
+        assert all(abs((wa, wb, wc)[k]) < 1e-12 for k in zero)
+    assert regions == set(range(7))
+
+
+def test_strip_mesh_rows_are_offset_and_triangles_nearly_equilateral():
+    uv, tri, corner = strip_mesh([0.0, 0.1], 0.0, 0.2, 0.01, closed=False)
+    rows = np.unique(uv[:, 1])
+    assert np.allclose(np.diff(rows), np.diff(rows)[0])
+    even = np.sort(uv[uv[:, 1] == rows[0], 0])
+    odd = np.sort(uv[uv[:, 1] == rows[1], 0])
+    assert np.allclose(odd[1:-1], even[:-1] + 0.005)  # offset by half an edge (and the ends kept)
+    p = np.column_stack([uv, np.zeros(len(uv))])[tri]
+    area = 0.5 * np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])[:, 2]
+    assert np.all(area > 0)  # counter-clockwise
+    assert area.sum() == pytest.approx(0.1 * 0.2, rel=1e-12)  # the strip is covered once
+    interior = (p[:, :, 0].min(axis=1) > 0.011) & (p[:, :, 0].max(axis=1) < 0.089)
+    edges = np.linalg.norm(p[interior][:, [1, 2, 0]] - p[interior], axis=2)
+    assert edges.max() / edges.min() < 1.02
+
+
+def test_sleeve_is_closed_outward_and_has_corner_columns():
+    lo, hi = np.array([-0.05, -0.03]), np.array([0.05, 0.03])
+    s = sleeve(lo, hi, (-0.1, 0.1), 0.007)
+    m = assemble([s], 1e-4)
+    # every edge belongs to two triangles except those on the top and bottom rims: a closed tube
+    e = np.sort(np.concatenate([m.tri[:, [0, 1]], m.tri[:, [1, 2]], m.tri[:, [2, 0]]]), axis=1)
+    _, count = np.unique(e, axis=0, return_counts=True)
+    rim = np.count_nonzero(count == 1)
+    assert set(count) <= {1, 2}
+    z = m.node_pos[:, 2]
+    assert rim == np.count_nonzero(z == z.min()) + np.count_nonzero(z == z.max())  # a closed loop per rim
+    # every triangle lies on one face (none cuts a corner) and points out
+    p = m.node_pos[m.tri]
+    a = m.area_vectors()
+    on_x = np.all(np.abs(np.abs(p[:, :, 0]) - 0.05) < 1e-12, axis=1)
+    on_y = np.all(np.abs(np.abs(p[:, :, 1]) - 0.03) < 1e-12, axis=1)
+    assert np.all(on_x | on_y)
+    centre = p.mean(axis=1)
+    assert np.all(a[:, 0] * centre[:, 0] + a[:, 1] * centre[:, 1] > 0)
+    assert np.all(np.abs(a[:, 2]) < 1e-15)
+    assert np.sum(np.linalg.norm(a, axis=1)) == pytest.approx(2 * (0.1 + 0.06) * 0.2, rel=1e-12)
+
+
+def _region(ylo, yhi, zlo, zhi):
+    return np.array([ylo, zlo]), np.array([yhi, zhi])
+
+
+@pytest.mark.parametrize("follower", [False, True])
+def test_pressure_on_a_flat_sheet_is_sigma_times_the_active_area(follower):
+    m = assemble([planar_sheet("x+", 0.05, (-0.031, 0.034), (-0.11, 0.125), 0.0064)], 1e-4)
+    lo, hi = _region(-0.02, 0.0237, -0.0913, 0.1)  # region edges cut through triangles
+    out = np.zeros(3)
+    pressure_resultant(m.node_pos, m.tri, m.tri_dir, 2e5, follower, lo, hi, True, out)
+    area = (0.0237 + 0.02) * (0.1 + 0.0913)
+    assert out[0] == pytest.approx(-2e5 * area, rel=1e-12)
+    assert abs(out[1]) + abs(out[2]) < 1e-9 * 2e5 * area
+
+
+def test_fixed_pressure_uses_the_projected_area_and_the_face_normal():
+    m = assemble([planar_sheet("x+", 0.05, (-0.05, 0.05), (-0.1, 0.1), 0.01)], 1e-4)
+    angle = math.radians(20)  # tilt the sheet about z: projected area on the y–z plane = cos(20°)·A
+    rot = np.array([[math.cos(angle), -math.sin(angle), 0], [math.sin(angle), math.cos(angle), 0], [0, 0, 1]])
+    tilted = (m.node_pos - [0.05, 0, 0]) @ rot.T
+    lo, hi = _region(-np.inf, np.inf, -0.08, 0.08)
+    fixed, follower = np.zeros(3), np.zeros(3)
+    pressure_resultant(tilted, m.tri, m.tri_dir, 1e5, False, lo, hi, False, fixed)
+    pressure_resultant(tilted, m.tri, m.tri_dir, 1e5, True, lo, hi, False, follower)
+    area = 0.1 * 0.16
+    assert fixed == pytest.approx([-1e5 * area * math.cos(angle), 0, 0], abs=1e-9)
+    assert follower == pytest.approx([-1e5 * area * math.cos(angle), -1e5 * area * math.sin(angle), 0], abs=1e-9)
+
+
+def test_follower_load_of_a_closed_deformed_sleeve_has_no_resultant():
+    lo, hi = np.array([-0.05, -0.05]), np.array([0.05, 0.05])
+    m = assemble([sleeve(lo, hi, (-0.12, 0.12), 0.0064)], 1e-4)
+    rng = np.random.default_rng(3)
+    z = m.node_pos[:, 2]
+    # bulge and wrinkle the middle; the cross-sections at the clipping planes stay as they were,
+    # so that the clipped tube with the two platens is a closed surface
+    shape = np.clip((0.08 - np.abs(z)) / 0.02, 0, 1)[:, None]
+    m.node_pos += shape * (rng.normal(scale=1.5e-3, size=m.node_pos.shape) + 0.01 * m.node_normal)
+    rlo, rhi = _region(-np.inf, np.inf, -0.1, 0.1)
+    out = np.zeros(3)
+    pressure_resultant(m.node_pos, m.tri, m.tri_dir, 2e5, True, rlo, rhi, False, out)
+    total = 2e5 * 0.4 * 0.2
+    assert np.all(np.abs(out) < 1e-12 * total)
+
+
+def test_enclosed_volume_of_sheets_and_sleeve():
+    sheets = [planar_sheet("x-", -0.04, (-0.07, 0.07), (-0.13, 0.13), 0.0064),
+              planar_sheet("x+", 0.05, (-0.07, 0.07), (-0.13, 0.13), 0.0064)]
+    m = assemble(sheets, 1e-4)
+    lo, hi = _region(-0.05, 0.05, -0.1, 0.1)
+    assert enclosed_volume(m.node_pos, m.tri, lo, hi, True) == pytest.approx(0.09 * 0.1 * 0.2, rel=1e-12)
+    # a bulge x → x + b·cos: the volume grows by the integral of the bulge over the region
+    y, z = m.node_pos[:, 1], m.node_pos[:, 2]
+    b = 0.004 * np.cos(np.pi * y / 0.14) * np.cos(np.pi * z / 0.26)
+    m.node_pos[:, 0] += np.where(m.node_pos[:, 0] > 0, b, -b)
+    exact = 0.09 * 0.1 * 0.2 + 2 * 0.004 * (0.28 / np.pi * np.sin(np.pi * 0.05 / 0.14)) * (0.52 / np.pi * np.sin(np.pi * 0.1 / 0.26))
+    assert enclosed_volume(m.node_pos, m.tri, lo, hi, True) == pytest.approx(exact, rel=2e-3)  # mesh error
+    s = assemble([sleeve(np.array([-0.05, -0.05]), np.array([0.05, 0.05]), (-0.12, 0.12), 0.0064)], 1e-4)
+    lo, hi = _region(-np.inf, np.inf, -0.1, 0.1)
+    assert enclosed_volume(s.node_pos, s.tri, lo, hi, False) == pytest.approx(0.1 * 0.1 * 0.2, rel=1e-12)
