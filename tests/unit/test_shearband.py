@@ -63,3 +63,32 @@ def test_onset_is_the_first_snapshot_with_a_band():
     fields = [(x, z, rng.normal(0, 0.1, len(x))), (x, z, rng.normal(0, 0.1, len(x))),
               (x, z, band_field(x, z, rng, 60, 10 * D)), (x, z, band_field(x, z, rng, 60, 10 * D))]
     assert onset([0.01, 0.02, 0.03, 0.04], fields, D) == 0.03
+
+
+def test_onset_needs_the_band_in_the_next_snapshot_too():
+    from granulab.analysis.shearband import confirmed, onset_index
+
+    x, z, rng = points(seed=8)
+    noise = lambda: (x, z, rng.normal(0, 0.1, len(x)))  # noqa: E731
+    band = lambda angle: (x, z, band_field(x, z, rng, angle, 10 * D))  # noqa: E731
+    strains = [0.0025 * k for k in range(9)]
+    # a one-snapshot band at 1 (noise), a band in another direction at 3, the real band from 5 on
+    series = [noise(), band(60), noise(), band(45), band(65), band(65), band(65), band(65), noise()]
+    assert onset(strains, series, D) == strains[4]
+    found = [find_bands(*f, D, max_bands=1) for f in series]
+    assert [len(b) for b in found] == [0, 1, 0, 1, 1, 1, 1, 1, 0]
+    assert onset_index(found) == 4
+    assert [len(b) for b in confirmed(found)] == [0, 0, 0, 0, 1, 1, 1, 1, 0]
+    assert onset_index(found, persist=4) == 4 and onset_index(found, persist=5) is None
+    # a band only in the last snapshot does not start localisation
+    assert math.isnan(onset(strains[:3], [noise(), noise(), band(60)], D))
+
+
+def test_a_cluster_near_a_corner_is_not_a_band():
+    x, z, rng = points(seed=9)
+    v = rng.normal(0, 0.1, len(x))
+    corner = (x < 6 * D) & (z < 6 * D) & (np.abs(z - x) < 2 * D)  # a short streak at 45°, 8 d long
+    v[corner] += 3.0
+    assert find_bands(x, z, v, D) == []
+    v2 = band_field(x, z, rng, 45, 3 * D)  # the same streak across the whole slab is a band
+    assert len(find_bands(x, z, v2, D)) == 1

@@ -15,10 +15,22 @@ found when its peak stands (max P − m) > ``threshold`` · σ above it (default
 fields give about 4). Thickness: the width of the profile above m + (max P − m)/2 (full width at
 half maximum, edges interpolated), in metres and in grain diameters; position: the middle of that
 width, as the signed distance s of the band's centre line from the centre of the points. A peak
-narrower than ``min_thickness`` grain diameters (default 1) is noise, not a band.
+narrower than ``min_thickness`` grain diameters (default 1) is noise, not a band, and so is one
+that does not cross the points: its centre line must be at least ``min_length`` (default 0.5) of
+the line through the centre of the points at that direction (both inside the points' bounding
+box), and the band's mean field must be above the half level in at least ``min_segments`` (3) of
+``segments`` (4) equal pieces along it (a cluster of high values near a corner is not a band).
 A second band (crossing bands) is searched in the points outside the first band, at directions
-more than ``separation`` degrees from it. The onset of localisation is the first snapshot whose
-field has a band (``onset``). Inclination from the horizontal is θ for θ ≤ 90° and 180° − θ above.
+more than ``separation`` degrees from it. Inclination from the horizontal is θ for θ ≤ 90° and
+180° − θ above.
+
+Over a test (one field per snapshot), a band counts only when it persists: the same band
+(``same_band``: directions within 10°, centre lines within the thicker band's thickness) in at
+least ``persist`` = 2 snapshots in a row (``confirmed``). The onset of localisation
+(``onset_index``, ``onset``) is the first snapshot k whose band is found again in snapshot k + 1
+(for persist = 2; in k + 1 … k + persist − 1 in general): the axial strain of snapshot k, when
+the criterion first holds, not of the confirming snapshot. A band in a single snapshot (noise in
+the incremental field) or only in the last one is no onset.
 """
 
 from __future__ import annotations
@@ -77,7 +89,7 @@ def _best_direction(x, z, v, h, step_deg, exclude=None, separation=10.0):
     return float((a0 + max(-1.0, min(1.0, shift)) * step_deg) % 180.0)
 
 
-def _measure(x, z, v, theta_deg, h, diameter, threshold, min_thickness):
+def _measure(x, z, v, theta_deg, h, diameter, threshold, min_thickness, min_length, segments, min_segments):
     centres, prof, counts = _profile(x, z, v, math.radians(theta_deg), h)
     ok = np.isfinite(prof)
     m = float(np.median(prof[ok]))
@@ -105,19 +117,60 @@ def _measure(x, z, v, theta_deg, h, diameter, threshold, min_thickness):
 
     left, right = edge(i - 1, i), edge(j + 1, j)
     s_mid = 0.5 * (left + right)
+    thickness = float(right - left)
+    if thickness < min_thickness * diameter:
+        return None  # a spike of one bin is noise, not a band
+    if not _continuous(x, z, v, theta_deg, left, right, half, min_length, segments, min_segments):
+        return None  # a cluster, not a band across the sample
     # centre line relative to the centre of the points
     cx, cz = float(np.mean(x)), float(np.mean(z))
     theta = math.radians(theta_deg)
     s_mid -= -cx * math.sin(theta) + cz * math.cos(theta)
-    thickness = float(right - left)
-    if thickness < min_thickness * diameter:
-        return None  # a spike of one bin is noise, not a band
     inclination = theta_deg if theta_deg <= 90 else 180.0 - theta_deg
     return Band(theta_deg, inclination, float(s_mid), thickness, thickness / diameter, float(contrast))
 
 
+def _chord(x, z, theta, s0):
+    """Length of the line {s = s0} at direction theta inside the bounding box of the points."""
+    d = np.array([math.cos(theta), math.sin(theta)])
+    n = np.array([-math.sin(theta), math.cos(theta)])
+    p = s0 * n  # a point of the line (s measured from the origin, as in _profile)
+    lo_t, hi_t = -math.inf, math.inf
+    for a, (lo, hi) in enumerate(((x.min(), x.max()), (z.min(), z.max()))):
+        if abs(d[a]) < 1e-12:
+            if not lo <= p[a] <= hi:
+                return 0.0
+            continue
+        t0, t1 = sorted(((lo - p[a]) / d[a], (hi - p[a]) / d[a]))
+        lo_t, hi_t = max(lo_t, t0), min(hi_t, t1)
+    return max(hi_t - lo_t, 0.0)
+
+
+def _continuous(x, z, v, theta_deg, left, right, half, min_length, segments, min_segments):
+    """Whether a band between s = left and right crosses the points: its centre line is at least
+    ``min_length`` × the length of the line through the centre of the points at that direction
+    (inside their bounding box), and the field is above the half level along it, in at least
+    ``min_segments`` of ``segments`` equal pieces."""
+    theta = math.radians(theta_deg)
+    s = -x * math.sin(theta) + z * math.cos(theta)
+    centre = -float(np.mean(x)) * math.sin(theta) + float(np.mean(z)) * math.cos(theta)
+    length = _chord(x, z, theta, 0.5 * (left + right))
+    if length < min_length * _chord(x, z, theta, centre):
+        return False
+    inside = (s >= left) & (s <= right)
+    t = x[inside] * math.cos(theta) + z[inside] * math.sin(theta)
+    if t.size < 3 * segments:
+        return False
+    edges = np.linspace(t.min(), t.max(), segments + 1)
+    piece = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, segments - 1)
+    counts = np.bincount(piece, minlength=segments)
+    means = np.bincount(piece, weights=v[inside], minlength=segments) / np.maximum(counts, 1)
+    return int(np.count_nonzero((counts >= 3) & (means > half))) >= min_segments
+
+
 def find_bands(x, z, value, diameter: float, max_bands: int = 2, threshold: float = 8.0, bin_diameters: float = 0.5,
-               step_deg: float = 0.5, separation: float = 10.0, min_thickness: float = 1.0) -> list[Band]:
+               step_deg: float = 0.5, separation: float = 10.0, min_thickness: float = 1.0, min_length: float = 0.5,
+               segments: int = 4, min_segments: int = 3) -> list[Band]:
     """The shear bands of a field (see the module doc), strongest first; [] for none."""
     x, z, v = (np.asarray(a, dtype=np.float64) for a in (x, z, value))
     ok = np.isfinite(x) & np.isfinite(z) & np.isfinite(v)
@@ -130,7 +183,8 @@ def find_bands(x, z, value, diameter: float, max_bands: int = 2, threshold: floa
         if np.count_nonzero(keep) < 50:
             break
         theta = _best_direction(x[keep], z[keep], v[keep], h, step_deg, exclude, separation)
-        band = _measure(x[keep], z[keep], v[keep], theta, h, diameter, threshold, min_thickness)
+        band = _measure(x[keep], z[keep], v[keep], theta, h, diameter, threshold, min_thickness, min_length, segments,
+                        min_segments)
         if band is None:
             break
         bands.append(band)
@@ -141,9 +195,51 @@ def find_bands(x, z, value, diameter: float, max_bands: int = 2, threshold: floa
     return bands
 
 
-def onset(strains, fields, diameter: float, **options) -> float:
-    """The first axial strain of a snapshot series whose field (x, z, value) has a band, or NaN."""
-    for strain, (x, z, value) in zip(strains, fields):
-        if find_bands(x, z, value, diameter, max_bands=1, **options):
-            return float(strain)
-    return math.nan
+def same_band(a: Band, b: Band, max_turn_deg: float = 10.0) -> bool:
+    """Whether two bands (of consecutive snapshots) are the same: directions within
+    ``max_turn_deg`` and centre lines within the thicker one's thickness of each other."""
+    turn = abs((a.direction_deg - b.direction_deg + 90.0) % 180.0 - 90.0)
+    return turn <= max_turn_deg and abs(a.position - b.position) <= max(a.thickness, b.thickness)
+
+
+def _runs(found: list[list[Band]], max_turn_deg: float):
+    """For each band of each snapshot: how many snapshots in a row, up to it (back) and from it
+    (ahead), hold the same band."""
+    back = [[1] * len(b) for b in found]
+    ahead = [[1] * len(b) for b in found]
+    for k in range(1, len(found)):
+        for i, b in enumerate(found[k]):
+            back[k][i] = 1 + max((back[k - 1][j] for j, a in enumerate(found[k - 1]) if same_band(a, b, max_turn_deg)),
+                                 default=0)
+    for k in range(len(found) - 2, -1, -1):
+        for i, b in enumerate(found[k]):
+            ahead[k][i] = 1 + max((ahead[k + 1][j] for j, a in enumerate(found[k + 1]) if same_band(a, b, max_turn_deg)),
+                                  default=0)
+    return back, ahead
+
+
+def confirmed(found: list[list[Band]], persist: int = 2, max_turn_deg: float = 10.0) -> list[list[Band]]:
+    """The bands of each snapshot (find_bands of a series) that are found, as the same band
+    (same_band), in at least ``persist`` snapshots in a row, this one among them: a band in a
+    single snapshot is taken for noise."""
+    back, ahead = _runs(found, max_turn_deg)
+    return [[b for i, b in enumerate(bands) if back[k][i] + ahead[k][i] - 1 >= persist]
+            for k, bands in enumerate(found)]
+
+
+def onset_index(found: list[list[Band]], persist: int = 2, max_turn_deg: float = 10.0) -> int | None:
+    """The onset of localisation in a series of snapshots (the bands find_bands found in each):
+    the first snapshot k whose band is found again, the same band (same_band), in the snapshots
+    k + 1 … k + persist − 1 (default: in the next one), or None. A band in one snapshot alone,
+    or that only the last snapshot has, does not start localisation."""
+    _, ahead = _runs(found, max_turn_deg)
+    return next((k for k in range(len(found)) if any(a >= persist for a in ahead[k])), None)
+
+
+def onset(strains, fields, diameter: float, persist: int = 2, max_turn_deg: float = 10.0, **options) -> float:
+    """The onset strain of a snapshot series of fields (x, z, value): the axial strain of the
+    snapshot onset_index gives (the first with a band that holds for ``persist`` snapshots in a
+    row), or NaN. ``options`` go to find_bands."""
+    found = [find_bands(x, z, value, diameter, max_bands=1, **options) for x, z, value in fields]
+    k = onset_index(found, persist, max_turn_deg)
+    return float(strains[k]) if k is not None else math.nan
