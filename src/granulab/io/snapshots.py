@@ -10,7 +10,8 @@ step, time, axial_strain and the datasets (spheres in id order, clumps in index 
     contact_pair (C, 2) sphere ids, contact_normal_force (C,) [N], contact_shear_force (C,) [N],
     contact_point (C, 3) [m] (midway between the surfaces), wall_pos (W,) [m]
 
-Snapshots are appended as the test goes; a resumed run first drops the snapshots written after
+The datasets are stored uncompressed (fast to write during the run and to read). Snapshots are
+appended as the test goes; a resumed run first drops the snapshots written after
 its checkpoint, so the file ends as the uninterrupted run's.
 """
 
@@ -62,16 +63,17 @@ def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, tim
             del f[name]
         g = f.create_group(name)
         g.attrs.update(step=step, time=time, axial_strain=axial_strain)
+        # uncompressed: gzip would save a fifth of the size (float data) for five times the time
         for key, value in (("sphere_pos", s.pos), ("sphere_radius", s.radius), ("sphere_clump", s.clump),
                            ("sphere_ori", ori), ("sphere_vel", s.vel), ("sphere_angvel", s.angvel),
                            ("sphere_contacts", sphere_contact_counts(sim))):
-            g.create_dataset(key, data=value[order], compression="gzip", compression_opts=1)
+            g[key] = value[order]
         for key in ("pos", "ori", "vel", "angvel", "volume"):
             g[f"clump_{key}"] = getattr(c, key)
-        g.create_dataset("contact_pair", data=ids, compression="gzip", compression_opts=1)
-        g.create_dataset("contact_normal_force", data=fn, compression="gzip", compression_opts=1)
-        g.create_dataset("contact_shear_force", data=fs, compression="gzip", compression_opts=1)
-        g.create_dataset("contact_point", data=point, compression="gzip", compression_opts=1)
+        g["contact_pair"] = ids
+        g["contact_normal_force"] = fn
+        g["contact_shear_force"] = fs
+        g["contact_point"] = point
         g["wall_pos"] = sim.walls.pos
 
 
@@ -87,16 +89,51 @@ def drop_snapshots_after(path: str | Path, step: int) -> int:
         return len(f)
 
 
-def read_snapshots(path: str | Path) -> list[dict]:
-    """All snapshots as dicts of arrays (plus step, time, axial_strain), in order."""
+# what the field analysis reads (api.analyse_fields): not the angular velocities, the clumps'
+# orientations and velocities, or the contact points
+FIELD_KEYS = ("sphere_pos", "sphere_radius", "sphere_clump", "sphere_ori", "sphere_vel", "sphere_contacts",
+              "clump_pos", "clump_volume", "contact_pair", "contact_normal_force", "contact_shear_force", "wall_pos")
+
+
+def read_snapshots(path: str | Path, keys=None) -> list[dict]:
+    """All snapshots as dicts of arrays (plus step, time, axial_strain), in order; with ``keys``
+    only those datasets (the ones a snapshot has)."""
     with h5py.File(path, "r") as f:
         out = []
         for name in sorted(f):
             g = f[name]
-            snap = {k: g[k][()] for k in g}
+            snap = {k: g[k][()] for k in (g if keys is None else (k for k in keys if k in g))}
             snap.update({k: g.attrs[k] for k in ("step", "time", "axial_strain")})
             out.append(snap)
     return out
+
+
+def write_fields(path: str | Path, snapshots: list[dict], porosity: list[dict], cells, voxel: float) -> Path:
+    """``fields.h5``: the local porosity maps of the snapshots (analysis.fields.porosity_maps), one
+    group ``/NNNNN`` per snapshot with attributes step and axial_strain and the datasets
+    ``porosity`` (nx, ny, nz) [-] (cell [i, j, k] spans lo + (ijk … ijk + 1)·(hi − lo)/cells),
+    ``lo`` and ``hi`` (3,) [m], the box the grid spans at that snapshot, and ``particle_porosity``
+    (N,) (the porosity of the cell that holds each sphere, spheres in id order); the file's
+    attributes: cells and voxel [m]."""
+    path = Path(path)
+    with h5py.File(path, "w") as f:
+        f.attrs.update(cells=np.asarray(cells, dtype=np.int64), voxel=float(voxel))
+        for k, (snap, p) in enumerate(zip(snapshots, porosity)):
+            g = f.create_group(f"{k:05d}")
+            g.attrs.update(step=int(snap["step"]), axial_strain=float(snap["axial_strain"]))
+            g["porosity"] = p["porosity"]
+            g["lo"] = p["lo"]
+            g["hi"] = p["hi"]
+            g["particle_porosity"] = p["particle"]
+    return path
+
+
+def read_fields(path: str | Path) -> list[dict]:
+    """The local porosity maps of fields.h5 (write_fields), one dict per snapshot."""
+    with h5py.File(path, "r") as f:
+        return [dict(porosity=f[n]["porosity"][()], lo=f[n]["lo"][()], hi=f[n]["hi"][()],
+                     particle=f[n]["particle_porosity"][()], axial_strain=float(f[n].attrs["axial_strain"]))
+                for n in sorted(f)]
 
 
 def mean_grain_diameter(snapshot: dict) -> float:
