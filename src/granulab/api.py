@@ -32,6 +32,8 @@ from .lab.compression import HISTORY_COLUMNS, run_test, setup_test
 UNITS = {name: unit for name, unit, _ in HISTORY_COLUMNS}
 BAND_MARGIN = 2.5          # grain diameters along the walls left out of the band search
 BAND_MIN_THICKNESS = 2.0   # grain diameters: a thinner peak in a measured field is not a band
+POROSITY_CELL = 4.0        # grain diameters: the default side of a local porosity cell
+POROSITY_VOXEL = 0.2       # grain diameters: the voxel side of the local porosity (cell error < 0.01)
 
 # The built-in demo: 3,000 spheres compacted to 200 kPa without friction (dense), then a triaxial
 # test with frictionless platens to 10 % axial strain. Under a minute on 2 cores.
@@ -281,7 +283,8 @@ def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log) -> Result
     if spec.record.snapshots and finished:
         t_out = time.perf_counter()
         summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
-                                      slab_thickness=spec.output.slab_thickness, bands=spec.output.bands))
+                                      slab_thickness=spec.output.slab_thickness, bands=spec.output.bands,
+                                      animation=spec.output.animation, porosity_cells=spec.output.porosity_cells))
         summary["field_output_seconds"] = time.perf_counter() - t_out
     rio.write_summary(out, summary)
     rio.write_results_h5(out, history, UNITS, summary, spec_as_toml_dict(spec))
@@ -304,22 +307,49 @@ class RunInterrupted(Exception):
 
 
 def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
-                   slab_thickness: float | None = None, bands: bool = True) -> dict:
-    """Particle fields of a results folder from its snapshots.h5: the vtk/ files, the shear bands
-    (analysis.shearband on the incremental shear strain of the central x–z slab at every
-    snapshot) and, with ``pictures``, plots/fields/. Returns the band results for summary.json."""
-    from .analysis.fields import particle_fields
-    from .analysis.shearband import find_bands
-    from .io.snapshots import mean_grain_diameter, read_snapshots
+                   slab_thickness: float | None = None, bands: bool = True, animation: str = "gif",
+                   porosity_cells=None, timings: dict | None = None) -> dict:
+    """Particle fields of a results folder from its snapshots.h5: the local porosity maps
+    (fields.h5), the vtk/ files, the shear bands (analysis.shearband on the incremental shear
+    strain of the central x–z slab at every snapshot, less BAND_MARGIN along the walls and the
+    platens; a band counts when found in two snapshots in a row: shearband.confirmed, and the
+    onset is shearband.onset_index) and, with ``pictures``, plots/fields/ (with
+    an ``animation``: "gif", "mp4" or "none"). Only what is written is computed: with none of
+    vtk, pictures and bands, nothing. ``porosity_cells`` (nx, ny, nz) of the porosity grid
+    (default: cells of about POROSITY_CELL grain diameters); ``timings`` gets the seconds of each
+    part. Returns the results for summary.json."""
+    from .analysis.fields import default_cells, particle_fields, porosity_maps, sample_box, slab_mask
+    from .analysis.shearband import confirmed, find_bands, onset_index
+    from .io.snapshots import FIELD_KEYS, mean_grain_diameter, read_snapshots, write_fields
+
+    clock = {} if timings is None else timings
+    t = time.perf_counter()
+
+    def lap(name):
+        nonlocal t
+        now = time.perf_counter()
+        clock[name] = clock.get(name, 0.0) + now - t
+        t = now
 
     folder = Path(folder)
-    snaps = read_snapshots(folder / "snapshots.h5")
-    fields = particle_fields(snaps)
+    snaps = read_snapshots(folder / "snapshots.h5", keys=FIELD_KEYS)
     diameter = mean_grain_diameter(snaps[0])
     w = snaps[0]["wall_pos"]
     thickness = slab_thickness if slab_thickness is not None else min(w[3] - w[2], 6 * diameter)
-    from .io.field_plots import slab_mask
-
+    out = dict(slab_thickness=thickness, mean_grain_diameter=diameter)
+    lap("read")
+    if not (vtk or pictures or bands):
+        return out
+    fields = particle_fields(snaps)
+    lap("strain and fields")
+    lo, hi = sample_box(snaps[0])
+    cells = tuple(int(c) for c in porosity_cells) if porosity_cells is not None else \
+        default_cells(hi - lo, diameter, POROSITY_CELL)
+    voxel = POROSITY_VOXEL * diameter
+    porosity = porosity_maps(snaps, cells, voxel)
+    write_fields(folder / "fields.h5", snaps, porosity, cells, voxel)
+    out.update(porosity_cells=list(cells))
+    lap("porosity")
     found = []  # the bands of each snapshot
     for k, (snap, f) in enumerate(zip(snaps, fields)):
         if k == 0 or not bands:
@@ -334,17 +364,23 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
             (pos[:, 2] > wp[4] + margin) & (pos[:, 2] < wp[5] - margin)
         found.append(find_bands(pos[m, 0], pos[m, 2], f["shear_strain_increment"][m], diameter,
                                 min_thickness=BAND_MIN_THICKNESS))
-    onset = next((float(s["axial_strain"]) for s, b in zip(snaps, found) if b), None)
+    # a band counts when it persists over two snapshots in a row (analysis.shearband.confirmed)
+    found = confirmed(found)
+    k_onset = onset_index(found)
+    onset = float(snaps[k_onset]["axial_strain"]) if k_onset is not None else None
     last = next((b for b in reversed(found) if b), [])
+    lap("bands")
     if vtk:
         from .io.vtk import write_series
 
-        write_series(folder / "vtk", snaps, fields)
+        write_series(folder / "vtk", snaps, fields, porosity)
+        lap("vtk")
     if pictures:
         from .io.field_plots import plot_fields
 
-        plot_fields(snaps, fields, found, folder / "plots" / "fields", thickness)
-    out = dict(slab_thickness=thickness, mean_grain_diameter=diameter)
+        plot_fields(snaps, fields, found, folder / "plots" / "fields", thickness, porosity=porosity,
+                    animation=animation)
+        lap("pictures")
     if bands:
         out.update(shear_bands=[b.as_dict() for b in last], band_onset_strain=onset)
     return out
@@ -357,11 +393,25 @@ def report(folder: str | Path, fields: bool = False) -> Results:
     res = Results.load(folder)
     res.summary = summarize(res.history, res.summary)
     if fields:
+        output = _output_spec(folder)
         res.summary.update(analyse_fields(folder, vtk=True, pictures=True,
-                                          slab_thickness=res.summary.get("slab_thickness")))
+                                          slab_thickness=res.summary.get("slab_thickness"),
+                                          animation=output.animation, porosity_cells=output.porosity_cells))
     rio.write_summary(folder, res.summary)
     res.plot()
     return res
+
+
+def _output_spec(folder: Path):
+    """The [output] table of a results folder's spec.resolved.toml (the defaults where it has none
+    or where it does not validate, e.g. one written by an older version)."""
+    from .config import OutputSpec
+
+    try:
+        data = load_toml(folder / "spec.resolved.toml").get("output", {})
+        return OutputSpec.model_validate(data)
+    except Exception:
+        return OutputSpec()
 
 
 def _threads() -> int:

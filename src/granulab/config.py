@@ -223,6 +223,13 @@ class OutputSpec(_Spec):
     slab_thickness: Optional[Positive] = Field(None, description="thickness of the central x–z slab of the field "
                                                                  "pictures and band measurement [m] (default: 6 mean "
                                                                  "grain diameters, at most the depth)")
+    animation: Literal["gif", "mp4", "none"] = Field(
+        "gif", description="animation of the incremental shear strain with the field pictures: gif, mp4 (needs ffmpeg: "
+                           "pip install imageio-ffmpeg) or none")
+    porosity_cells: Optional[tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)],
+                                   Annotated[int, Field(ge=1)]]] = Field(
+        None, description="cells (nx, ny, nz) of the local porosity grid, which spans the sample's current box at "
+                          "every snapshot (fields.h5, vtk/; default: cells of about 4 mean grain diameters)")
     progress: bool = Field(True, description="show a progress bar on the terminal")
 
 

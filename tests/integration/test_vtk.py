@@ -31,7 +31,7 @@ def test_run_writes_vtk_series_that_vtk_reads(tmp_path):
     out = tmp_path / "r" / "vtk"
     n = res.summary["spheres"]
     snapshots = 1 + 4  # at 0, 0.25, 0.5, 0.75 and 1 %
-    for kind, suffix in (("particles", "vtu"), ("contacts", "vtp"), ("walls", "vtp")):
+    for kind, suffix in (("particles", "vtu"), ("contacts", "vtp"), ("walls", "vtp"), ("porosity", "vti")):
         files = sorted(out.glob(f"{kind}_*.{suffix}"))
         assert len(files) == snapshots
         pvd = ET.parse(out / f"{kind}.pvd").getroot()
@@ -41,8 +41,18 @@ def test_run_writes_vtk_series_that_vtk_reads(tmp_path):
     particles = read(out / "particles_00004.vtu")
     assert particles.GetNumberOfPoints() == n
     assert {"radius", "displacement", "velocity", "rotation_increment", "rotation_accumulated", "contacts",
-            "contacts_change_start", "contacts_change_last", "shear_strain_increment", "shear_strain"} <= \
+            "contacts_change_start", "contacts_change_last", "shear_strain_increment", "shear_strain",
+            "local_porosity"} <= \
         names(particles.GetPointData())
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    from granulab.io.snapshots import read_fields
+
+    maps = read_fields(tmp_path / "r" / "fields.h5")  # the local porosity, also in the particles' files
+    assert len(maps) == snapshots and maps[4]["porosity"].shape == tuple(res.summary["porosity_cells"])
+    assert np.allclose(vtk_to_numpy(particles.GetPointData().GetArray("local_porosity")), maps[4]["particle"],
+                       rtol=1e-6)
+    assert 0.2 < np.mean(maps[4]["porosity"]) < 0.6
     contacts = read(out / "contacts_00004.vtp")
     assert contacts.GetNumberOfLines() > n  # a dense packing: more contacts than particles
     assert {"normal_force", "shear_force"} <= names(contacts.GetCellData())
@@ -62,6 +72,46 @@ def test_report_fields_draws_every_field_and_measures_bands(tmp_path):
     assert "shear_bands" in res.summary and "band_onset_strain" in res.summary
     pics = tmp_path / "f" / "plots" / "fields"
     for key in ("rotation_increment", "rotation_accumulated", "contacts_change_last", "shear_strain_increment",
-                "force_chains"):
+                "force_chains", "local_porosity"):
         assert sorted(pics.glob(f"{key}_*.png")), key
     assert (pics / "pathlines.png").is_file() and (pics / "shear_strain_increment.gif").is_file()
+
+
+def test_written_files_hold_the_values(tmp_path):
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    from granulab.io.vtk import write_image, write_lines, write_particles, write_polylines
+
+    rng = np.random.default_rng(0)
+    pos, radius = rng.uniform(0, 0.1, (50, 3)), rng.uniform(0.001, 0.002, 50)
+    disp = rng.normal(0, 1e-3, (50, 3))
+    write_particles(tmp_path / "p.vtu", pos, radius, {"displacement": disp, "contacts": np.arange(50.0)})
+    p = read(tmp_path / "p.vtu")
+    assert np.array_equal(vtk_to_numpy(p.GetPoints().GetData()), pos)  # positions and radii exact
+    assert np.array_equal(vtk_to_numpy(p.GetPointData().GetArray("radius")), radius)
+    assert np.allclose(vtk_to_numpy(p.GetPointData().GetArray("displacement")), disp, rtol=1e-7, atol=0)
+    assert np.array_equal(vtk_to_numpy(p.GetPointData().GetArray("contacts")), np.arange(50.0))
+    assert p.GetNumberOfCells() == 50 and p.GetCellType(7) == vtk.VTK_VERTEX
+    pairs = np.array([[0, 3], [4, 9], [7, 1]])
+    write_lines(tmp_path / "c.vtp", pos, pairs, {"normal_force": np.array([1.0, 2.0, 3.0])})
+    c = read(tmp_path / "c.vtp")
+    assert np.array_equal(vtk_to_numpy(c.GetLines().GetConnectivityArray()), pairs.ravel())
+    assert np.array_equal(vtk_to_numpy(c.GetCellData().GetArray("normal_force")), [1.0, 2.0, 3.0])
+    tracks = rng.uniform(0, 1, (4, 5, 3))
+    write_polylines(tmp_path / "t.vtp", tracks)
+    t = read(tmp_path / "t.vtp")
+    ids = vtk.vtkIdList()
+    t.GetCellPoints(2, ids)
+    pts = vtk_to_numpy(t.GetPoints().GetData())
+    assert np.array_equal(pts[[ids.GetId(k) for k in range(4)]], tracks[:, 2])  # particle 2 through time
+    grid = rng.uniform(0.3, 0.5, (2, 3, 4))
+    write_image(tmp_path / "g.vti", np.array([0.0, 0.1, 0.2]), np.array([0.2, 0.4, 0.6]), {"porosity": grid})
+    r = vtk.vtkXMLImageDataReader()
+    r.SetFileName(str(tmp_path / "g.vti"))
+    r.Update()
+    img = r.GetOutput()
+    assert img.GetDimensions() == (3, 4, 5)  # points: cells + 1
+    assert np.allclose(img.GetBounds(), [0.0, 0.2, 0.1, 0.4, 0.2, 0.6])
+    values = vtk_to_numpy(img.GetCellData().GetArray("porosity"))
+    cell = img.FindCell([0.15, 0.32, 0.45], None, 0, 1e-9, vtk.reference(0), [0.0] * 3, [0.0] * 8)
+    assert values[cell] == pytest.approx(grid[1, 2, 2], rel=1e-7)  # the cell at x 0.1-0.2, y 0.3-0.4, z 0.4-0.5

@@ -52,3 +52,41 @@ def test_overlapping_spheres_count_once_and_local_maps_follow_the_box():
     cells = local_porosity(centres, np.full(2, r), lo, hi, r / 10, cells=(2, 2, 2))
     assert cells.shape == (2, 2, 2)
     assert np.mean(cells) == pytest.approx(voxel_porosity(centres, np.full(2, r), lo, hi, r / 10), abs=1e-12)
+
+
+def lattice_snapshot(r, n, stretch=(1.0, 1.0, 1.0), walls=True):
+    """A simple cubic lattice of n³ spheres of radius r, its spacing 2r × stretch per axis."""
+    idx = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    spacing = 2 * r * np.asarray(stretch)
+    pos = (idx + 0.5) * spacing
+    hi = n * spacing
+    wall = np.array([0, hi[0], 0, hi[1], 0, hi[2]]) if walls else np.array([-1, 1, -1, 1, -1, 1.0])
+    return {"sphere_pos": pos, "sphere_radius": np.full(len(pos), r), "wall_pos": wall}
+
+
+def test_porosity_maps_of_a_lattice_give_the_analytic_value_and_follow_a_stretched_sample():
+    from granulab.analysis.fields import porosity_maps
+
+    r = 0.005
+    voxel = r / 5  # the voxel error of one cell of 2 × 2 × 2 spheres is below 3/r · h · 0.1 (as above)
+    tol = 3 / r * voxel * 0.1
+    start = lattice_snapshot(r, 6)
+    stretched = lattice_snapshot(r, 6, stretch=(1.0, 1.0, 1.25))   # the walls and the spheres moved apart in z
+    free = lattice_snapshot(r, 6, walls=False)                     # far walls: the spheres bound the sample
+    maps = porosity_maps([start, stretched, free], cells=(3, 3, 3), voxel=voxel)
+    for m, expected, height in ((maps[0], 1 - math.pi / 6, 12 * r), (maps[1], 1 - math.pi / (6 * 1.25), 15 * r),
+                                (maps[2], 1 - math.pi / 6, 12 * r)):
+        assert m["porosity"].shape == (3, 3, 3)
+        assert np.allclose(m["lo"], 0, atol=1e-15) and np.allclose(m["hi"], [12 * r, 12 * r, height])
+        assert np.max(np.abs(m["porosity"] - expected)) < tol
+        assert np.allclose(m["particle"], m["porosity"].ravel()[0], atol=tol)  # each sphere gets its cell's value
+    # the porosity of each cell is its own: a lattice that is stretched in its top half only
+    top = lattice_snapshot(r, 6)
+    pos = top["sphere_pos"].copy()
+    high = pos[:, 2] > 6 * r
+    pos[high, 2] = 6 * r + (pos[high, 2] - 6 * r) * 1.5
+    top.update(sphere_pos=pos, wall_pos=np.array([0, 12 * r, 0, 12 * r, 0, 15 * r]))
+    m = porosity_maps([top], cells=(1, 1, 2), voxel=voxel)[0]
+    cell_height = 7.5 * r  # the bottom cell: 3 layers (6r) and 1.5 r of the next layer's gap and sphere
+    assert m["porosity"][0, 0, 0] < m["porosity"][0, 0, 1]
+    assert np.array_equal(m["particle"] == m["porosity"][0, 0, 1], pos[:, 2] >= cell_height)

@@ -5,8 +5,11 @@ are drawn at (x, z), coloured by a field, with one colour scale per field for th
 (0 to the 99th percentile over all snapshots, or symmetric for signed fields): incremental and
 accumulated rotation, contact-number change, incremental shear strain; the force chains are the
 contacts with both spheres in the slab, drawn with a width proportional to the normal force. The
-measured shear bands (analysis.shearband) are drawn over the incremental fields. At the end: the
-pathlines of the slab's spheres, and a GIF of the incremental shear strain over the test.
+measured shear bands (analysis.shearband) are drawn over the incremental fields. The local
+porosity (analysis.fields.porosity_maps) is drawn as the x–z map of the grid cells that cross the
+slab (their mean in y), over the grid's current box. At the end: the pathlines of the slab's
+spheres, and an animation of the incremental shear strain over the test (output.animation: a GIF,
+an MP4 made by ffmpeg, from the imageio-ffmpeg package or the PATH, or none).
 """
 
 from __future__ import annotations
@@ -21,17 +24,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
+from ..analysis.fields import slab_mask  # noqa: E402,F401  (the slab of the pictures)
+from ..errors import SpecError  # noqa: E402
+
+ANIMATIONS = ("gif", "mp4", "none")
+
 FIELDS = (("rotation_increment", "incremental rotation [rad]", "viridis", False),
           ("rotation_accumulated", "accumulated rotation [rad]", "viridis", False),
           ("contacts_change_last", "contact-number change since the last snapshot", "coolwarm", True),
           ("shear_strain_increment", "incremental shear strain ε_q", "magma", False))
-
-
-def slab_mask(snapshot: dict, thickness: float) -> np.ndarray:
-    y = snapshot["sphere_pos"][:, 1]
-    w = snapshot["wall_pos"]
-    middle = 0.5 * (w[2] + w[3])
-    return np.abs(y - middle) <= 0.5 * thickness
 
 
 def colour_limits(values: list[np.ndarray], signed: bool) -> tuple[float, float]:
@@ -77,9 +78,40 @@ def _scatter(ax, snapshot, mask, values, limits, cmap, title):
     return sc
 
 
+def plot_porosity(ax, snapshot: dict, porosity: dict, thickness: float, limits, title: str):
+    """The local porosity of the grid cells that cross the slab, averaged over them in y, as an
+    x–z map over the grid's current box."""
+    grid, lo, hi = porosity["porosity"], porosity["lo"], porosity["hi"]
+    ny = grid.shape[1]
+    w = snapshot["wall_pos"]
+    middle = 0.5 * (w[2] + w[3])
+    edges = np.linspace(lo[1], hi[1], ny + 1)
+    cross = (edges[1:] >= middle - 0.5 * thickness) & (edges[:-1] <= middle + 0.5 * thickness)
+    if not cross.any():
+        cross[:] = True
+    layer = grid[:, cross, :].mean(axis=1)
+    xe = np.linspace(lo[0], hi[0], grid.shape[0] + 1)
+    ze = np.linspace(lo[2], hi[2], grid.shape[2] + 1)
+    mesh = ax.pcolormesh(xe, ze, layer.T, cmap="cividis", vmin=limits[0], vmax=limits[1])
+    ax.set_xlim(w[0], w[1])
+    ax.set_ylim(w[4], w[5])
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    return mesh
+
+
 def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], folder: Path,
-                thickness: float) -> list[Path]:
-    """All field pictures of a test into ``folder`` (plots/fields/); returns their paths."""
+                thickness: float, porosity: list[dict] | None = None, animation: str = "gif") -> list[Path]:
+    """All field pictures of a test into ``folder`` (plots/fields/); returns their paths.
+    ``porosity``: the local porosity maps (analysis.fields.porosity_maps), drawn for the slab;
+    ``animation``: "gif", "mp4" (needs ffmpeg: the imageio-ffmpeg package or one on the PATH)
+    or "none"."""
+    if animation not in ANIMATIONS:
+        raise SpecError("output.animation", animation, "'gif', 'mp4' or 'none'")
+    if animation == "mp4" and ffmpeg_path() is None:
+        raise _no_ffmpeg()  # before drawing anything
     folder.mkdir(parents=True, exist_ok=True)
     masks = [slab_mask(s, thickness) for s in snapshots]
     written = []
@@ -132,13 +164,59 @@ def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], fo
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     written.append(path)
-    written.append(animate(snapshots, fields, masks, bands, folder / "shear_strain_increment.gif"))
+    if porosity is not None:
+        values = [p["porosity"].ravel() for p in porosity]
+        data = np.concatenate(values)
+        limits = (float(np.percentile(data, 1)), float(np.percentile(data, 99)))
+        if not limits[1] > limits[0]:
+            limits = (limits[0] - 0.01, limits[1] + 0.01)
+        for k, (snap, p) in enumerate(zip(snapshots, porosity)):
+            fig, ax = plt.subplots(figsize=(4.2, 7.0))
+            mesh = plot_porosity(ax, snap, p, thickness, limits,
+                                 f"local porosity (cells {'×'.join(str(c) for c in p['porosity'].shape)})\n"
+                                 f"ε1 = {100 * snap['axial_strain']:.2f} %")
+            fig.colorbar(mesh, ax=ax, shrink=0.7)
+            path = folder / f"local_porosity_{k:05d}.png"
+            fig.savefig(path, dpi=100, bbox_inches="tight")
+            plt.close(fig)
+            written.append(path)
+    if animation != "none":
+        written.append(animate(snapshots, fields, masks, bands, folder / f"shear_strain_increment.{animation}"))
     return written
 
 
+def _no_ffmpeg() -> SpecError:
+    return SpecError("output.animation", "mp4", "an ffmpeg binary: pip install imageio-ffmpeg (or put ffmpeg on the "
+                                                "PATH), or use 'gif'")
+
+
+def ffmpeg_path() -> str | None:
+    """The ffmpeg binary: imageio-ffmpeg's, else one on the PATH, else None."""
+    try:
+        import imageio_ffmpeg
+
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except Exception:  # not installed, or its binary missing
+        import shutil
+
+        return shutil.which("ffmpeg")
+
+
 def animate(snapshots, fields, masks, bands, path: Path, key: str = "shear_strain_increment") -> Path:
-    """A GIF of one incremental field over the test (one frame per snapshot after the first)."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    """An animation of one incremental field over the test (one frame per snapshot after the
+    first): a GIF, or an MP4 (H.264 by ffmpeg) when ``path`` ends in .mp4."""
+    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+
+    path = Path(path)
+    if path.suffix == ".mp4":
+        exe = ffmpeg_path()
+        if exe is None:
+            raise _no_ffmpeg()
+        matplotlib.rcParams["animation.ffmpeg_path"] = exe
+        # yuv420p: the pixel format every player takes (it needs even frame sizes: see savefig)
+        writer = FFMpegWriter(fps=4, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+    else:
+        writer = PillowWriter(fps=4)
 
     limits = colour_limits([f[key][m] for f, m in zip(fields[1:], masks[1:])] or [fields[0][key]], False)
     fig, ax = plt.subplots(figsize=(4.2, 7.0))
@@ -152,6 +230,6 @@ def animate(snapshots, fields, masks, bands, path: Path, key: str = "shear_strai
             _band_lines(ax, bands[k], snapshots[k])
 
     anim = FuncAnimation(fig, draw, frames=frames)
-    anim.save(path, writer=PillowWriter(fps=4), dpi=80)
+    anim.save(path, writer=writer, dpi=80)
     plt.close(fig)
     return path
