@@ -47,7 +47,7 @@ def test_closest_point_matches_brute_force_for_random_placements():
 
 
 def test_strip_mesh_rows_are_offset_and_triangles_nearly_equilateral():
-    uv, tri, corner = strip_mesh([0.0, 0.1], 0.0, 0.2, 0.01, closed=False)
+    uv, tri, corner = strip_mesh([0.0, 0.1], [0.0, 0.2], 0.01, closed=False)
     rows = np.unique(uv[:, 1])
     assert np.allclose(np.diff(rows), np.diff(rows)[0])
     even = np.sort(uv[uv[:, 1] == rows[0], 0])

@@ -75,6 +75,7 @@ class MembraneState:
         m, t = self.node_count, self.tri.shape[0]
         self.node_force = np.zeros((m, 3))
         self.tri_force = np.zeros((t, 3))
+        self.node_loaded = np.zeros(m, dtype=np.uint8)
         pairs = np.concatenate([self.tri[:, [0, 1]], self.tri[:, [1, 2]], self.tri[:, [2, 0]]])
         pairs = np.unique(np.sort(pairs, axis=1), axis=0) if t else np.zeros((0, 2), dtype=np.int64)
         self.edges = pairs
@@ -143,18 +144,27 @@ def _zip_rows(lower: np.ndarray, upper: np.ndarray, ul: np.ndarray, uu: np.ndarr
     return tris
 
 
-def strip_mesh(breaks, v0: float, v1: float, edge: float, closed: bool):
-    """Nodes (u, v) and triangles of a strip u ∈ [breaks[0], breaks[-1]], v ∈ [v0, v1].
+def strip_mesh(breaks, v_breaks, edge: float, closed: bool):
+    """Nodes (u, v) and triangles of a strip u ∈ [breaks[0], breaks[-1]], v ∈ [v_breaks[0], v_breaks[-1]].
 
-    breaks are the corners along u (a planar sheet: its two ends; a closed sleeve: the perimeter
-    positions of its corners, the last one being the first again). Rows are ≈ edge·√3/2 apart.
-    Returns (uv (M, 2), tri (T, 3), corner (M,) bool: the node sits on a corner column).
+    breaks are the corners along u (a planar sheet: its two ends, and any line that must be a
+    column of nodes, such as the sample's edges; a closed sleeve: the perimeter positions of its
+    corners, the last one being the first again). v_breaks are heights that must be rows (the
+    sheet's ends and the platens'); rows are ≈ edge·√3/2 apart in between.
+    Returns (uv (M, 2), tri (T, 3), corner (M,) bool: the node sits on a break column).
     """
     breaks = np.asarray(breaks, dtype=np.float64)
-    if not (edge > 0 and v1 > v0 and np.all(np.diff(breaks) > 0)):
-        raise SpecError("membrane mesh", (list(breaks), v0, v1, edge), "increasing corners, v1 > v0 and an edge > 0 m")
-    rows = max(2, int(round((v1 - v0) / (edge * math.sqrt(3) / 2))) + 1)
-    vs = np.linspace(v0, v1, rows)
+    v_breaks = np.asarray(v_breaks, dtype=np.float64)
+    if not (edge > 0 and np.all(np.diff(v_breaks) > 0) and np.all(np.diff(breaks) > 0) and v_breaks.size >= 2):
+        raise SpecError("membrane mesh", (list(breaks), list(v_breaks), edge), "increasing corners and heights, "
+                                                                               "an edge > 0 m")
+    h = edge * math.sqrt(3) / 2
+    vs = [v_breaks[:1]]
+    for a, b in zip(v_breaks[:-1], v_breaks[1:]):
+        k = max(1, int(round((b - a) / h)))
+        vs.append(np.linspace(a, b, k + 1)[1:])
+    vs = np.concatenate(vs)
+    rows = vs.size
     uv, corner, row_ids, row_u = [], [], [], []
     count = 0
     for r, v in enumerate(vs):
@@ -191,11 +201,13 @@ class Sheet:
     normal: np.ndarray
 
 
-def planar_sheet(face: str, plane: float, span: tuple[float, float], height: tuple[float, float], edge: float) -> Sheet:
-    """A sheet on face 'x-' or 'x+' at x = plane, over y ∈ span and z ∈ height [m]."""
+def planar_sheet(face: str, plane: float, span, height, edge: float) -> Sheet:
+    """A sheet on face 'x-' or 'x+' at x = plane over y ∈ [span[0], span[-1]] and
+    z ∈ [height[0], height[-1]] [m]; the values in between (the sample's edges) are node columns
+    and rows."""
     if face not in ("x-", "x+"):
         raise SpecError("membrane face", face, "'x-' or 'x+'")
-    uv, tri, _ = strip_mesh([span[0], span[1]], height[0], height[1], edge, closed=False)
+    uv, tri, _ = strip_mesh(span, height, edge, closed=False)
     pos = np.column_stack([np.full(len(uv), plane), uv[:, 0], uv[:, 1]])
     out = np.array([1.0 if face == "x+" else -1.0, 0.0, 0.0])
     # (u, v) = (y, z) gives normals along +x: flip the x- sheet's triangles
@@ -204,11 +216,12 @@ def planar_sheet(face: str, plane: float, span: tuple[float, float], height: tup
     return Sheet(face, pos, tri, np.tile(out, (len(uv), 1)))
 
 
-def sleeve(lo, hi, height: tuple[float, float], edge: float) -> Sheet:
-    """A closed sleeve around the box [lo, hi] in x–y (lo, hi: (x, y) corners), z ∈ height."""
+def sleeve(lo, hi, height, edge: float) -> Sheet:
+    """A closed sleeve around the box [lo, hi] in x–y (lo, hi: (x, y) corners), z from height[0]
+    to height[-1] with rows at the heights in between."""
     w, d = hi[0] - lo[0], hi[1] - lo[1]
     breaks = np.array([0.0, w, w + d, 2 * w + d, 2 * (w + d)])
-    uv, tri, _ = strip_mesh(breaks, height[0], height[1], edge, closed=True)
+    uv, tri, _ = strip_mesh(breaks, height, edge, closed=True)
     s = uv[:, 0]
     x = np.select([s <= w, s <= w + d, s <= 2 * w + d], [lo[0] + s, hi[0], hi[0] - (s - w - d)], lo[0])
     y = np.select([s <= w, s <= w + d, s <= 2 * w + d], [lo[1], lo[1] + (s - w), hi[1]], hi[1] - (s - 2 * w - d))
@@ -316,6 +329,14 @@ class MembraneContacts:
 
     def contact_count(self) -> int:
         return int(np.count_nonzero(self.active))
+
+    def forces_on_spheres(self) -> np.ndarray:
+        """Force of the membrane on each sphere slot in the last step [N] (N, 3)."""
+        per_candidate = -self.react.sum(axis=1)
+        n = self.start.size - 1
+        out = np.zeros((n, 3))
+        np.add.at(out, np.repeat(np.arange(n), np.diff(self.start)), per_candidate)
+        return out
 
     def sphere_forces(self, membrane: MembraneState) -> np.ndarray:
         """Force of the spheres on each node [N] (M, 3), from the last step's reactions."""

@@ -73,6 +73,30 @@ def closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, 1.0 - v - w, v, w, 0
 
 
+SNAP = 1e-9  # a barycentric weight below this is zero: the point is on the edge or vertex
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def snap_region(wa, wb, wc):
+    """The region of a closest point from its weights, a weight below SNAP counting as zero, so
+    that a point on a shared edge or vertex has the same feature from every triangle around it
+    (round-off would otherwise make it a face point of one and an edge point of another)."""
+    a = wa > SNAP
+    b = wb > SNAP
+    c = wc > SNAP
+    if a and b and c:
+        return 0
+    if a and b:
+        return 4
+    if b and c:
+        return 5
+    if c and a:
+        return 6
+    if a:
+        return 1
+    return 2 if b else 3
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _feature(tri, t, region):
     """Nodes (f0, f1) of the feature of triangle t in ``region`` (a vertex has f1 = -1; a face -1, -1)."""
@@ -144,7 +168,7 @@ def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, t
             px, py, pz, node_pos[a, 0], node_pos[a, 1], node_pos[a, 2], node_pos[b, 0], node_pos[b, 1], node_pos[b, 2],
             node_pos[e, 0], node_pos[e, 1], node_pos[e, 2])
         d2 = (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
-        cand_region[c] = region if d2 < r * r else -1
+        cand_region[c] = snap_region(wa, wb, wc) if d2 < r * r else -1
         cand_geom[c, 0], cand_geom[c, 1], cand_geom[c, 2] = qx, qy, qz
         cand_geom[c, 3], cand_geom[c, 4], cand_geom[c, 5] = wa, wb, wc
     ms = material[i]
@@ -300,9 +324,10 @@ def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tr
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest,
-                tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force):
+                tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force, node_loaded):
     """Force on every node [N]: its edge springs, a third of the pressure load of each of its
-    triangles, and the reactions of the sphere contacts on it (in that order)."""
+    triangles, and the reactions of the sphere contacts on it (in that order). node_loaded[n] = 1
+    when a triangle of node n carries pressure."""
     for n in prange(node_pos.shape[0]):
         fx = fy = fz = 0.0
         for k in range(edge_start[n], edge_start[n + 1]):
@@ -318,8 +343,11 @@ def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_
             fx += f * dx
             fy += f * dy
             fz += f * dz
+        loaded = 0
         for k in range(tri_start[n], tri_start[n + 1]):
             t = tri_list[k]
+            if tri_force[t, 0] != 0.0 or tri_force[t, 1] != 0.0 or tri_force[t, 2] != 0.0:
+                loaded = 1
             fx += tri_force[t, 0] / 3.0
             fy += tri_force[t, 1] / 3.0
             fz += tri_force[t, 2] / 3.0
@@ -330,14 +358,17 @@ def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_
             fy += cand_react[c, j, 1]
             fz += cand_react[c, j, 2]
         node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
+        node_loaded[n] = loaded
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
+def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_loaded,
                lo, hi, use_y, node_pos_at_build, travel_limit_sq):
-    """Leapfrog with Cundall damping for every node; a node outside the active region is held by
-    the cover plates on the outer side of its face plane (n·x ≥ plane: position projected back,
-    inward velocity removed). Returns how many nodes moved beyond the travel limit."""
+    """Leapfrog with Cundall damping for every node; a node outside the active region and
+    without a loaded triangle is held by the cover plates on the outer side of its face plane
+    (n·x ≥ plane: position projected back, inward velocity removed): the nodes on the region's
+    border rest on the sample, whichever side of the border round-off puts them. Returns how many
+    nodes moved beyond the travel limit."""
     far = 0
     for n in prange(node_pos.shape[0]):
         im = node_inv_mass[n]
@@ -345,7 +376,7 @@ def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_
             a = damp(node_force[n, d] * im, node_vel[n, d], dt, damping)
             node_vel[n, d] += dt * a
             node_pos[n, d] += dt * node_vel[n, d]
-        if not _inside(node_pos[n, 0], node_pos[n, 1], node_pos[n, 2], lo, hi, use_y):
+        if node_loaded[n] == 0 and not _inside(node_pos[n, 0], node_pos[n, 1], node_pos[n, 2], lo, hi, use_y):
             nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
             s = nx * node_pos[n, 0] + ny * node_pos[n, 1] + nz * node_pos[n, 2] - node_plane[n]
             if s < 0.0:

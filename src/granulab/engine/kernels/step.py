@@ -42,7 +42,7 @@ def advance(nsteps, dt, damping, gravity,
     no nodes: no membrane); its contacts are computed with the walls', its nodes are moved after
     the bodies (kernels.membrane).
     """
-    (node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_pos_at_build, tri, tri_dir,
+    (node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_loaded, node_pos_at_build, tri, tri_dir,
      tri_force, edge_start, edge_other, edge_rest, tri_start, tri_list, region, cand_start, cand_tri, cand_region,
      cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner) = membrane
     has_membrane = node_pos.shape[0] > 0
@@ -114,9 +114,10 @@ def advance(nsteps, dt, damping, gravity,
             lo, hi, use_y = region_bounds(wall_pos, region)
             pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force)
             node_forces(node_pos, mem_stiffness, mem_tension_only, edge_start, edge_other, edge_rest,
-                        tri_start, tri_list, tri_force, ncand_start, ncand_slot, ncand_corner, cand_react, node_force)
+                        tri_start, tri_list, tri_force, ncand_start, ncand_slot, ncand_corner, cand_react, node_force,
+                        node_loaded)
             moved_far += move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
-                                    lo, hi, use_y, node_pos_at_build, travel_limit_sq)
+                                    node_loaded, lo, hi, use_y, node_pos_at_build, travel_limit_sq)
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
