@@ -25,6 +25,12 @@ def test_mp4_is_written_and_is_an_mp4(tmp_path):
     head = path.read_bytes()[:12]
     assert head[4:8] == b"ftyp"  # an ISO base media file: the ftyp box comes first
     assert path.stat().st_size > 1000
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(path))  # ffmpeg decodes it: one frame per increment
+    assert frames == 2
 
 
 def test_gif_is_written(tmp_path):
