@@ -216,8 +216,9 @@ class OutputSpec(_Spec):
     checkpoint_every_minutes: Optional[Positive] = Field(10.0, description="write a checkpoint every this many minutes of wall clock")
     plots: bool = Field(True, description="write the PNG plots")
     vtk: bool = Field(True, description="write ParaView files of the snapshots into vtk/ (needs record.snapshots)")
-    bands: bool = Field(False, description="measure shear bands on every snapshot into summary.json (first version, "
-                                           "validated on synthetic fields only; granulab report DIR --fields does it too)")
+    bands: bool = Field(False, description="measure shear bands on every snapshot into summary.json (a band must cross "
+                                           "the slab and persist over two snapshots; granulab report DIR --fields "
+                                           "does it too)")
     field_pictures: bool = Field(False, description="draw the particle fields of every snapshot into plots/fields/ "
                                                     "(or later: granulab report DIR --fields)")
     slab_thickness: Optional[Positive] = Field(None, description="thickness of the central x–z slab of the field "
