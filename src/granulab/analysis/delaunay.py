@@ -1,7 +1,7 @@
 """3-D Delaunay tessellation of particle centres (numba, Bowyer–Watson), for the strain field.
 
 scipy's Qhull takes about 0.11 s for 8,300 points; the field output of a test needs one
-tessellation per snapshot, so this module builds it about ten times faster:
+tessellation per snapshot, so this module builds it in about 0.04 s:
 
 * the points are centred and scaled into [−1, 1]³ and inserted in the order of a Morton curve
   (consecutive points are close, so each point is located by a short walk from the last new
