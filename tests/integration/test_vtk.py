@@ -15,10 +15,14 @@ SPEC = {"sample": {"prepare": {"cloud": {"box": [0.035, 0.035, 0.07], "porosity"
 
 
 def read(path):
-    reader = vtk.vtkXMLUnstructuredGridReader() if path.suffix == ".vtu" else vtk.vtkXMLPolyDataReader()
+    reader = {".vtu": vtk.vtkXMLUnstructuredGridReader, ".vti": vtk.vtkXMLImageDataReader}[path.suffix]()
     reader.SetFileName(str(path))
     reader.Update()
     return reader.GetOutput()
+
+
+def cell_types(data):
+    return [data.GetCellType(i) for i in range(data.GetNumberOfCells())]
 
 
 def names(data):
@@ -31,7 +35,7 @@ def test_run_writes_vtk_series_that_vtk_reads(tmp_path):
     out = tmp_path / "r" / "vtk"
     n = res.summary["spheres"]
     snapshots = 1 + 4  # at 0, 0.25, 0.5, 0.75 and 1 %
-    for kind, suffix in (("particles", "vtu"), ("contacts", "vtp"), ("walls", "vtp"), ("porosity", "vti")):
+    for kind, suffix in (("particles", "vtu"), ("contacts", "vtu"), ("walls", "vtu"), ("porosity", "vti")):
         files = sorted(out.glob(f"{kind}_*.{suffix}"))
         assert len(files) == snapshots
         pvd = ET.parse(out / f"{kind}.pvd").getroot()
@@ -53,15 +57,17 @@ def test_run_writes_vtk_series_that_vtk_reads(tmp_path):
     assert np.allclose(vtk_to_numpy(particles.GetPointData().GetArray("local_porosity")), maps[4]["particle"],
                        rtol=1e-6)
     assert 0.2 < np.mean(maps[4]["porosity"]) < 0.6
-    contacts = read(out / "contacts_00004.vtp")
-    assert contacts.GetNumberOfLines() > n  # a dense packing: more contacts than particles
+    contacts = read(out / "contacts_00004.vtu")
+    assert contacts.GetNumberOfCells() > n  # a dense packing: more contacts than particles
+    assert set(cell_types(contacts)) == {vtk.VTK_LINE}
     assert {"normal_force", "shear_force"} <= names(contacts.GetCellData())
-    walls = read(out / "walls_00004.vtp")
-    assert walls.GetNumberOfPolys() == 6
+    walls = read(out / "walls_00004.vtu")
+    assert walls.GetNumberOfCells() == 6 and set(cell_types(walls)) == {vtk.VTK_QUAD}
     bounds = walls.GetBounds()
     assert bounds[5] - bounds[4] == pytest.approx(0.99 * (bounds[5] - bounds[4]) / 0.99)
-    paths = read(out / "pathlines.vtp")
-    assert paths.GetNumberOfLines() == n and paths.GetNumberOfPoints() == n * snapshots
+    paths = read(out / "pathlines.vtu")
+    assert paths.GetNumberOfCells() == n and paths.GetNumberOfPoints() == n * snapshots
+    assert set(cell_types(paths)) == {vtk.VTK_POLY_LINE}
 
 
 def test_report_fields_draws_every_field_and_measures_bands(tmp_path):
@@ -93,13 +99,14 @@ def test_written_files_hold_the_values(tmp_path):
     assert np.array_equal(vtk_to_numpy(p.GetPointData().GetArray("contacts")), np.arange(50.0))
     assert p.GetNumberOfCells() == 50 and p.GetCellType(7) == vtk.VTK_VERTEX
     pairs = np.array([[0, 3], [4, 9], [7, 1]])
-    write_lines(tmp_path / "c.vtp", pos, pairs, {"normal_force": np.array([1.0, 2.0, 3.0])})
-    c = read(tmp_path / "c.vtp")
-    assert np.array_equal(vtk_to_numpy(c.GetLines().GetConnectivityArray()), pairs.ravel())
+    write_lines(tmp_path / "c.vtu", pos, pairs, {"normal_force": np.array([1.0, 2.0, 3.0])})
+    c = read(tmp_path / "c.vtu")
+    assert np.array_equal(vtk_to_numpy(c.GetCells().GetConnectivityArray()), pairs.ravel())
+    assert set(cell_types(c)) == {vtk.VTK_LINE}
     assert np.array_equal(vtk_to_numpy(c.GetCellData().GetArray("normal_force")), [1.0, 2.0, 3.0])
     tracks = rng.uniform(0, 1, (4, 5, 3))
-    write_polylines(tmp_path / "t.vtp", tracks)
-    t = read(tmp_path / "t.vtp")
+    write_polylines(tmp_path / "t.vtu", tracks)
+    t = read(tmp_path / "t.vtu")
     ids = vtk.vtkIdList()
     t.GetCellPoints(2, ids)
     pts = vtk_to_numpy(t.GetPoints().GetData())
@@ -115,3 +122,19 @@ def test_written_files_hold_the_values(tmp_path):
     values = vtk_to_numpy(img.GetCellData().GetArray("porosity"))
     cell = img.FindCell([0.15, 0.32, 0.45], None, 0, 1e-9, vtk.reference(0), [0.0] * 3, [0.0] * 8)
     assert values[cell] == pytest.approx(grid[1, 2, 2], rel=1e-7)  # the cell at x 0.1-0.2, y 0.3-0.4, z 0.4-0.5
+
+
+def test_contacts_file_without_contacts_reads_back(tmp_path):
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    from granulab.io.vtk import write_lines
+
+    pos = np.random.default_rng(1).uniform(0, 0.1, (4, 3))
+    write_lines(tmp_path / "c.vtu", pos, np.zeros((0, 2), dtype=np.int64),
+                {"normal_force": np.zeros(0), "shear_force": np.zeros(0)})
+    c = read(tmp_path / "c.vtu")
+    assert c.GetNumberOfPoints() == 4 and c.GetNumberOfCells() == 0
+    assert np.array_equal(vtk_to_numpy(c.GetPoints().GetData()), pos)
+    assert {"normal_force", "shear_force"} <= names(c.GetCellData())
+    with pytest.raises(ValueError, match="vtu"):
+        write_lines(tmp_path / "c.vtp", pos, np.zeros((0, 2)), {})
