@@ -163,6 +163,40 @@ class SampleSpec(_Spec):
 Angle = Annotated[float, Field(ge=0, lt=90, allow_inf_nan=False)]
 
 
+class MembraneSpec(_Spec):
+    """The flexible membrane (test.boundary = "membrane" or "sleeve"), SPEC section 3."""
+
+    stiffness: Positive = Field(400.0, description="axial stiffness k of every edge spring [N/m] (the sheet's 2-D "
+                                                   "Young modulus is 2k/√3)")
+    tension_only: bool = Field(False, description="springs that resist only stretching")
+    pressure: Literal["fixed", "follower"] = Field(
+        "fixed", description="fixed: σ3 × the area projected on the face plane along the face normal (the reference "
+                             "design); follower: σ3 × the current area, normal to the current triangle")
+    edge_length: Optional[Positive] = Field(None, description="mesh edge length [m] (default: the mean grain diameter)")
+    margin: Optional[Positive] = Field(None, description="how far the sheets extend beyond the sample on every side "
+                                                         "[m] (default: 10 % of the sample height)")
+    node_mass: Union[Literal["auto"], Positive] = Field(
+        "auto", description="mass of a node [kg]; auto: ten times the least mass whose contact oscillation with "
+                            "three grains keeps the test's time step, m = 10·(3·kn_max + 6·k)·(dt/0.5)² (the "
+                            "factor 10 slows the nodes' fall into the voids between the grains, so their contact "
+                            "lists are rebuilt less often)")
+    friction_deg: Angle = Field(0.0, description="sphere–membrane friction angle [degree] (frictionless by default)")
+    seating_steps: Annotated[int, Field(ge=0)] = Field(
+        5000, description="steps with the platens at rest before the test, for the membrane to settle on the "
+                          "sample under the pressure (V0 is taken after them) [-]")
+    damping: Annotated[float, Field(ge=0, lt=1)] = Field(
+        0.95, description="Cundall damping ratio of the membrane nodes [-]: high, because the membrane's inertia is "
+                         "not physics; it damps accelerations only, so it does not drag a membrane that follows the "
+                         "sample")
+
+
+class EquivalentForceSpec(_Spec):
+    """The equivalent-force flexible boundary (test.boundary = "equivalent_force"), SPEC section 3."""
+
+    every_steps: Annotated[int, Field(ge=1)] = Field(10, description="find the outermost particles every this many steps")
+    cell_diameters: Positive = Field(1.0, description="face cell size in mean grain diameters [-]")
+
+
 class TestSpec(_Spec):
     """The compression test (SPEC section 3). Compression is positive; z is the loading axis."""
 
@@ -189,11 +223,21 @@ class TestSpec(_Spec):
     stop_peak_drop: Optional[Annotated[float, Field(gt=0, lt=1)]] = Field(
         None, description="also stop when q has fallen this fraction below its peak [-]")
     max_seconds: Optional[Positive] = Field(None, description="also stop after this wall-clock time [s]")
+    boundary: Literal["rigid", "membrane", "sleeve", "equivalent_force"] = Field(
+        "rigid", description="lateral boundary: rigid servo walls; membrane: membranes on the x faces and rigid "
+                             "frictionless y walls (the reference design); sleeve: one membrane around the four "
+                             "lateral faces; equivalent_force: σ3 on the outermost particles of the x faces (and "
+                             "of the y faces unless they are fixed walls)")
+    membrane: MembraneSpec = MembraneSpec()
+    equivalent_force: EquivalentForceSpec = EquivalentForceSpec()
 
     @model_validator(mode="after")
     def _stresses(self):
         if (self.type == "true_triaxial") != (self.stress_y is not None):
             raise ValueError("give test.stress_y exactly for type = 'true_triaxial'")
+        if self.boundary == "sleeve" and self.type != "triaxial":
+            raise ValueError(f"test.boundary = 'sleeve' needs test.type = 'triaxial' (the sleeve confines the y faces "
+                             f"at σ3; {self.type!r} needs rigid y walls: use 'membrane')")
         return self
 
 

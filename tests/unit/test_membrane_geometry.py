@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from granulab.engine.kernels.membrane import closest_on_triangle, enclosed_volume, pressure_resultant
+from granulab.engine.kernels.membrane import closest_on_triangle, pressure_resultant
 from granulab.engine.membrane import assemble, planar_sheet, sleeve, strip_mesh
 
 
@@ -135,13 +135,34 @@ def test_enclosed_volume_of_sheets_and_sleeve():
               planar_sheet("x+", 0.05, (-0.07, 0.07), (-0.13, 0.13), 0.0064)]
     m = assemble(sheets, 1e-4)
     lo, hi = _region(-0.05, 0.05, -0.1, 0.1)
-    assert enclosed_volume(m.node_pos, m.tri, lo, hi, True) == pytest.approx(0.09 * 0.1 * 0.2, rel=1e-12)
+    assert m.enclosed_volume(lo, hi, True) == pytest.approx(0.09 * 0.1 * 0.2, rel=1e-12)
     # a bulge x → x + b·cos: the volume grows by the integral of the bulge over the region
     y, z = m.node_pos[:, 1], m.node_pos[:, 2]
     b = 0.004 * np.cos(np.pi * y / 0.14) * np.cos(np.pi * z / 0.26)
     m.node_pos[:, 0] += np.where(m.node_pos[:, 0] > 0, b, -b)
     exact = 0.09 * 0.1 * 0.2 + 2 * 0.004 * (0.28 / np.pi * np.sin(np.pi * 0.05 / 0.14)) * (0.52 / np.pi * np.sin(np.pi * 0.1 / 0.26))
-    assert enclosed_volume(m.node_pos, m.tri, lo, hi, True) == pytest.approx(exact, rel=2e-3)  # mesh error
+    assert m.enclosed_volume(lo, hi, True) == pytest.approx(exact, rel=2e-3)  # mesh error
     s = assemble([sleeve(np.array([-0.05, -0.05]), np.array([0.05, 0.05]), (-0.12, 0.12), 0.0064)], 1e-4)
     lo, hi = _region(-np.inf, np.inf, -0.1, 0.1)
-    assert enclosed_volume(s.node_pos, s.tri, lo, hi, False) == pytest.approx(0.1 * 0.1 * 0.2, rel=1e-12)
+    assert s.enclosed_volume(lo, hi, False) == pytest.approx(0.1 * 0.1 * 0.2, rel=1e-12)
+
+
+def test_candidate_search_finds_exactly_the_pairs_within_reach():
+    """The grid search returns the (sphere, triangle) pairs closer than r + reach, as all pairs do."""
+    from granulab.engine.kernels.membrane import candidate_pairs
+
+    rng = np.random.default_rng(5)
+    m = assemble([sleeve(np.array([-0.03, -0.02]), np.array([0.03, 0.02]), (-0.06, -0.05, 0.05, 0.06), 0.006)], 1e-4)
+    m.node_pos += rng.normal(scale=5e-4, size=m.node_pos.shape)
+    pos = rng.uniform([-0.035, -0.025, -0.06], [0.035, 0.025, 0.06], size=(400, 3))
+    radius = rng.uniform(0.001, 0.003, size=400)
+    reach = 0.0008
+    first, second = candidate_pairs(pos, radius, reach, m.node_pos, m.tri)
+    expected = []
+    for i in range(len(pos)):
+        for t in range(m.triangle_count):
+            q = closest_on_triangle(*pos[i], *m.node_pos[m.tri[t, 0]], *m.node_pos[m.tri[t, 1]], *m.node_pos[m.tri[t, 2]])
+            if np.linalg.norm(pos[i] - np.array(q[:3])) <= radius[i] + reach:
+                expected.append((i, t))
+    assert len(expected) > 100
+    assert list(zip(first.tolist(), second.tolist())) == expected

@@ -152,7 +152,7 @@ def test_membrane_on_a_rigid_block_transmits_the_applied_pressure(layout, follow
     # the sleeve shrinks around the block's rounded corners and wrinkles on its ripples: its springs
     # carry a part of the load round the corners as hoop forces, 1.3 % at 400 N/m, 0.15 % at 40 N/m,
     # 0.02 % at 4 N/m; the x-face sheets end on the cover plates and transmit σ·A at any stiffness
-    m = assemble(sheets, node_mass=2e-5, stiffness=400.0 if layout == "x faces" else 4.0, pressure=sigma,
+    m = assemble(sheets, node_mass=2e-5, stiffness=400.0 if layout == "x faces" else 4.0, pressure=sigma, cover_gap=0.25 * edge,
                  follower=follower)
     sim = simulation(centres, np.full(len(centres), r), m, box=box, fixed=True, damping=0.5, dt=2e-6)
     if layout == "sleeve":
@@ -160,9 +160,12 @@ def test_membrane_on_a_rigid_block_transmits_the_applied_pressure(layout, follow
     sim.run(4000)
     f = sim.membrane_contacts.forces_on_spheres()
     pos = sim.spheres.pos
+    # the sleeve's corner columns end on the rounded corners of the block, where a quarter-edge
+    # band beyond the platens' lines is free of the cover plates: 0.3 % there
+    tolerance = 1e-3 if layout == "x faces" else 3e-3
     for axis in ((0,) if layout == "x faces" else (0, 1)):
         others = [k for k in range(3) if k != axis]
         area = 4 * half[others[0]] * half[others[1]]
-        assert f[pos[:, axis] > 0, axis].sum() == pytest.approx(-sigma * area, rel=1e-3)
-        assert f[pos[:, axis] < 0, axis].sum() == pytest.approx(sigma * area, rel=1e-3)
+        assert f[pos[:, axis] > 0, axis].sum() == pytest.approx(-sigma * area, rel=tolerance)
+        assert f[pos[:, axis] < 0, axis].sum() == pytest.approx(sigma * area, rel=tolerance)
     assert np.abs(f[:, 2].sum()) < 1e-3 * sigma * 4 * half[1] * half[2]

@@ -20,10 +20,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..errors import SpecError
-from .kernels.membrane import triangle_candidates
+from .kernels.membrane import candidate_pairs
 
 
 def _csr(owner: np.ndarray, count: int, *columns: np.ndarray):
@@ -45,7 +44,11 @@ class MembraneState:
     stiffness [N/m] of every edge spring, tension_only, pressure [Pa], follower (load normal to
     the current triangle instead of along tri_dir), material (the contact material's index),
     region: indices of the walls (y-, y+, z-, z+) bounding the active region (-1, -1 for y when
-    the membrane itself closes the y faces).
+    the membrane itself closes the y faces). damping: the nodes' Cundall damping ratio: high,
+    because the membrane's inertia is not physics (its mass only sets its time step): a node that
+    falls into a void between grains under the pressure would otherwise hit the grain below with
+    the work of the whole fall, while Cundall damping, acting on accelerations only, does not drag
+    a membrane that follows the sample at a steady speed.
     """
 
     node_pos: np.ndarray
@@ -63,8 +66,14 @@ class MembraneState:
     material: int = 0
     region: np.ndarray = field(default_factory=lambda: np.array([-1, -1, -1, -1], dtype=np.int64))
     sheets: tuple = ()
+    damping: float = 0.95
+    cover_gap: float = 0.0  # how far outside the region a node is still free of the cover plates [m]
 
-    PER_NODE = ("node_pos", "node_vel", "node_mass", "node_normal", "node_plane")
+    # rim nodes held along an axis (-1: free) at a coordinate [m]
+    node_hold_axis: np.ndarray = None
+    node_hold_at: np.ndarray = None
+
+    PER_NODE = ("node_pos", "node_vel", "node_mass", "node_normal", "node_plane", "node_hold_axis", "node_hold_at")
     PER_TRIANGLE = ("tri", "tri_dir", "tri_sheet")
 
     def __post_init__(self):
@@ -73,9 +82,12 @@ class MembraneState:
         self.tri = np.ascontiguousarray(self.tri, dtype=np.int64).reshape(-1, 3)
         self.region = np.asarray(self.region, dtype=np.int64)
         m, t = self.node_count, self.tri.shape[0]
+        if self.node_hold_axis is None:
+            self.node_hold_axis = np.full(m, -1, dtype=np.int64)
+            self.node_hold_at = np.zeros(m)
         self.node_force = np.zeros((m, 3))
         self.tri_force = np.zeros((t, 3))
-        self.node_loaded = np.zeros(m, dtype=np.uint8)
+        self.clip_scratch = np.empty((t, 16, 3))  # work space of the clipping kernels
         pairs = np.concatenate([self.tri[:, [0, 1]], self.tri[:, [1, 2]], self.tri[:, [2, 0]]])
         pairs = np.unique(np.sort(pairs, axis=1), axis=0) if t else np.zeros((0, 2), dtype=np.int64)
         self.edges = pairs
@@ -108,6 +120,21 @@ class MembraneState:
         """Outward area vector ½·(b − a) × (c − a) of every triangle [m²]."""
         p = self.node_pos[self.tri]
         return 0.5 * np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+
+    def hold_rims(self, axes) -> None:
+        """Hold the outermost rows of nodes along each of ``axes`` (e.g. (2,) for the ends, (1, 2)
+        for ends and sides) where they are (see kernels.membrane.move_nodes)."""
+        for a in axes:
+            coord = self.node_pos[:, a]
+            rim = (coord == coord.min()) | (coord == coord.max())
+            self.node_hold_axis[rim] = a
+            self.node_hold_at[rim] = coord[rim]
+
+    def enclosed_volume(self, lo, hi, use_y: bool) -> float:
+        """Volume enclosed with the region's walls [m³] (kernels.membrane.enclosed_volume)."""
+        from .kernels.membrane import enclosed_volume
+        return float(enclosed_volume(self.node_pos, self.tri, np.asarray(lo, dtype=np.float64),
+                                     np.asarray(hi, dtype=np.float64), use_y, self.clip_scratch))
 
     def edge_lengths(self) -> np.ndarray:
         return np.linalg.norm(self.node_pos[self.edges[:, 1]] - self.node_pos[self.edges[:, 0]], axis=1)
@@ -257,7 +284,8 @@ def assemble(sheets: list[Sheet], node_mass: float, **options) -> MembraneState:
 
 class MembraneContacts:
     """The (sphere, triangle) pairs that may touch before the next rebuild (closest distance
-    below r + skin at the build), in sphere-slot order, with their contact history, and the
+    below r + 1.5 skins at the build; rebuilt with the neighbour lists, or alone when a node has
+    moved half a skin), in sphere-slot order, with their contact history, and the
     transposed list node → (candidate, corner) through which each node gathers its reactions."""
 
     def __init__(self):
@@ -293,19 +321,9 @@ class MembraneContacts:
             self._empty(n, 0)
             self.sphere_id = np.zeros(0, dtype=np.int64)
             return
-        p = membrane.node_pos[membrane.tri]
-        centre = p.mean(axis=1)
-        reach = float(np.max(np.linalg.norm(p - centre[:, None, :], axis=2))) + float(spheres.radius.max()) + skin
-        lists = cKDTree(centre).query_ball_point(spheres.pos, reach)
-        counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=n)
-        first = np.repeat(np.arange(n, dtype=np.int64), counts)
-        second = np.fromiter((j for x in lists for j in x), dtype=np.int64, count=int(counts.sum()))
-        keep = np.zeros(first.size, dtype=np.uint8)
-        triangle_candidates(spheres.pos, spheres.radius, skin, membrane.node_pos, membrane.tri, first, second, keep)
-        on = keep.astype(bool)
-        first, second = first[on], second[on]
-        order = np.lexsort((second, first))
-        first, second = first[order], second[order]
+        # a sphere may move up to a skin since this build (half a skin before it, while its own
+        # list stayed valid, and half after), a node half a skin: candidates within 1.5 skins
+        first, second = candidate_pairs(spheres.pos, spheres.radius, 1.5 * skin, membrane.node_pos, membrane.tri)
         c = first.size
         self._allocate(c)
         self.tri[:] = second

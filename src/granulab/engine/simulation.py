@@ -159,7 +159,7 @@ class Simulation:
         if m.node_count == 0:
             return False
         at_build = self.membrane_contacts.node_pos_at_build
-        return bool(np.max(np.sum((m.node_pos - at_build) ** 2, axis=1)) > limit * limit)
+        return bool(np.max(np.sum((m.node_pos - at_build) ** 2, axis=1)) > (0.5 * self.neighbors.skin) ** 2)
 
     def scale_radii(self, factor: float) -> None:
         """Grow (factor m > 1) or shrink every sphere about its centre, as internal compaction does:
@@ -198,13 +198,17 @@ class Simulation:
                 chunk = min(chunk, u.next_due - self.step)
             # an updater may have moved a wall by position, or grown the spheres
             limit = self.neighbors.travel_limit(self.spheres)
-            if self.neighbors.moved_beyond(self.spheres, self.walls, limit) or self._membrane_moved_beyond(limit):
+            if self.neighbors.moved_beyond(self.spheres, self.walls, limit):
                 self.rebuild()
+            elif self._membrane_moved_beyond(limit):
+                self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin)
                 limit = self.neighbors.travel_limit(self.spheres)
             done, must_rebuild = self._advance(chunk, limit * limit)
             self.step += done
             self.time += done * self.dt
-            if must_rebuild:
+            if must_rebuild == 2:  # only membrane nodes moved far: its candidates, not the spheres' lists
+                self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin)
+            elif must_rebuild:
                 try:
                     self.rebuild()
                 except SimulationError as exc:
@@ -235,14 +239,15 @@ class Simulation:
                        s.clump, s.offset, c.member_start, c.members, c.pos, c.vel, c.angvel, c.angmom, c.ori,
                        1.0 / c.mass, c.inertia, c.fixed, c.force, c.torque, s.external, self._membrane_args(),
                        float(self.membrane.stiffness), bool(self.membrane.tension_only), float(self.membrane.pressure),
-                       bool(self.membrane.follower), int(self.membrane.material))
+                       bool(self.membrane.follower), int(self.membrane.material), float(self.membrane.damping),
+                       float(self.membrane.cover_gap))
 
     def _membrane_args(self) -> tuple:
         m, k = self.membrane, self.membrane_contacts
         return (m.node_pos, m.node_vel, m.node_force, 1.0 / np.where(m.node_mass > 0, m.node_mass, 1.0), m.node_normal,
-                m.node_plane, m.node_loaded, k.node_pos_at_build, m.tri, m.tri_dir, m.tri_force, m.edge_start, m.edge_other,
+                m.node_plane, m.node_hold_axis, m.node_hold_at, k.node_pos_at_build, m.tri, m.tri_dir, m.tri_force, m.edge_start, m.edge_other,
                 m.edge_rest_of, m.tri_start, m.tri_list, m.region, k.start, k.tri, k.region, k.geom, k.shear, k.normal,
-                k.active, k.react, k.node_start, k.node_slot, k.node_corner)
+                k.active, k.react, k.node_start, k.node_slot, k.node_corner, m.clip_scratch)
 
     # --- measures
     def unbalanced_force(self) -> float:

@@ -26,10 +26,12 @@ from ..engine.simulation import Simulation
 from ..errors import SimulationError, SpecError
 
 
-def wall_stresses(sim: Simulation) -> np.ndarray:
-    """Normal stress on each wall [Pa], compression positive: |F·n| / (area between the others)."""
+def wall_stresses(sim: Simulation, extent: np.ndarray | None = None) -> np.ndarray:
+    """Normal stress on each wall [Pa], compression positive: |F·n| / (area between the others);
+    ``extent``: the sample's sizes (x, y, z) [m] when the walls are not all rigid (default: the
+    distances between the walls)."""
     w = sim.walls
-    extent = w.extent()
+    extent = w.extent() if extent is None else extent
     stresses = np.empty(w.count)
     for k in range(w.count):
         a = w.axis[k]

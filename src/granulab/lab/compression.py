@@ -29,7 +29,9 @@ from ..engine.model import Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import first_non_finite
 from ..errors import SimulationError, SpecError
-from .compaction import box_porosity, wall_stresses
+from ..engine.bodies import solid_volume
+from .boundaries import RigidBoundary, make_boundary
+from .compaction import wall_stresses
 from .servo import StiffnessServo, WallStressServo
 
 GRAINS = 0
@@ -39,10 +41,10 @@ HISTORY_COLUMNS = (
     ("step", "-", "time step counter since the start of the test"),
     ("time", "s", "time since the start of the test"),
     ("axial_strain", "-", "ε1 = (h0 − h)/h0"),
-    ("strain_x", "-", "εx = (w0 − w)/w0"),
+    ("strain_x", "-", "εx = (w0 − w)/w0 (flexible boundaries: w = V/(d·h))"),
     ("strain_y", "-", "εy = (d0 − d)/d0"),
-    ("volumetric_strain", "-", "εv = 1 − V/V0 (compression positive)"),
-    ("stress_top", "Pa", "stress on the top platen (z+)"),
+    ("volumetric_strain", "-", "εv = 1 − V/V0 (compression positive; V enclosed by the walls or the membrane)"),
+    ("stress_top", "Pa", "stress on the top platen (z+), on the mean cross-section V/h"),
     ("stress_bottom", "Pa", "stress on the bottom platen (z−)"),
     ("stress_axial", "Pa", "σ1 = mean of top and bottom"),
     ("platen_difference", "Pa", "σtop − σbottom"),
@@ -52,7 +54,7 @@ HISTORY_COLUMNS = (
     ("q", "Pa", "deviatoric stress σ1 − σ3"),
     ("p", "Pa", "mean stress (σ1 + σx + σy)/3"),
     ("friction_mobilized", "degree", "asin((σ1 − σ3)/(σ1 + σ3))"),
-    ("porosity", "-", "1 − particle volume / box volume"),
+    ("porosity", "-", "1 − particle volume / sample volume V"),
     ("void_ratio", "-", "porosity / (1 − porosity)"),
     ("coordination", "-", "contacts per particle, walls included"),
     ("unbalanced_force", "-", "mean |resultant| / mean |contact force|"),
@@ -72,6 +74,7 @@ class CompressionTest:
     step0: int
     time0: float
     history: dict = field(default_factory=lambda: {name: [] for name, _, _ in HISTORY_COLUMNS})
+    boundary: object = field(default_factory=RigidBoundary)
     at_end: list = field(default_factory=list)  # callables run when the test reaches its end
 
     @property
@@ -79,26 +82,26 @@ class CompressionTest:
         return self.sim.walls
 
     def axial_strain(self) -> float:
-        h = self.walls.extent()[2]
+        w = self.walls
+        h = w.pos[w.index("z+")] - w.pos[w.index("z-")]
         return (self.size0[2] - h) / self.size0[2]
 
     def measure(self) -> dict:
         """One history row (see the module doc)."""
         sim, w = self.sim, self.walls
-        size = w.extent()
-        s = wall_stresses(sim)
-        idx = {name: w.index(name) for name in ("x-", "x+", "y-", "y+", "z-", "z+")}
-        top, bottom = s[idx["z+"]], s[idx["z-"]]
-        sx = 0.5 * (s[idx["x-"]] + s[idx["x+"]])
-        sy = 0.5 * (s[idx["y-"]] + s[idx["y+"]])
+        lateral = self.boundary.lateral(sim)
+        size = lateral["size"]
+        s = wall_stresses(sim, size)
+        top, bottom = s[w.index("z+")], s[w.index("z-")]
+        sx, sy = lateral["stress_x"], lateral["stress_y"]
         s1 = 0.5 * (top + bottom)
         s3 = 0.5 * (sx + sy) if self.spec.type == "triaxial" else sx
         strains = (self.size0 - size) / self.size0
-        porosity = box_porosity(sim)
+        porosity = 1.0 - solid_volume(sim.spheres, sim.clumps) / lateral["volume"]
         ratio = (s1 - s3) / (s1 + s3) if s1 + s3 > 0 else math.nan
         return dict(step=sim.step - self.step0, time=sim.time - self.time0, axial_strain=strains[2],
                     strain_x=strains[0], strain_y=strains[1],
-                    volumetric_strain=1.0 - float(np.prod(size)) / float(np.prod(self.size0)),
+                    volumetric_strain=1.0 - lateral["volume"] / self.boundary.volume0,
                     stress_top=top, stress_bottom=bottom, stress_axial=s1, platen_difference=top - bottom,
                     stress_x=sx, stress_y=sy, sigma3=s3, q=s1 - s3, p=(s1 + sx + sy) / 3,
                     friction_mobilized=math.degrees(math.asin(max(-1.0, min(1.0, ratio)))) if math.isfinite(ratio) else math.nan,
@@ -159,6 +162,8 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
                                            f"instability guard")
     sim.damping = spec.damping
     size0 = w.extent()
+    boundary = make_boundary(spec)
+    boundary.install(sim, spec)
     v = spec.strain_rate * size0[2]
     w.vel[:] = 0.0
     if spec.loading == "both":
@@ -166,24 +171,23 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
         w.vel[w.index("z+")] = -0.5 * v
     else:
         w.vel[w.index("z+")] = -v
-    servo = _servo(sim, spec, v)
-    sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
-    test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=v, servo=servo, step0=sim.step, time0=sim.time)
+    servo = _servo(sim, spec, v, boundary)
+    if servo is not None:
+        sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
+    test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=v, servo=servo, step0=sim.step, time0=sim.time,
+                           boundary=boundary)
     return test
 
 
-def _servo(sim: Simulation, spec: TestSpec, platen_speed: float):
-    """The lateral walls' servo of the test type (its reference speed is the platen speed)."""
-    w = sim.walls
-    sigma3 = spec.confining_stress
-    targets = {w.index("x-"): sigma3, w.index("x+"): sigma3}
-    if spec.type == "triaxial":
-        targets.update({w.index("y-"): sigma3, w.index("y+"): sigma3})
-    elif spec.type == "true_triaxial":
-        targets.update({w.index("y-"): spec.stress_y, w.index("y+"): spec.stress_y})
+def _servo(sim: Simulation, spec: TestSpec, platen_speed: float, boundary):
+    """The servo of the walls the boundary leaves to it (its reference speed is the platen
+    speed), or None when no wall is servo-controlled."""
+    targets = boundary.servo_targets(sim, spec)
+    if not targets:
+        return None
     if spec.servo == "spec":
-        return WallStressServo(targets, reference_speed=platen_speed, gain=spec.servo_gain)
-    return StiffnessServo(targets, reference_speed=platen_speed)
+        return WallStressServo(targets, reference_speed=platen_speed, gain=spec.servo_gain, extent=boundary.extent)
+    return StiffnessServo(targets, reference_speed=platen_speed, extent=boundary.extent)
 
 
 def steps_per_strain(test: CompressionTest, strain: float) -> int:
@@ -195,7 +199,7 @@ def attach_recorders(test: CompressionTest, every_steps: int, every_strain: floa
     """Record a row now (after one step for a sample loaded without forces) and from then on
     every ``every_steps`` steps and every ``every_strain`` of axial strain."""
     sim = test.sim
-    if not np.any(sim.walls.force):
+    if not np.any(sim.walls.force) or (sim.membrane.node_count and not np.any(sim.membrane.tri_force)):
         sim.run(1)  # a sample loaded without forces (a packing file): measure after the first step
     test.record()
     sim.add_updater(test.record, every=every_steps, name="recorder (steps)")
@@ -242,7 +246,7 @@ def test_state(test: CompressionTest) -> dict:
     if isinstance(servo, StiffnessServo):
         servo_state = dict(integral={str(w): v for w, v in servo.integral.items()}, last_time=servo.last_time)
     return dict(size0=test.size0.tolist(), platen_speed=test.platen_speed, step0=test.step0, time0=test.time0,
-                history=test.history, servo=servo_state,
+                history=test.history, servo=servo_state, boundary=test.boundary.state(),
                 updaters={u.name: u.next_due for u in test.sim.updaters})
 
 
@@ -250,14 +254,17 @@ def resume_test(sim: Simulation, spec: TestSpec, state: dict, every_steps: int, 
     """The test of a checkpoint: ``sim`` restored by load_state, ``state`` from test_state, the
     recorders at the original run's intervals (``every_steps``, ``every_strain``)."""
     size0 = np.array(state["size0"])
-    servo = _servo(sim, spec, state["platen_speed"])
+    boundary = make_boundary(spec)
+    boundary.restore(sim, spec, state.get("boundary", dict(volume0=float(np.prod(size0)))))
+    servo = _servo(sim, spec, state["platen_speed"], boundary)
     if isinstance(servo, StiffnessServo) and state["servo"]:
         servo.integral = {int(w): float(v) for w, v in state["servo"]["integral"].items()}
         servo.last_time = state["servo"]["last_time"]
     test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=float(state["platen_speed"]), servo=servo,
                            step0=int(state["step0"]), time0=float(state["time0"]),
-                           history={k: list(v) for k, v in state["history"].items()})
-    sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
+                           history={k: list(v) for k, v in state["history"].items()}, boundary=boundary)
+    if servo is not None:
+        sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
     sim.add_updater(test.record, every=every_steps, name="recorder (steps)")
     sim.add_updater(test.record, every=steps_per_strain(test, every_strain), name="recorder (strain)")
     for u in sim.updaters:  # when each is next due comes from the checkpoint
@@ -289,6 +296,11 @@ def check_stability(test: CompressionTest) -> None:
             raise SimulationError(f"step {sim.step - test.step0}: sphere {s.ids[out[0]]} left the sample through wall "
                                   f"{'xyz'[w.axis[k]]}{'-' if w.side[k] > 0 else '+'} (the run is unstable: {step_hint}; "
                                   f"or lower test.strain_rate)")
+    escaped = test.boundary.escaped(sim)
+    if escaped:
+        raise SimulationError(f"step {sim.step - test.step0}: {escaped} sphere(s) passed through the membrane (the run "
+                              f"is unstable: {step_hint}; or raise test.membrane.stiffness, or lower "
+                              f"test.membrane.edge_length)")
     if len(test.history["step"]) < 2:
         return
     kinetic = sim.kinetic_energy()

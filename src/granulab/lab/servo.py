@@ -28,7 +28,8 @@ class WallStressServo:
     factor 10 of the SPEC law.
     """
 
-    def __init__(self, targets: dict[int, float], reference_speed: float, gain: float = 10.0):
+    def __init__(self, targets: dict[int, float], reference_speed: float, gain: float = 10.0, extent=None):
+        """extent: sim -> the sample's sizes (x, y, z) [m], for a sample not bounded by six walls."""
         for w, s in targets.items():
             if not (math.isfinite(s) and s > 0):
                 raise SpecError(f"target stress of wall {w}", s, "a stress > 0 Pa")
@@ -37,10 +38,11 @@ class WallStressServo:
         self.targets = dict(targets)
         self.reference_speed = float(reference_speed)
         self.gain = float(gain)
+        self.extent = extent if extent is not None else (lambda sim: sim.walls.extent())
 
     def __call__(self, sim: Simulation) -> None:
-        stresses = wall_stresses(sim)
-        size = sim.walls.extent()
+        size = self.extent(sim)
+        stresses = wall_stresses(sim, size)
         share = size / np.nansum(size)
         for w, target in self.targets.items():
             a = sim.walls.axis[w]
@@ -49,7 +51,7 @@ class WallStressServo:
 
     def errors(self, sim: Simulation) -> np.ndarray:
         """Relative stress errors σ/σ* − 1 of the controlled walls."""
-        stresses = wall_stresses(sim)
+        stresses = wall_stresses(sim, self.extent(sim))
         return np.array([stresses[w] / t - 1.0 for w, t in self.targets.items()])
 
 
@@ -68,8 +70,9 @@ class StiffnessServo:
     """
 
     def __init__(self, targets: dict[int, float], reference_speed: float, kp: float = 0.3, ki: float = 0.05,
-                 max_speed_factor: float = 10.0):
-        self.spec_law = WallStressServo(targets, reference_speed)
+                 max_speed_factor: float = 10.0, extent=None):
+        self.spec_law = WallStressServo(targets, reference_speed, extent=extent)
+        self.extent = self.spec_law.extent
         self.targets = self.spec_law.targets
         self.kp, self.ki = float(kp), float(ki)
         self.max_speed = float(max_speed_factor * reference_speed)
@@ -82,8 +85,8 @@ class StiffnessServo:
         period = sim.dt if self.last_time is None else max(sim.time - self.last_time, sim.dt)
         self.last_time = sim.time
         self.spec_law(sim)  # the speeds of walls without contacts
-        stresses = wall_stresses(sim)
-        size = sim.walls.extent()
+        size = self.extent(sim)
+        stresses = wall_stresses(sim, size)
         m, s = sim.materials, sim.spheres
         for w, target in self.targets.items():
             on = sim.wall_active[:, w].astype(bool)

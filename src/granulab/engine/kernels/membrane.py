@@ -17,8 +17,10 @@ springs and the triangles carry the confining pressure. Geometry and loads (SI u
   tension-only);
 * pressure σ on the part of a triangle inside the active region (between the platens, and between
   the y walls when they bound the region; the triangle is clipped to it): area vector A (outward),
-  follower load F = −σ·A, fixed-direction load F = −σ·|A·d|·d (d the triangle's initial outward
-  normal: "σ3 times the area projected on the face plane"); each node gets F/3.
+  follower load F = −σ·A, fixed-direction load F = −σ·(A·d)·d (d the triangle's initial outward
+  normal: "σ3 times the area projected on the face plane"; the projection is signed, so that the
+  layers of a fold in the membrane cancel and the resultant stays σ times the region's projected
+  area however the membrane wrinkles); each node gets F/3.
 
 Every sum runs in a fixed order (per sphere over its candidates, per node over its edges,
 triangles and contact slots), so results do not depend on the thread count.
@@ -255,24 +257,40 @@ def _clip(poly, count, axis, bound, keep_above, out):
     return m
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def clipped_area(node_pos, tri, t, lo, hi, use_y):
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _beyond_one_bound(node_pos, a, b, c, lo, hi, use_y):
+    """True if the three nodes lie beyond the same bound of the region (nothing of the triangle inside)."""
+    za, zb, zc = node_pos[a, 2], node_pos[b, 2], node_pos[c, 2]
+    if (za < lo[1] and zb < lo[1] and zc < lo[1]) or (za > hi[1] and zb > hi[1] and zc > hi[1]):
+        return True
+    if use_y:
+        ya, yb, yc = node_pos[a, 1], node_pos[b, 1], node_pos[c, 1]
+        if (ya < lo[0] and yb < lo[0] and yc < lo[0]) or (ya > hi[0] and yb > hi[0] and yc > hi[0]):
+            return True
+    return False
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def clipped_area(node_pos, tri, t, lo, hi, use_y, scratch):
     """(A, ∫x·nx dA) of the part of triangle t inside the active region: its area vector A [m²]
     (outward) and the integral of x·n_x over it [m³] (x is linear on the triangle, so each fan
-    triangle contributes A_x times the mean x of its corners)."""
+    triangle contributes A_x times the mean x of its corners). scratch: (T, 16, 3) work space of
+    the clipping (no allocation in the loops)."""
     a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
     inside = 0
     for k in range(3):
         n = tri[t, k]
         inside += 1 if _inside(node_pos[n, 0], node_pos[n, 1], node_pos[n, 2], lo, hi, use_y) else 0
+    if inside == 0 and _beyond_one_bound(node_pos, a, b, c, lo, hi, use_y):
+        return 0.0, 0.0, 0.0, 0.0
     if inside == 3:
         ux, uy, uz = node_pos[b, 0] - node_pos[a, 0], node_pos[b, 1] - node_pos[a, 1], node_pos[b, 2] - node_pos[a, 2]
         vx, vy, vz = node_pos[c, 0] - node_pos[a, 0], node_pos[c, 1] - node_pos[a, 1], node_pos[c, 2] - node_pos[a, 2]
         ax, ay, az = cross(ux, uy, uz, vx, vy, vz)
         xm = (node_pos[a, 0] + node_pos[b, 0] + node_pos[c, 0]) / 3.0
         return 0.5 * ax, 0.5 * ay, 0.5 * az, 0.5 * ax * xm
-    poly = np.empty((8, 3))
-    work = np.empty((8, 3))
+    poly = scratch[t, :8]
+    work = scratch[t, 8:]
     for k in range(3):
         n = tri[t, k]
         poly[k, 0], poly[k, 1], poly[k, 2] = node_pos[n, 0], node_pos[n, 1], node_pos[n, 2]
@@ -308,26 +326,25 @@ def region_bounds(wall_pos, region):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tri_force):
+def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tri_force, scratch):
     """Total pressure load on each triangle [N] into tri_force (see the module doc)."""
     for t in prange(tri.shape[0]):
-        ax, ay, az, _ = clipped_area(node_pos, tri, t, lo, hi, use_y)
+        ax, ay, az, _ = clipped_area(node_pos, tri, t, lo, hi, use_y, scratch)
         if follower:
             s = pressure
             fx, fy, fz = -s * ax, -s * ay, -s * az
         else:
             dx, dy, dz = tri_dir[t, 0], tri_dir[t, 1], tri_dir[t, 2]
-            s = pressure * abs(ax * dx + ay * dy + az * dz)
+            s = pressure * (ax * dx + ay * dy + az * dz)
             fx, fy, fz = -s * dx, -s * dy, -s * dz
         tri_force[t, 0], tri_force[t, 1], tri_force[t, 2] = fx, fy, fz
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest,
-                tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force, node_loaded):
+                tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force):
     """Force on every node [N]: its edge springs, a third of the pressure load of each of its
-    triangles, and the reactions of the sphere contacts on it (in that order). node_loaded[n] = 1
-    when a triangle of node n carries pressure."""
+    triangles, and the reactions of the sphere contacts on it (in that order)."""
     for n in prange(node_pos.shape[0]):
         fx = fy = fz = 0.0
         for k in range(edge_start[n], edge_start[n + 1]):
@@ -343,11 +360,8 @@ def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_
             fx += f * dx
             fy += f * dy
             fz += f * dz
-        loaded = 0
         for k in range(tri_start[n], tri_start[n + 1]):
             t = tri_list[k]
-            if tri_force[t, 0] != 0.0 or tri_force[t, 1] != 0.0 or tri_force[t, 2] != 0.0:
-                loaded = 1
             fx += tri_force[t, 0] / 3.0
             fy += tri_force[t, 1] / 3.0
             fz += tri_force[t, 2] / 3.0
@@ -358,25 +372,26 @@ def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_
             fy += cand_react[c, j, 1]
             fz += cand_react[c, j, 2]
         node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
-        node_loaded[n] = loaded
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_loaded,
-               lo, hi, use_y, node_pos_at_build, travel_limit_sq):
+def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, cover_gap,
+               node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_limit_sq):
     """Leapfrog with Cundall damping for every node; a node outside the active region and
     without a loaded triangle is held by the cover plates on the outer side of its face plane
     (n·x ≥ plane: position projected back, inward velocity removed): the nodes on the region's
     border rest on the sample, whichever side of the border round-off puts them. Returns how many
     nodes moved beyond the travel limit."""
     far = 0
+    lo_cover = lo - cover_gap
+    hi_cover = hi + cover_gap
     for n in prange(node_pos.shape[0]):
         im = node_inv_mass[n]
         for d in range(3):
             a = damp(node_force[n, d] * im, node_vel[n, d], dt, damping)
             node_vel[n, d] += dt * a
             node_pos[n, d] += dt * node_vel[n, d]
-        if node_loaded[n] == 0 and not _inside(node_pos[n, 0], node_pos[n, 1], node_pos[n, 2], lo, hi, use_y):
+        if not _inside(node_pos[n, 0], node_pos[n, 1], node_pos[n, 2], lo_cover, hi_cover, use_y):
             nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
             s = nx * node_pos[n, 0] + ny * node_pos[n, 1] + nz * node_pos[n, 2] - node_plane[n]
             if s < 0.0:
@@ -388,6 +403,10 @@ def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_
                     node_vel[n, 0] -= vn * nx
                     node_vel[n, 1] -= vn * ny
                     node_vel[n, 2] -= vn * nz
+        a = node_hold_axis[n]
+        if a >= 0:
+            node_pos[n, a] = node_hold_at[n]
+            node_vel[n, a] = 0.0
         ex = node_pos[n, 0] - node_pos_at_build[n, 0]
         ey = node_pos[n, 1] - node_pos_at_build[n, 1]
         ez = node_pos[n, 2] - node_pos_at_build[n, 2]
@@ -395,29 +414,14 @@ def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_
     return far
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def triangle_candidates(pos, radius, skin, node_pos, tri, first, second, keep):
-    """keep[k] = 1 if sphere first[k] is within its radius + skin of triangle second[k]."""
-    for k in prange(first.shape[0]):
-        i = first[k]
-        t = second[k]
-        a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
-        qx, qy, qz, _, _, _, _ = closest_on_triangle(
-            pos[i, 0], pos[i, 1], pos[i, 2], node_pos[a, 0], node_pos[a, 1], node_pos[a, 2],
-            node_pos[b, 0], node_pos[b, 1], node_pos[b, 2], node_pos[c, 0], node_pos[c, 1], node_pos[c, 2])
-        d2 = (pos[i, 0] - qx) ** 2 + (pos[i, 1] - qy) ** 2 + (pos[i, 2] - qz) ** 2
-        lim = radius[i] + skin
-        keep[k] = 1 if d2 <= lim * lim else 0
-
-
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def enclosed_volume(node_pos, tri, lo, hi, use_y):
+def enclosed_volume(node_pos, tri, lo, hi, use_y, scratch):
     """Σ over triangles of ∫ x·n_x dA inside the active region [m³]: the volume enclosed by the
     membrane, the platens (and the y walls), by the divergence theorem with the field (x, 0, 0),
     whose flux through those walls is zero."""
     v = 0.0
     for t in range(tri.shape[0]):
-        _, _, _, ix = clipped_area(node_pos, tri, t, lo, hi, use_y)
+        _, _, _, ix = clipped_area(node_pos, tri, t, lo, hi, use_y, scratch)
         v += ix
     return v
 
@@ -426,5 +430,131 @@ def pressure_resultant(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y
     """Sum of the pressure loads of all triangles [N] into out (3,) (a Python launcher: a parallel
     kernel is not called from a serial compiled one)."""
     f = np.zeros((tri.shape[0], 3))
-    pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, f)
+    pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, f, np.empty((tri.shape[0], 16, 3)))
     out[:] = f.sum(axis=0)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def ray_crossings(points, direction, node_pos, tri, tri_mask, counts):
+    """counts[i] = how many triangles t (tri_mask[t]) the ray from points[i] along +x (direction
+    = 1) or −x (−1) crosses. A point is enclosed by a sheet that extends beyond it when the count
+    is odd, however the sheet folds. The crossing test is the point-in-triangle test of the
+    projection on the y–z plane, half-open (an edge belongs to one side only, so that a ray
+    through a shared edge counts once)."""
+    for i in prange(points.shape[0]):
+        py, pz, px = points[i, 1], points[i, 2], points[i, 0]
+        c = 0
+        for t in range(tri.shape[0]):
+            if not tri_mask[t]:
+                continue
+            a, b, e = tri[t, 0], tri[t, 1], tri[t, 2]
+            ay, az = node_pos[a, 1], node_pos[a, 2]
+            by, bz = node_pos[b, 1], node_pos[b, 2]
+            ey, ez = node_pos[e, 1], node_pos[e, 2]
+            if py < min(ay, by, ey) or py > max(ay, by, ey) or pz < min(az, bz, ez) or pz > max(az, bz, ez):
+                continue
+            d = (by - ay) * (ez - az) - (bz - az) * (ey - ay)
+            if d == 0.0:
+                continue
+            # barycentric weights of the projected point
+            wb = ((py - ay) * (ez - az) - (pz - az) * (ey - ay)) / d
+            we = ((by - ay) * (pz - az) - (bz - az) * (py - ay)) / d
+            wa = 1.0 - wb - we
+            if wa < 0.0 or wb < 0.0 or we <= 0.0 or (wa == 0.0 and wb == 0.0):
+                continue
+            x = wa * node_pos[a, 0] + wb * node_pos[b, 0] + we * node_pos[e, 0]
+            if (x - px) * direction > 0.0:
+                c += 1
+        counts[i] = c
+
+
+@njit(cache=True, error_model="numpy")
+def candidate_pairs(pos, radius, reach, node_pos, tri):
+    """(sphere, triangle) pairs whose closest distance is at most radius + reach [m], by a grid
+    of the triangles' bounding boxes (cell = the largest box side + 2·(r_max + reach)); returns
+    (spheres, triangles), sorted by sphere then triangle."""
+    nt = tri.shape[0]
+    n = pos.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for d in range(3):
+        lo[d] = np.inf
+        hi[d] = -np.inf
+    tlo = np.empty((nt, 3))
+    thi = np.empty((nt, 3))
+    size = 0.0
+    for t in range(nt):
+        for d in range(3):
+            a, b, c = node_pos[tri[t, 0], d], node_pos[tri[t, 1], d], node_pos[tri[t, 2], d]
+            tlo[t, d] = min(a, b, c)
+            thi[t, d] = max(a, b, c)
+            size = max(size, thi[t, d] - tlo[t, d])
+            lo[d] = min(lo[d], tlo[t, d])
+            hi[d] = max(hi[d], thi[t, d])
+    margin = radius.max() + reach
+    cell = size + 2.0 * margin
+    dims = np.empty(3, dtype=np.int64)
+    for d in range(3):
+        lo[d] -= margin
+        dims[d] = int((hi[d] + margin - lo[d]) / cell) + 1
+    ncell = dims[0] * dims[1] * dims[2]
+    # triangles binned by the cell of their box's centre
+    count = np.zeros(ncell + 1, dtype=np.int64)
+    home = np.empty(nt, dtype=np.int64)
+    for t in range(nt):
+        k = 0
+        for d in range(3):
+            g = int((0.5 * (tlo[t, d] + thi[t, d]) - lo[d]) / cell)
+            k = k * dims[d] + min(max(g, 0), dims[d] - 1)
+        home[t] = k
+        count[k + 1] += 1
+    for k in range(ncell):
+        count[k + 1] += count[k]
+    fill = count[:-1].copy()
+    members = np.empty(nt, dtype=np.int64)
+    for t in range(nt):
+        members[fill[home[t]]] = t
+        fill[home[t]] += 1
+    # two passes over the spheres: count, then fill (no allocation per sphere)
+    per_sphere = np.zeros(n + 1, dtype=np.int64)
+    out_second = np.empty(0, dtype=np.int64)
+    for rep in range(2):
+        if rep == 1:
+            for i in range(n):
+                per_sphere[i + 1] += per_sphere[i]
+            out_second = np.empty(per_sphere[n], dtype=np.int64)
+        for i in range(n):
+            gx0 = int(math.floor((pos[i, 0] - lo[0]) / cell))
+            gy0 = int(math.floor((pos[i, 1] - lo[1]) / cell))
+            gz0 = int(math.floor((pos[i, 2] - lo[2]) / cell))
+            lim = radius[i] + reach
+            m = 0
+            start = per_sphere[i]
+            for gx in range(max(gx0 - 1, 0), min(gx0 + 2, dims[0])):
+                for gy in range(max(gy0 - 1, 0), min(gy0 + 2, dims[1])):
+                    for gz in range(max(gz0 - 1, 0), min(gz0 + 2, dims[2])):
+                        k = (gx * dims[1] + gy) * dims[2] + gz
+                        for q in range(count[k], count[k + 1]):
+                            t = members[q]
+                            if (pos[i, 0] < tlo[t, 0] - lim or pos[i, 0] > thi[t, 0] + lim or
+                                    pos[i, 1] < tlo[t, 1] - lim or pos[i, 1] > thi[t, 1] + lim or
+                                    pos[i, 2] < tlo[t, 2] - lim or pos[i, 2] > thi[t, 2] + lim):
+                                continue
+                            a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+                            qx, qy, qz, _, _, _, _ = closest_on_triangle(
+                                pos[i, 0], pos[i, 1], pos[i, 2], node_pos[a, 0], node_pos[a, 1], node_pos[a, 2],
+                                node_pos[b, 0], node_pos[b, 1], node_pos[b, 2], node_pos[c, 0], node_pos[c, 1],
+                                node_pos[c, 2])
+                            d2 = (pos[i, 0] - qx) ** 2 + (pos[i, 1] - qy) ** 2 + (pos[i, 2] - qz) ** 2
+                            if d2 <= lim * lim:
+                                if rep == 1:
+                                    out_second[start + m] = t
+                                m += 1
+            if rep == 0:
+                per_sphere[i + 1] = m
+            else:
+                out_second[start:start + m] = np.sort(out_second[start:start + m])
+    out_first = np.empty(per_sphere[n], dtype=np.int64)
+    for i in range(n):
+        out_first[per_sphere[i]:per_sphere[i + 1]] = i
+    return out_first, out_second

@@ -27,8 +27,9 @@ def advance(nsteps, dt, damping, gravity,
             wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build,
             clump, offset, member_start, members, cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed,
             cforce, ctorque, external, membrane, mem_stiffness, mem_tension_only, mem_pressure, mem_follower,
-            mem_material):
-    """Run up to ``nsteps`` steps. Returns (steps done, True if the neighbour list must be rebuilt).
+            mem_material, mem_damping, mem_cover_gap):
+    """Run up to ``nsteps`` steps. Returns (steps done, what must be rebuilt: 0 nothing, 1 the
+    neighbour lists, 2 only the membrane's contact candidates: a node moved far).
 
     Spheres with clump[i] >= 0 are clump members: they are not integrated themselves; their clump
     sums their forces, moves and puts them in place (integrate.leapfrog_clump).
@@ -42,9 +43,11 @@ def advance(nsteps, dt, damping, gravity,
     no nodes: no membrane); its contacts are computed with the walls', its nodes are moved after
     the bodies (kernels.membrane).
     """
-    (node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_loaded, node_pos_at_build, tri, tri_dir,
+    (node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_hold_axis,
+     node_hold_at, node_pos_at_build, tri, tri_dir,
      tri_force, edge_start, edge_other, edge_rest, tri_start, tri_list, region, cand_start, cand_tri, cand_region,
-     cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner) = membrane
+     cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner,
+     clip_scratch) = membrane
     has_membrane = node_pos.shape[0] > 0
     n = pos.shape[0]
     nw = wall_axis.shape[0]
@@ -112,20 +115,22 @@ def advance(nsteps, dt, damping, gravity,
                 moved_far += far
         if has_membrane:  # loads from the positions of the step, then the nodes move
             lo, hi, use_y = region_bounds(wall_pos, region)
-            pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force)
+            pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force, clip_scratch)
             node_forces(node_pos, mem_stiffness, mem_tension_only, edge_start, edge_other, edge_rest,
-                        tri_start, tri_list, tri_force, ncand_start, ncand_slot, ncand_corner, cand_react, node_force,
-                        node_loaded)
-            moved_far += move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
-                                    node_loaded, lo, hi, use_y, node_pos_at_build, travel_limit_sq)
+                        tri_start, tri_list, tri_force, ncand_start, ncand_slot, ncand_corner, cand_react, node_force)
+            nodes_far = move_nodes(dt, mem_damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
+                                    mem_cover_gap, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build,
+                                    travel_limit_sq)
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
             if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > travel_limit_sq:
                 moved_far += 1
         if moved_far > 0:
-            return step + 1, True
-    return nsteps, False
+            return step + 1, 1
+        if has_membrane and nodes_far > 0:
+            return step + 1, 2
+    return nsteps, 0
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")

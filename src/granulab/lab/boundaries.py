@@ -1,0 +1,339 @@
+"""Lateral boundaries of a compression test (SPEC section 3), behind one interface.
+
+* rigid: the four lateral walls, servo-controlled (lab.servo);
+* membrane: membrane sheets on the two x faces, rigid frictionless y walls (the reference design);
+* sleeve: one closed membrane around the four lateral faces;
+* equivalent_force: no boundary bodies; every k steps the outermost particle of each cell of a
+  grid on each free lateral face gets the force σ·A_cell along the face's inward normal.
+
+A boundary installs itself on the prepared sample (walls it replaces are parked out of reach),
+says which walls the servo drives, and measures the sample's lateral state for the recorders:
+
+    V (enclosed volume: walls' box, membrane's enclosed volume, or the box of the outermost
+    particles), the sizes (w, d, h) with w·d·h = V, and the lateral stresses (walls: force / area;
+    membrane: the applied pressure's resultant per unit projected area; equivalent force: σ3).
+
+The platens' stress uses the current mean cross-section V/h (for rigid walls w·d; for a flexible
+boundary the usual triaxial area correction A = A0·(1 − εv)/(1 − ε1)).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..config import TestSpec
+from ..engine.kernels.laws import pair_stiffness
+from ..engine.membrane import MembraneState, assemble, planar_sheet, sleeve
+from ..engine.model import Material, MaterialTable
+from ..engine.simulation import Simulation
+from ..errors import SpecError
+from .compaction import wall_stresses
+
+PARK = 100.0  # a parked wall is this many sample sizes away
+
+
+def mean_diameter(sim: Simulation) -> float:
+    """Mean grain diameter [m]: of the equivalent spheres of the bodies (clumps by their volume)."""
+    s, c = sim.spheres, sim.clumps
+    free = s.radius[s.clump < 0]
+    radii = np.concatenate([free, np.cbrt(3 * c.volume / (4 * math.pi))]) if c.count else free
+    return 2.0 * float(np.mean(radii))
+
+
+def park_walls(sim: Simulation, names) -> None:
+    """Move the walls ``names`` far away from the sample and stop them (they no longer touch it)."""
+    w = sim.walls
+    size = float(np.nanmax(w.extent()))
+    for name in names:
+        k = w.index(name)
+        w.pos[k] -= w.side[k] * PARK * size
+        w.vel[k] = 0.0
+
+
+class RigidBoundary:
+    """Four servo-controlled rigid lateral walls (y walls fixed in plane strain)."""
+
+    name = "rigid"
+    servo_faces = ("x-", "x+", "y-", "y+")
+
+    def install(self, sim: Simulation, spec: TestSpec) -> None:
+        self.volume0 = float(np.prod(sim.walls.extent()))
+
+    def servo_targets(self, sim: Simulation, spec: TestSpec) -> dict[int, float]:
+        w = sim.walls
+        targets = {}
+        for name in self.servo_faces:
+            if name[0] == "x":
+                targets[w.index(name)] = spec.confining_stress
+            elif spec.type == "triaxial":
+                targets[w.index(name)] = spec.confining_stress
+            elif spec.type == "true_triaxial":
+                targets[w.index(name)] = spec.stress_y
+        return targets
+
+    def extent(self, sim: Simulation) -> np.ndarray:
+        return sim.walls.extent()
+
+    def lateral(self, sim: Simulation) -> dict:
+        size = self.extent(sim)
+        s = wall_stresses(sim, size)
+        w = sim.walls
+        return dict(size=size, volume=float(np.prod(size)),
+                    stress_x=0.5 * (s[w.index("x-")] + s[w.index("x+")]),
+                    stress_y=0.5 * (s[w.index("y-")] + s[w.index("y+")]))
+
+    def escaped(self, sim: Simulation) -> int:
+        return 0  # the walls are checked by the stability check
+
+    def state(self) -> dict:
+        return dict(volume0=self.volume0)
+
+    def restore(self, sim: Simulation, spec: TestSpec, state: dict) -> None:
+        self.volume0 = float(state["volume0"])
+
+
+class MembraneBoundary(RigidBoundary):
+    """Membrane sheets on the x faces with rigid y walls, or a closed sleeve (``closed``)."""
+
+    def __init__(self, closed: bool):
+        self.closed = closed
+        self.name = "sleeve" if closed else "membrane"
+        self.servo_faces = () if closed else ("y-", "y+")
+
+    def install(self, sim: Simulation, spec: TestSpec) -> None:
+        ms = spec.membrane
+        w = sim.walls
+        lo = np.array([w.pos[w.index(a + "-")] for a in "xyz"])
+        hi = np.array([w.pos[w.index(a + "+")] for a in "xyz"])
+        size = hi - lo
+        edge = ms.edge_length or mean_diameter(sim)
+        if edge > 0.5 * min(size):
+            raise SpecError("test.membrane.edge_length", edge, f"at most half the sample's smallest size "
+                                                               f"({0.5 * min(size):.4g} m)")
+        margin = ms.margin if ms.margin is not None else 0.1 * size[2]
+        height = (lo[2] - margin, lo[2], hi[2], hi[2] + margin)  # rows on the platens' lines
+        if self.closed:
+            sheets = [sleeve(lo[:2], hi[:2], height, edge)]
+            park_walls(sim, ("x-", "x+", "y-", "y+"))
+        else:
+            span = (lo[1] - margin, lo[1], hi[1], hi[1] + margin)  # columns on the y walls' lines
+            sheets = [planar_sheet("x-", lo[0], span, height, edge), planar_sheet("x+", hi[0], span, height, edge)]
+            park_walls(sim, ("x-", "x+"))
+        material = self._material(sim, ms.friction_deg)
+        m_table = sim.materials
+        r_max = float(sim.spheres.radius.max())
+        kn_max = pair_stiffness(m_table.young[material], r_max, m_table.poisson[material],
+                                m_table.young[0], r_max, m_table.poisson[0])[0]
+        self.node_mass = (10 * (3 * kn_max + 6 * ms.stiffness) * (sim.dt / 0.5) ** 2 if ms.node_mass == "auto"
+                          else ms.node_mass)
+        region = [-1, -1] if self.closed else [w.index("y-"), w.index("y+")]
+        region += [w.index("z-"), w.index("z+")]
+        membrane = assemble(sheets, self.node_mass, stiffness=ms.stiffness, tension_only=ms.tension_only,
+                            pressure=spec.confining_stress, follower=ms.pressure == "follower", material=material,
+                            damping=ms.damping, cover_gap=0.25 * edge,
+                            region=np.array(region, dtype=np.int64))
+        membrane.hold_rims((2,) if self.closed else (1, 2))
+        sim.attach_membrane(membrane)
+        self.size0 = size
+        self.seat(sim, ms.seating_steps)
+        self.volume0 = self.volume(sim)
+
+    @staticmethod
+    def seat(sim: Simulation, steps: int) -> None:
+        """Let the membrane settle into the sample's surface voids under the pressure, platens and
+        walls at rest (the cell pressure applied before the shearing of a laboratory test)."""
+        w = sim.walls
+        speeds = w.vel.copy()
+        w.vel[:] = 0.0
+        sim.run(steps)
+        w.vel[:] = speeds
+
+    @staticmethod
+    def _material(sim: Simulation, friction_deg: float) -> int:
+        """Index of the membrane's contact material: the lateral walls' stiffness, its own friction."""
+        mats = list(sim.materials.materials)
+        lateral = mats[1]
+        if friction_deg == lateral.friction_deg:
+            return 1
+        mats.append(Material(lateral.young, lateral.poisson, friction_deg, lateral.density, "membrane"))
+        sim.materials = MaterialTable(mats)
+        return len(mats) - 1
+
+    def _bounds(self, sim: Simulation):
+        w, region = sim.walls, sim.membrane.region
+        use_y = region[0] >= 0
+        lo = np.array([w.pos[region[0]] if use_y else -np.inf, w.pos[region[2]]])
+        hi = np.array([w.pos[region[1]] if use_y else np.inf, w.pos[region[3]]])
+        return lo, hi, bool(use_y)
+
+    def volume(self, sim: Simulation) -> float:
+        """Volume enclosed by the membrane, the platens (and the y walls) [m³] (once per step)."""
+        cached = getattr(self, "_volume_at", None)
+        if cached is not None and cached[0] == sim.step:
+            return cached[1]
+        lo, hi, use_y = self._bounds(sim)
+        v = sim.membrane.enclosed_volume(lo, hi, use_y)
+        self._volume_at = (sim.step, v)
+        return v
+
+    def extent(self, sim: Simulation) -> np.ndarray:
+        w = sim.walls
+        h = w.pos[w.index("z+")] - w.pos[w.index("z-")]
+        v = self.volume(sim)
+        if self.closed:  # equal lateral strains
+            scale = math.sqrt(max(v, 0.0) / (h * self.size0[0] * self.size0[1]))
+            return np.array([self.size0[0] * scale, self.size0[1] * scale, h])
+        d = w.pos[w.index("y+")] - w.pos[w.index("y-")]
+        return np.array([v / (d * h), d, h])
+
+    def lateral(self, sim: Simulation) -> dict:
+        size = self.extent(sim)
+        m = sim.membrane
+        load = m.tri_force  # pressure load of each triangle in the last step [N]
+        # applied stress: the pressure's resultant on each face per unit of its projected area
+        if self.closed:
+            centre = m.node_pos[m.tri].mean(axis=1) - m.node_pos.mean(axis=0)
+            plus_x, plus_y = centre[:, 0] > 0, centre[:, 1] > 0
+        else:
+            plus_x = m.tri_sheet == m.sheets.index("x+")
+        fx = 0.5 * (-load[plus_x, 0].sum() + load[~plus_x, 0].sum())
+        stress_x = fx / (size[1] * size[2])
+        if self.closed:
+            fy = 0.5 * (-load[plus_y, 1].sum() + load[~plus_y, 1].sum())
+            stress_y = fy / (size[0] * size[2])
+        else:
+            s = wall_stresses(sim, size)
+            stress_y = 0.5 * (s[sim.walls.index("y-")] + s[sim.walls.index("y+")])
+        return dict(size=size, volume=float(np.prod(size)), stress_x=stress_x, stress_y=stress_y)
+
+    def escaped(self, sim: Simulation) -> int:
+        return outside_membrane(sim)
+
+    def state(self) -> dict:
+        return dict(volume0=self.volume0, size0=self.size0.tolist(), node_mass=self.node_mass)
+
+    def restore(self, sim: Simulation, spec: TestSpec, state: dict) -> None:
+        self.volume0 = float(state["volume0"])
+        self.size0 = np.array(state["size0"])
+        self.node_mass = float(state["node_mass"])
+
+
+def outside_membrane(sim: Simulation) -> int:
+    """How many sphere centres are not enclosed by the membrane: by the parity of the crossings of
+    rays along ±x with the sheets (kernels.membrane.ray_crossings), which holds however the
+    membrane folds into the voids between the grains. x-face sheets: the ray along +x must cross
+    the x+ sheet, and the ray along −x the x− sheet, an odd number of times; a sleeve: the ray
+    along +x must cross it an odd number of times."""
+    from ..engine.kernels.membrane import ray_crossings
+
+    m, s = sim.membrane, sim.spheres
+    w = sim.walls
+    # only the spheres between the platens (the sheets extend beyond them)
+    inside = (s.pos[:, 2] > w.pos[w.index("z-")]) & (s.pos[:, 2] < w.pos[w.index("z+")])
+    points = np.ascontiguousarray(s.pos[inside])
+    counts = np.zeros(len(points), dtype=np.int64)
+    outside = np.zeros(len(points), dtype=bool)
+    for k, name in enumerate(m.sheets):
+        direction = -1.0 if name == "x-" else 1.0
+        ray_crossings(points, direction, m.node_pos, m.tri, m.tri_sheet == k, counts)
+        outside |= counts % 2 == 0
+    return int(np.count_nonzero(outside))
+
+
+class EquivalentForceBoundary(RigidBoundary):
+    """σ3 on the outermost particles of the free lateral faces, found on a grid every k steps."""
+
+    name = "equivalent_force"
+
+    def install(self, sim: Simulation, spec: TestSpec) -> None:
+        self.every = spec.equivalent_force.every_steps
+        self.cell = spec.equivalent_force.cell_diameters * mean_diameter(sim)
+        free_y = spec.type != "plane_strain"
+        self.faces = ["x-", "x+"] + (["y-", "y+"] if free_y else [])
+        self.stress = {f: spec.confining_stress for f in self.faces}
+        if spec.type == "true_triaxial":
+            self.stress.update({"y-": spec.stress_y, "y+": spec.stress_y})
+        self.servo_faces = () if free_y else ()
+        self.size0 = sim.walls.extent()
+        self.faces_at = {}  # the outermost surface position of each face [m], from the last update
+        w = sim.walls
+        for f in self.faces:
+            self.faces_at[f] = float(w.pos[w.index(f)])
+        park_walls(sim, self.faces)
+        self.volume0 = float(np.prod(self.size0))
+        self.apply(sim)
+        sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")
+
+    def apply(self, sim: Simulation) -> None:
+        """Load the outermost particle of each face cell with σ·A_cell (the face's total σ·A is
+        shared among the cells that hold a particle)."""
+        s, w = sim.spheres, sim.walls
+        s.external[:] = 0.0
+        z0, z1 = w.pos[w.index("z-")], w.pos[w.index("z+")]
+        inside = (s.pos[:, 2] >= z0) & (s.pos[:, 2] <= z1)
+        for f in self.faces:
+            a = "xyz".index(f[0])
+            b = 1 - a  # the face's other lateral axis
+            if "y-" in self.faces or a == 1:
+                span = (np.min(s.pos[:, b] - s.radius), np.max(s.pos[:, b] + s.radius))
+            else:  # x faces between rigid y walls
+                span = (w.pos[w.index("y-")], w.pos[w.index("y+")])
+            nb = max(1, int(round((span[1] - span[0]) / self.cell)))
+            nz = max(1, int(round((z1 - z0) / self.cell)))
+            ib = np.clip(((s.pos[:, b] - span[0]) / (span[1] - span[0]) * nb).astype(np.int64), 0, nb - 1)
+            iz = np.clip(((s.pos[:, 2] - z0) / (z1 - z0) * nz).astype(np.int64), 0, nz - 1)
+            sign = 1.0 if f[1] == "+" else -1.0
+            reach = sign * s.pos[:, a] + s.radius  # how far out each sphere's surface is
+            cell = np.where(inside, ib * nz + iz, -1)
+            order = np.lexsort((reach, cell))
+            cells_sorted = cell[order]
+            last = np.flatnonzero(np.r_[cells_sorted[1:] != cells_sorted[:-1], True])
+            chosen = order[last]
+            chosen = chosen[cell[chosen] >= 0]
+            if chosen.size == 0:
+                continue
+            area = (span[1] - span[0]) * (z1 - z0)
+            s.external[chosen, a] -= sign * self.stress[f] * area / chosen.size
+            self.faces_at[f] = sign * float(np.mean(reach[chosen]))
+
+    def extent(self, sim: Simulation) -> np.ndarray:
+        w = sim.walls
+        size = w.extent()
+        size[0] = self.faces_at["x+"] - self.faces_at["x-"]
+        if "y-" in self.faces:
+            size[1] = self.faces_at["y+"] - self.faces_at["y-"]
+        return size
+
+    def lateral(self, sim: Simulation) -> dict:
+        size = self.extent(sim)
+        s = wall_stresses(sim, size)
+        w = sim.walls
+        stress_y = self.stress["y+"] if "y+" in self.stress else 0.5 * (s[w.index("y-")] + s[w.index("y+")])
+        return dict(size=size, volume=float(np.prod(size)), stress_x=self.stress["x+"], stress_y=stress_y)
+
+    def state(self) -> dict:
+        return dict(volume0=self.volume0, faces_at=self.faces_at)
+
+    def restore(self, sim: Simulation, spec: TestSpec, state: dict) -> None:
+        self.every = spec.equivalent_force.every_steps
+        self.cell = spec.equivalent_force.cell_diameters * mean_diameter(sim)
+        free_y = spec.type != "plane_strain"
+        self.faces = ["x-", "x+"] + (["y-", "y+"] if free_y else [])
+        self.stress = {f: spec.confining_stress for f in self.faces}
+        if spec.type == "true_triaxial":
+            self.stress.update({"y-": spec.stress_y, "y+": spec.stress_y})
+        self.servo_faces = ()
+        self.volume0 = float(state["volume0"])
+        self.faces_at = dict(state["faces_at"])
+        sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")
+
+
+def make_boundary(spec: TestSpec):
+    """The boundary object of ``spec.boundary`` (not installed yet)."""
+    if spec.boundary == "rigid":
+        return RigidBoundary()
+    if spec.boundary in ("membrane", "sleeve"):
+        return MembraneBoundary(closed=spec.boundary == "sleeve")
+    return EquivalentForceBoundary()

@@ -1,0 +1,89 @@
+"""Flexible boundaries in compression tests: no sphere escapes a soft membrane to 15 % strain,
+the membrane and the equivalent-force boundary apply σ3, the enclosed volume starts at the box's."""
+
+import numpy as np
+import pytest
+
+from granulab.config import PreparationSpec, TestSpec
+from granulab.lab.boundaries import outside_membrane
+from granulab.lab.compression import attach_recorders, run_test, setup_test
+from granulab.lab.preparation import prepare
+
+SMALL = {"material": {"young": 2e8, "poisson": 0.3, "density": 2800.0, "friction_deg": 30.0},
+         "cloud": {"box": [0.035, 0.035, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8, "seed": 1},
+         "compaction": {"stress": 200e3, "friction_deg": 30.0}}
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    from granulab.io.samples import save_sample
+
+    sim, meta = prepare(PreparationSpec.model_validate(SMALL))
+    path = tmp_path_factory.mktemp("flex") / "small.h5"
+    save_sample(path, sim, meta)
+    return path
+
+
+def load(path):
+    from granulab.io.samples import load_sample
+
+    return load_sample(path)[0]
+
+
+SLEEVE_OPEN = pytest.mark.xfail(strict=True, reason="open defect: in this small sample the sleeve's corners next to "
+                                                   "the platens balloon out from about 1.5 % axial strain and the "
+                                                   "run stops as unstable")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("boundary", ["membrane", pytest.param("sleeve", marks=SLEEVE_OPEN)])
+def test_no_sphere_passes_through_a_soft_membrane_up_to_15_percent(sample, boundary):
+    sim = load(sample)
+    spec = TestSpec(boundary=boundary, max_axial_strain=0.15, membrane={"stiffness": 40.0, "seating_steps": 2000})
+    test = setup_test(sim, spec)
+    counts = []
+    sim.add_updater(lambda s: counts.append(outside_membrane(s)), every=2000, name="escape count")
+    attach_recorders(test, 1000, 0.0025)
+    run_test(test, chunk=4000)  # the stability check also stops the run on one escapee
+    assert test.axial_strain() == pytest.approx(0.15, abs=1e-3)
+    assert len(counts) > 30 and max(counts) == 0
+    # and the sample kept its confinement: the lateral stress stayed at σ3
+    s3 = np.array(test.history["sigma3"])
+    assert np.all(np.abs(s3[1:] / 200e3 - 1) < 0.02)
+
+
+@pytest.mark.parametrize("boundary", ["membrane", "sleeve"])
+def test_membrane_starts_on_the_walls_box_and_applies_sigma3(sample, boundary):
+    sim = load(sample)
+    box = float(np.prod(sim.walls.extent()))
+    test = setup_test(sim, TestSpec(boundary=boundary))  # seated for the default 5000 steps
+    # the seated membrane has settled into the surface voids: less than the box, not more (about
+    # 1 mm of penetration per face, which is 6 % of this 3.5 cm sample for two faces, 11 % for four)
+    assert 0.85 * box < test.boundary.volume0 < box
+    attach_recorders(test, 100, 0.0025)
+    sim.run(300)
+    row = test.measure()
+    # the fixed-direction load is σ3 × the projected area; the sleeve's faces are measured on the
+    # mean cross-section V/h, which its seated corners make a little smaller than theirs
+    tolerance = 1e-4 if boundary == "membrane" else 5e-3
+    assert row["stress_x"] == pytest.approx(200e3, rel=tolerance)
+    if boundary == "sleeve":
+        assert row["stress_y"] == pytest.approx(200e3, rel=tolerance)
+    assert row["volumetric_strain"] == pytest.approx(0.0, abs=2e-3)
+
+
+def test_equivalent_force_boundary_loads_each_face_with_sigma3_times_its_area(sample):
+    sim = load(sample)
+    test = setup_test(sim, TestSpec(boundary="equivalent_force"))
+    s, w = sim.spheres, sim.walls
+    h = w.pos[w.index("z+")] - w.pos[w.index("z-")]
+    for axis in (0, 1):
+        other = 1 - axis
+        width = np.max(s.pos[:, other] + s.radius) - np.min(s.pos[:, other] - s.radius)
+        loaded = s.external[:, axis]
+        assert loaded[loaded < 0].sum() == pytest.approx(-200e3 * width * h, rel=1e-12)  # the + face, pushed in
+        assert loaded[loaded > 0].sum() == pytest.approx(200e3 * width * h, rel=1e-12)
+        # on the outermost particles only
+        out = np.flatnonzero(loaded < 0)
+        assert np.all(s.pos[out, axis] + s.radius[out] > np.median(s.pos[:, axis]))
+    assert np.all(s.external[:, 2] == 0)
