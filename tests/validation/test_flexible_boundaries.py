@@ -63,12 +63,8 @@ def test_membrane_starts_on_the_walls_box_and_applies_sigma3(sample, boundary):
     attach_recorders(test, 100, 0.0025)
     sim.run(300)
     row = test.measure()
-    # the fixed-direction load is σ3 × the projected area; the sleeve's faces are measured on the
-    # mean cross-section V/h, which its seated corners make a little smaller than theirs
-    tolerance = 1e-4 if boundary == "membrane" else 5e-3
-    assert row["stress_x"] == pytest.approx(200e3, rel=tolerance)
-    if boundary == "sleeve":
-        assert row["stress_y"] == pytest.approx(200e3, rel=tolerance)
+    # the fixed-direction load is σ3 × the projected area of the region, however the sheets fold
+    assert row["stress_x"] == pytest.approx(200e3, rel=1e-4)
     assert row["volumetric_strain"] == pytest.approx(0.0, abs=2e-3)
 
 

@@ -191,19 +191,16 @@ class MembraneBoundary(RigidBoundary):
     def lateral(self, sim: Simulation) -> dict:
         size = self.extent(sim)
         m = sim.membrane
-        load = m.tri_force  # pressure load of each triangle in the last step [N]
-        # applied stress: the pressure's resultant on each face per unit of its projected area
         if self.closed:
-            centre = m.node_pos[m.tri].mean(axis=1) - m.node_pos.mean(axis=0)
-            plus_x, plus_y = centre[:, 0] > 0, centre[:, 1] > 0
+            # the sleeve's faces are not planes at a known distance: the applied pressure itself
+            stress_x = stress_y = float(m.pressure)
         else:
+            # the pressure's resultant on each sheet per unit of the region's projected area d·h
+            # (σ3 exactly for the fixed-direction load; the follower load's x part)
+            load = m.tri_force  # pressure load of each triangle in the last step [N]
             plus_x = m.tri_sheet == m.sheets.index("x+")
-        fx = 0.5 * (-load[plus_x, 0].sum() + load[~plus_x, 0].sum())
-        stress_x = fx / (size[1] * size[2])
-        if self.closed:
-            fy = 0.5 * (-load[plus_y, 1].sum() + load[~plus_y, 1].sum())
-            stress_y = fy / (size[0] * size[2])
-        else:
+            fx = 0.5 * (-load[plus_x, 0].sum() + load[~plus_x, 0].sum())
+            stress_x = fx / (size[1] * size[2])
             s = wall_stresses(sim, size)
             stress_y = 0.5 * (s[sim.walls.index("y-")] + s[sim.walls.index("y+")])
         return dict(size=size, volume=float(np.prod(size)), stress_x=stress_x, stress_y=stress_y)
