@@ -200,9 +200,9 @@ class Simulation:
             limit = self.neighbors.travel_limit(self.spheres)
             if self.neighbors.moved_beyond(self.spheres, self.walls, limit):
                 self.rebuild()
+                limit = self.neighbors.travel_limit(self.spheres)
             elif self._membrane_moved_beyond(limit):
                 self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin)
-                limit = self.neighbors.travel_limit(self.spheres)
             done, must_rebuild = self._advance(chunk, limit * limit)
             self.step += done
             self.time += done * self.dt

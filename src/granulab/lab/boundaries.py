@@ -109,9 +109,8 @@ class MembraneBoundary(RigidBoundary):
         hi = np.array([w.pos[w.index(a + "+")] for a in "xyz"])
         size = hi - lo
         edge = ms.edge_length or mean_diameter(sim)
-        if edge > 0.5 * min(size):
-            raise SpecError("test.membrane.edge_length", edge, f"at most half the sample's smallest size "
-                                                               f"({0.5 * min(size):.4g} m)")
+        if edge > min(size):
+            raise SpecError("test.membrane.edge_length", edge, f"at most the sample's smallest size ({min(size):.4g} m)")
         margin = ms.margin if ms.margin is not None else 0.1 * size[2]
         height = (lo[2] - margin, lo[2], hi[2], hi[2] + margin)  # rows on the platens' lines
         if self.closed:
