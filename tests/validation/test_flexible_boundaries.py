@@ -1,6 +1,8 @@
 """Flexible boundaries in compression tests: no sphere escapes a soft membrane to 15 % strain,
 the membrane and the equivalent-force boundary apply σ3, the enclosed volume starts at the box's."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -83,3 +85,24 @@ def test_equivalent_force_boundary_loads_each_face_with_sigma3_times_its_area(sa
         out = np.flatnonzero(loaded < 0)
         assert np.all(s.pos[out, axis] + s.radius[out] > np.median(s.pos[:, axis]))
     assert np.all(s.external[:, 2] == 0)
+
+
+def test_a_membrane_test_continues_bit_for_bit_from_a_checkpoint(sample, tmp_path):
+    from granulab.io.samples import load_state, save_state
+    from granulab.lab.compression import resume_test, test_state
+
+    sim = load(sample)
+    spec = TestSpec(boundary="membrane", membrane={"seating_steps": 500, "pressure": "follower"})
+    test = setup_test(sim, spec)
+    attach_recorders(test, 100, 0.0025)
+    sim.run(700)
+    save_state(tmp_path / "check.h5", sim)
+    state = json.loads(json.dumps(test_state(test)))  # as a checkpoint stores it
+    sim.run(900)
+    again, _ = load_state(tmp_path / "check.h5")
+    resumed = resume_test(again, spec, state, 100, 0.0025)
+    again.run(900)
+    for name in ("pos", "vel", "angvel"):
+        assert np.array_equal(sim.spheres.by_id(name), again.spheres.by_id(name))
+    assert np.array_equal(sim.membrane.node_pos, again.membrane.node_pos)
+    assert resumed.history["volumetric_strain"] == test.history["volumetric_strain"]

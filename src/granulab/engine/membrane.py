@@ -72,6 +72,8 @@ class MembraneState:
     # rim nodes held along an axis (-1: free) at a coordinate [m]
     node_hold_axis: np.ndarray = None
     node_hold_at: np.ndarray = None
+    # rest length of every edge spring [m], in the order of ``edges`` (default: the lengths now)
+    edge_rest: np.ndarray = None
 
     PER_NODE = ("node_pos", "node_vel", "node_mass", "node_normal", "node_plane", "node_hold_axis", "node_hold_at")
     PER_TRIANGLE = ("tri", "tri_dir", "tri_sheet")
@@ -91,8 +93,11 @@ class MembraneState:
         pairs = np.concatenate([self.tri[:, [0, 1]], self.tri[:, [1, 2]], self.tri[:, [2, 0]]])
         pairs = np.unique(np.sort(pairs, axis=1), axis=0) if t else np.zeros((0, 2), dtype=np.int64)
         self.edges = pairs
-        rest = np.linalg.norm(self.node_pos[pairs[:, 1]] - self.node_pos[pairs[:, 0]], axis=1) if t else np.zeros(0)
-        self.edge_rest = rest
+        if self.edge_rest is None:
+            self.edge_rest = np.linalg.norm(self.node_pos[pairs[:, 1]] - self.node_pos[pairs[:, 0]], axis=1) if t else np.zeros(0)
+        rest = self.edge_rest = np.asarray(self.edge_rest, dtype=np.float64)
+        if rest.shape != (pairs.shape[0],):
+            raise SpecError("membrane edge_rest", rest.shape, f"one rest length per edge ({pairs.shape[0]})")
         # each edge appears in the rows of both its nodes, so that a node sums its own forces
         owner = np.concatenate([pairs[:, 0], pairs[:, 1]])
         other = np.concatenate([pairs[:, 1], pairs[:, 0]])
@@ -282,10 +287,13 @@ def assemble(sheets: list[Sheet], node_mass: float, **options) -> MembraneState:
 
 # --- contact candidates -------------------------------------------------------------------------
 
+NODE_TRAVEL = 1.0  # skins a node may move before its candidates are rebuilt (the nodes jiggle more than grains)
+
+
 class MembraneContacts:
     """The (sphere, triangle) pairs that may touch before the next rebuild (closest distance
-    below r + 1.5 skins at the build; rebuilt with the neighbour lists, or alone when a node has
-    moved half a skin), in sphere-slot order, with their contact history, and the
+    below r + 2 skins at the build; rebuilt with the neighbour lists, or alone when a node has
+    moved a skin), in sphere-slot order, with their contact history, and the
     transposed list node → (candidate, corner) through which each node gathers its reactions."""
 
     def __init__(self):
@@ -322,8 +330,10 @@ class MembraneContacts:
             self.sphere_id = np.zeros(0, dtype=np.int64)
             return
         # a sphere may move up to a skin since this build (half a skin before it, while its own
-        # list stayed valid, and half after), a node half a skin: candidates within 1.5 skins
-        first, second = candidate_pairs(spheres.pos, spheres.radius, 1.5 * skin, membrane.node_pos, membrane.tri)
+        # list stayed valid, and half after), a node up to NODE_TRAVEL skins: candidates within
+        # 1 + NODE_TRAVEL skins
+        first, second = candidate_pairs(spheres.pos, spheres.radius, (1.0 + NODE_TRAVEL) * skin, membrane.node_pos,
+                                        membrane.tri)
         c = first.size
         self._allocate(c)
         self.tri[:] = second

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import SimulationError, SpecError
 from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
 from .kernels.step import advance
-from .membrane import MembraneContacts, MembraneState
+from .membrane import NODE_TRAVEL, MembraneContacts, MembraneState
 from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
 from .state import ClumpState, SphereState, WallState, check_inside_walls, first_non_finite
@@ -159,7 +159,7 @@ class Simulation:
         if m.node_count == 0:
             return False
         at_build = self.membrane_contacts.node_pos_at_build
-        return bool(np.max(np.sum((m.node_pos - at_build) ** 2, axis=1)) > (0.5 * self.neighbors.skin) ** 2)
+        return bool(np.max(np.sum((m.node_pos - at_build) ** 2, axis=1)) > (NODE_TRAVEL * self.neighbors.skin) ** 2)
 
     def scale_radii(self, factor: float) -> None:
         """Grow (factor m > 1) or shrink every sphere about its centre, as internal compaction does:
@@ -226,6 +226,7 @@ class Simulation:
         nb = self.neighbors
         m = self.materials
         c = self.clumps
+        node_limit_sq = (NODE_TRAVEL * self.neighbors.skin) ** 2
         return advance(nsteps, self.dt, self.damping, self.gravity,
                        s.pos, s.vel, s.angvel, s.ori, s.radius, 1.0 / s.mass, 1.0 / s.inertia, s.material, s.fixed,
                        s.force, s.torque, nb.pos_at_build, travel_limit_sq,
@@ -240,7 +241,7 @@ class Simulation:
                        1.0 / c.mass, c.inertia, c.fixed, c.force, c.torque, s.external, self._membrane_args(),
                        float(self.membrane.stiffness), bool(self.membrane.tension_only), float(self.membrane.pressure),
                        bool(self.membrane.follower), int(self.membrane.material), float(self.membrane.damping),
-                       float(self.membrane.cover_gap))
+                       float(self.membrane.cover_gap), node_limit_sq)
 
     def _membrane_args(self) -> tuple:
         m, k = self.membrane, self.membrane_contacts

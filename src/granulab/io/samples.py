@@ -24,6 +24,7 @@ import numpy as np
 from .. import __version__
 from ..engine.model import Material, MaterialTable
 from ..engine.neighbors import NeighborList, PairList
+from ..engine.membrane import MembraneState
 from ..engine.simulation import Simulation
 from ..engine.state import ClumpState, SphereState, WallState
 from ..errors import SpecError
@@ -35,6 +36,7 @@ WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
 
 
+MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "cover_gap")
 NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "wall_start", "wall_list", "wall_owner", "wall_pos_at_build")
 
 
@@ -69,6 +71,18 @@ def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> Non
     g = f.create_group("wall_history")
     for name, arr in zip(("shear", "active", "force"), sim.wall_history):
         g[name] = arr
+    m = sim.membrane
+    if m.node_count:
+        g = f.create_group("membrane")
+        for name in MembraneState.PER_NODE + MembraneState.PER_TRIANGLE + ("region", "edge_rest"):
+            g[name] = getattr(m, name)
+        for name in MEMBRANE_SCALARS:
+            g.attrs[name] = getattr(m, name)
+        g.attrs["sheets"] = json.dumps(list(m.sheets))
+        k = sim.membrane_contacts  # the contact history, by (sphere id, triangle)
+        g["contact_sphere_id"], g["contact_tri"] = k.sphere_id, k.tri
+        for name in k.HISTORY:
+            g["contact_" + name] = getattr(k, name)
     if exact:
         g = f.create_group("neighbors")
         for name in NEIGHBOR_FIELDS:
@@ -126,9 +140,12 @@ def load_sample(path: str | Path) -> tuple[Simulation, dict]:
         walls = WallState(**{name: f["walls"][name][()] for name in WALL_FIELDS})
         exact = bool(f.attrs.get("exact", False))
         neighbors = _restore_neighbors(f, spheres.count) if exact else None
+        membrane = _read_membrane(f["membrane"]) if "membrane" in f else None
         sim = Simulation(spheres, walls, materials, dt=float(f.attrs["dt"]), damping=float(f.attrs["damping"]),
                          gravity=f.attrs["gravity"], skin=float(f.attrs["skin"]), reorder=bool(f.attrs["reorder"]),
-                         clumps=clumps, neighbors=neighbors)
+                         clumps=clumps, neighbors=neighbors, membrane=membrane)
+        if membrane is not None:
+            _restore_membrane_history(f["membrane"], sim)
         pairs = sim.neighbors.pairs
         saved = f["pairs"]
         if not (np.array_equal(saved["row_start"][()], pairs.row_start)
@@ -148,6 +165,28 @@ def load_sample(path: str | Path) -> tuple[Simulation, dict]:
 
 
 load_state = load_sample  # a checkpoint is read like a sample; its exact lists are restored
+
+
+def _read_membrane(g) -> MembraneState:
+    fields = {name: g[name][()] for name in MembraneState.PER_NODE + MembraneState.PER_TRIANGLE + ("region", "edge_rest")}
+    scalars = {name: g.attrs[name].item() if hasattr(g.attrs[name], "item") else g.attrs[name] for name in MEMBRANE_SCALARS}
+    return MembraneState(**fields, **scalars, sheets=tuple(json.loads(g.attrs["sheets"])))
+
+
+def _restore_membrane_history(g, sim: Simulation) -> None:
+    """Put the saved contact history back on the (rebuilt) membrane candidates, by (sphere id, triangle)."""
+    k = sim.membrane_contacts
+    t = max(sim.membrane.triangle_count, 1)
+    saved = g["contact_sphere_id"][()] * t + g["contact_tri"][()]
+    if not saved.size or not k.count:
+        return
+    order = np.argsort(saved)
+    saved = saved[order]
+    keys = k.sphere_id * t + k.tri
+    idx = np.minimum(np.searchsorted(saved, keys), saved.size - 1)
+    hit = saved[idx] == keys
+    for name in k.HISTORY:
+        getattr(k, name)[hit] = g["contact_" + name][()][order[idx[hit]]]
 
 
 def _restore_neighbors(f: h5py.File, n: int) -> NeighborList:

@@ -17,7 +17,7 @@ springs and the triangles carry the confining pressure. Geometry and loads (SI u
   tension-only);
 * pressure σ on the part of a triangle inside the active region (between the platens, and between
   the y walls when they bound the region; the triangle is clipped to it): area vector A (outward),
-  follower load F = −σ·A, fixed-direction load F = −σ·(A·d)·d (d the triangle's initial outward
+  follower load F = −σ·A (none on a triangle turned inside out, A·d < 0), fixed-direction load F = −σ·(A·d)·d (d the triangle's initial outward
   normal: "σ3 times the area projected on the face plane"; the projection is signed, so that the
   layers of a fold in the membrane cancel and the resultant stays σ times the region's projected
   area however the membrane wrinkles); each node gets F/3.
@@ -331,7 +331,9 @@ def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tr
     for t in prange(tri.shape[0]):
         ax, ay, az, _ = clipped_area(node_pos, tri, t, lo, hi, use_y, scratch)
         if follower:
-            s = pressure
+            # an inverted triangle (turned inside out, A·d < 0) gets no load: pressed outward it
+            # would run away, the mesh having no bending stiffness to turn it back
+            s = pressure if ax * tri_dir[t, 0] + ay * tri_dir[t, 1] + az * tri_dir[t, 2] > 0.0 else 0.0
             fx, fy, fz = -s * ax, -s * ay, -s * az
         else:
             dx, dy, dz = tri_dir[t, 0], tri_dir[t, 1], tri_dir[t, 2]
@@ -414,15 +416,19 @@ def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_
     return far
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def enclosed_volume(node_pos, tri, lo, hi, use_y, scratch):
     """Σ over triangles of ∫ x·n_x dA inside the active region [m³]: the volume enclosed by the
     membrane, the platens (and the y walls), by the divergence theorem with the field (x, 0, 0),
-    whose flux through those walls is zero."""
+    whose flux through those walls is zero. The triangles are clipped in parallel and summed in
+    triangle order (the same sum for any thread count)."""
+    part = np.empty(tri.shape[0])
+    for t in prange(tri.shape[0]):
+        _, _, _, ix = clipped_area(node_pos, tri, t, lo, hi, use_y, scratch)
+        part[t] = ix
     v = 0.0
     for t in range(tri.shape[0]):
-        _, _, _, ix = clipped_area(node_pos, tri, t, lo, hi, use_y, scratch)
-        v += ix
+        v += part[t]
     return v
 
 
@@ -470,77 +476,61 @@ def ray_crossings(points, direction, node_pos, tri, tri_mask, counts):
 
 @njit(cache=True, error_model="numpy")
 def candidate_pairs(pos, radius, reach, node_pos, tri):
-    """(sphere, triangle) pairs whose closest distance is at most radius + reach [m], by a grid
-    of the triangles' bounding boxes (cell = the largest box side + 2·(r_max + reach)); returns
-    (spheres, triangles), sorted by sphere then triangle."""
-    nt = tri.shape[0]
+    """(sphere, triangle) pairs whose closest distance is at most radius + reach [m]; returns
+    (spheres, triangles), sorted by sphere then triangle.
+
+    The spheres are binned on a grid of cell 2·(r_max + reach); each triangle visits the cells
+    its bounding box, widened by r_max + reach, overlaps, and tests their spheres (box first, then
+    the exact closest point)."""
     n = pos.shape[0]
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for d in range(3):
-        lo[d] = np.inf
-        hi[d] = -np.inf
-    tlo = np.empty((nt, 3))
-    thi = np.empty((nt, 3))
-    size = 0.0
-    for t in range(nt):
-        for d in range(3):
-            a, b, c = node_pos[tri[t, 0], d], node_pos[tri[t, 1], d], node_pos[tri[t, 2], d]
-            tlo[t, d] = min(a, b, c)
-            thi[t, d] = max(a, b, c)
-            size = max(size, thi[t, d] - tlo[t, d])
-            lo[d] = min(lo[d], tlo[t, d])
-            hi[d] = max(hi[d], thi[t, d])
+    nt = tri.shape[0]
     margin = radius.max() + reach
-    cell = size + 2.0 * margin
+    cell = 2.0 * margin
+    lo = np.empty(3)
     dims = np.empty(3, dtype=np.int64)
     for d in range(3):
-        lo[d] -= margin
-        dims[d] = int((hi[d] + margin - lo[d]) / cell) + 1
+        lo[d] = pos[:, d].min() - margin
+        dims[d] = int((pos[:, d].max() + margin - lo[d]) / cell) + 1
     ncell = dims[0] * dims[1] * dims[2]
-    # triangles binned by the cell of their box's centre
     count = np.zeros(ncell + 1, dtype=np.int64)
-    home = np.empty(nt, dtype=np.int64)
-    for t in range(nt):
+    home = np.empty(n, dtype=np.int64)
+    for i in range(n):
         k = 0
         for d in range(3):
-            g = int((0.5 * (tlo[t, d] + thi[t, d]) - lo[d]) / cell)
-            k = k * dims[d] + min(max(g, 0), dims[d] - 1)
-        home[t] = k
+            k = k * dims[d] + min(int((pos[i, d] - lo[d]) / cell), dims[d] - 1)
+        home[i] = k
         count[k + 1] += 1
     for k in range(ncell):
         count[k + 1] += count[k]
     fill = count[:-1].copy()
-    members = np.empty(nt, dtype=np.int64)
-    for t in range(nt):
-        members[fill[home[t]]] = t
-        fill[home[t]] += 1
-    # two passes over the spheres: count, then fill (no allocation per sphere)
-    per_sphere = np.zeros(n + 1, dtype=np.int64)
-    out_second = np.empty(0, dtype=np.int64)
-    for rep in range(2):
-        if rep == 1:
-            for i in range(n):
-                per_sphere[i + 1] += per_sphere[i]
-            out_second = np.empty(per_sphere[n], dtype=np.int64)
-        for i in range(n):
-            gx0 = int(math.floor((pos[i, 0] - lo[0]) / cell))
-            gy0 = int(math.floor((pos[i, 1] - lo[1]) / cell))
-            gz0 = int(math.floor((pos[i, 2] - lo[2]) / cell))
-            lim = radius[i] + reach
-            m = 0
-            start = per_sphere[i]
-            for gx in range(max(gx0 - 1, 0), min(gx0 + 2, dims[0])):
-                for gy in range(max(gy0 - 1, 0), min(gy0 + 2, dims[1])):
-                    for gz in range(max(gz0 - 1, 0), min(gz0 + 2, dims[2])):
+    members = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        members[fill[home[i]]] = i
+        fill[home[i]] += 1
+    keys = np.empty(0, dtype=np.int64)
+    for rep in range(2):  # count, then fill
+        found = 0
+        for t in range(nt):
+            a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+            g0 = np.empty(3, dtype=np.int64)
+            g1 = np.empty(3, dtype=np.int64)
+            empty = False
+            for d in range(3):
+                tmin = min(node_pos[a, d], node_pos[b, d], node_pos[c, d]) - margin
+                tmax = max(node_pos[a, d], node_pos[b, d], node_pos[c, d]) + margin
+                g0[d] = max(int(math.floor((tmin - lo[d]) / cell)), 0)
+                g1[d] = min(int(math.floor((tmax - lo[d]) / cell)), dims[d] - 1)
+                if g1[d] < g0[d]:
+                    empty = True
+            if empty:
+                continue
+            for gx in range(g0[0], g1[0] + 1):
+                for gy in range(g0[1], g1[1] + 1):
+                    for gz in range(g0[2], g1[2] + 1):
                         k = (gx * dims[1] + gy) * dims[2] + gz
                         for q in range(count[k], count[k + 1]):
-                            t = members[q]
-                            if (pos[i, 0] < tlo[t, 0] - lim or pos[i, 0] > thi[t, 0] + lim or
-                                    pos[i, 1] < tlo[t, 1] - lim or pos[i, 1] > thi[t, 1] + lim or
-                                    pos[i, 2] < tlo[t, 2] - lim or pos[i, 2] > thi[t, 2] + lim):
-                                continue
-                            a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+                            i = members[q]
+                            lim = radius[i] + reach
                             qx, qy, qz, _, _, _, _ = closest_on_triangle(
                                 pos[i, 0], pos[i, 1], pos[i, 2], node_pos[a, 0], node_pos[a, 1], node_pos[a, 2],
                                 node_pos[b, 0], node_pos[b, 1], node_pos[b, 2], node_pos[c, 0], node_pos[c, 1],
@@ -548,13 +538,9 @@ def candidate_pairs(pos, radius, reach, node_pos, tri):
                             d2 = (pos[i, 0] - qx) ** 2 + (pos[i, 1] - qy) ** 2 + (pos[i, 2] - qz) ** 2
                             if d2 <= lim * lim:
                                 if rep == 1:
-                                    out_second[start + m] = t
-                                m += 1
-            if rep == 0:
-                per_sphere[i + 1] = m
-            else:
-                out_second[start:start + m] = np.sort(out_second[start:start + m])
-    out_first = np.empty(per_sphere[n], dtype=np.int64)
-    for i in range(n):
-        out_first[per_sphere[i]:per_sphere[i + 1]] = i
-    return out_first, out_second
+                                    keys[found] = i * nt + t
+                                found += 1
+        if rep == 0:
+            keys = np.empty(found, dtype=np.int64)
+    keys = np.sort(keys)
+    return keys // nt, keys % nt

@@ -27,7 +27,7 @@ def advance(nsteps, dt, damping, gravity,
             wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build,
             clump, offset, member_start, members, cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed,
             cforce, ctorque, external, membrane, mem_stiffness, mem_tension_only, mem_pressure, mem_follower,
-            mem_material, mem_damping, mem_cover_gap):
+            mem_material, mem_damping, mem_cover_gap, node_travel_limit_sq):
     """Run up to ``nsteps`` steps. Returns (steps done, what must be rebuilt: 0 nothing, 1 the
     neighbour lists, 2 only the membrane's contact candidates: a node moved far).
 
@@ -84,7 +84,7 @@ def advance(nsteps, dt, damping, gravity,
             for i in range(a, b):
                 for d in range(3):
                     force[i, d] += external[i, d]
-                if has_membrane:
+                if has_membrane and cand_start[i] != cand_start[i + 1]:  # most spheres have no candidate
                     mfx, mfy, mfz, mtx, mty, mtz = sphere_membrane(
                         i, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction, node_pos, node_vel,
                         tri, mem_material, cand_start, cand_tri, cand_region, cand_geom, cand_shear, cand_normal,
@@ -120,7 +120,7 @@ def advance(nsteps, dt, damping, gravity,
                         tri_start, tri_list, tri_force, ncand_start, ncand_slot, ncand_corner, cand_react, node_force)
             nodes_far = move_nodes(dt, mem_damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
                                     mem_cover_gap, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build,
-                                    travel_limit_sq)
+                                    node_travel_limit_sq)
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
