@@ -106,3 +106,33 @@ def test_a_membrane_test_continues_bit_for_bit_from_a_checkpoint(sample, tmp_pat
         assert np.array_equal(sim.spheres.by_id(name), again.spheres.by_id(name))
     assert np.array_equal(sim.membrane.node_pos, again.membrane.node_pos)
     assert resumed.history["volumetric_strain"] == test.history["volumetric_strain"]
+
+
+def test_a_membrane_run_writes_the_deformed_membrane_for_paraview(sample, tmp_path):
+    import vtk
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    import granulab
+
+    spec = {"sample": {"file": str(sample)},
+            "test": {"boundary": "membrane", "max_axial_strain": 0.004, "membrane": {"seating_steps": 300}},
+            "record": {"every_steps": 500, "snapshot_every_strain": 0.002},
+            "output": {"folder": str(tmp_path / "out"), "plots": False, "vtk": True}}
+    granulab.run(spec, progress=False)
+    vtk_dir = tmp_path / "out" / "vtk"
+    files = sorted(vtk_dir.glob("membrane_*.vtu"))
+    assert len(files) == 3 and (vtk_dir / "membrane.pvd").is_file()
+    reader = vtk.vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(files[-1]))
+    reader.Update()
+    grid = reader.GetOutput()
+    from granulab.io.snapshots import read_snapshots
+
+    last = read_snapshots(tmp_path / "out" / "snapshots.h5")[-1]
+    assert grid.GetNumberOfCells() == len(last["membrane_tri"])
+    assert np.allclose(vtk_to_numpy(grid.GetPoints().GetData()), last["membrane_pos"])
+    # the walls' box is drawn round the sample, not round the parked x walls
+    reader.SetFileName(str(vtk_dir / "walls_00002.vtu"))
+    reader.Update()
+    box = vtk_to_numpy(reader.GetOutput().GetPoints().GetData())
+    assert np.ptp(box[:, 0]) < 0.05

@@ -75,6 +75,9 @@ def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, tim
         g["contact_shear_force"] = fs
         g["contact_point"] = point
         g["wall_pos"] = sim.walls.pos
+        if sim.membrane.node_count:  # the deformed membrane
+            g["membrane_pos"] = sim.membrane.node_pos
+            g["membrane_tri"] = sim.membrane.tri
 
 
 def drop_snapshots_after(path: str | Path, step: int) -> int:
@@ -92,7 +95,8 @@ def drop_snapshots_after(path: str | Path, step: int) -> int:
 # what the field analysis reads (api.analyse_fields): not the angular velocities, the clumps'
 # orientations and velocities, or the contact points
 FIELD_KEYS = ("sphere_pos", "sphere_radius", "sphere_clump", "sphere_ori", "sphere_vel", "sphere_contacts",
-              "clump_pos", "clump_volume", "contact_pair", "contact_normal_force", "contact_shear_force", "wall_pos")
+              "clump_pos", "clump_volume", "contact_pair", "contact_normal_force", "contact_shear_force", "wall_pos",
+              "membrane_pos", "membrane_tri")
 
 
 def read_snapshots(path: str | Path, keys=None) -> list[dict]:

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 from pyevtk.hl import imageToVTK, pointsToVTK, unstructuredGridToVTK
-from pyevtk.vtk import VtkFile, VtkGroup, VtkLine, VtkPolyLine, VtkQuad, VtkUnstructuredGrid
+from pyevtk.vtk import VtkFile, VtkGroup, VtkLine, VtkPolyLine, VtkQuad, VtkTriangle, VtkUnstructuredGrid
 
 
 def _base(path: Path, ext: str) -> str:
@@ -116,6 +116,12 @@ def write_lines(path: Path, positions: np.ndarray, pairs: np.ndarray, cell_field
     return _grid(path, positions, pairs, np.arange(2, 2 * len(pairs) + 1, 2), VtkLine.tid, cell_fields)
 
 
+def write_triangles(path: Path, positions: np.ndarray, triangles: np.ndarray) -> Path:
+    """A triangle mesh (the membrane): nodes ``positions``, cells ``triangles`` (T, 3) (.vtu)."""
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    return _grid(path, positions, triangles, np.arange(3, 3 * len(triangles) + 1, 3), VtkTriangle.tid, {})
+
+
 def write_box(path: Path, lo: np.ndarray, hi: np.ndarray) -> Path:
     """The six faces of the box [lo, hi] as quads (.vtu)."""
     corners = np.array([[lo[0] if i & 1 == 0 else hi[0], lo[1] if i & 2 == 0 else hi[1], lo[2] if i & 4 == 0 else hi[2]]
@@ -175,9 +181,18 @@ def write_series(folder: Path, snapshots: list[dict], fields: list[dict[str, np.
                                     "shear_force": snap["contact_shear_force"]}))
         series["contacts"].append((t, name))
         w = snap["wall_pos"]
+        # walls a flexible boundary replaced are parked far away: draw the box round the particles there
+        reach = snap["sphere_pos"] + snap["sphere_radius"][:, None]
+        lo = np.maximum([w[0], w[2], w[4]], (snap["sphere_pos"] - snap["sphere_radius"][:, None]).min(axis=0))
+        hi = np.minimum([w[1], w[3], w[5]], reach.max(axis=0))
         name = f"walls_{k:05d}.vtu"
-        written.append(write_box(folder / name, np.array([w[0], w[2], w[4]]), np.array([w[1], w[3], w[5]])))
+        written.append(write_box(folder / name, lo, hi))
         series["walls"].append((t, name))
+        if "membrane_pos" in snap:
+            series.setdefault("membrane", [])
+            name = f"membrane_{k:05d}.vtu"
+            written.append(write_triangles(folder / name, snap["membrane_pos"], snap["membrane_tri"]))
+            series["membrane"].append((t, name))
         if porosity is not None:
             name = f"porosity_{k:05d}.vti"
             p = porosity[k]
