@@ -122,7 +122,8 @@ def test_follower_load_of_a_closed_deformed_sleeve_has_no_resultant():
     # bulge and wrinkle the middle; the cross-sections at the clipping planes stay as they were,
     # so that the clipped tube with the two platens is a closed surface
     shape = np.clip((0.08 - np.abs(z)) / 0.02, 0, 1)[:, None]
-    m.node_pos += shape * (rng.normal(scale=1.5e-3, size=m.node_pos.shape) + 0.01 * m.node_normal)
+    m.node_pos += shape * (rng.normal(scale=5e-4, size=m.node_pos.shape) + 0.01 * m.node_normal)
+    assert np.all(np.einsum("ij,ij->i", m.area_vectors(), m.tri_dir) > 0)  # no triangle inside out
     rlo, rhi = _region(-np.inf, np.inf, -0.1, 0.1)
     out = np.zeros(3)
     pressure_resultant(m.node_pos, m.tri, m.tri_dir, 2e5, True, rlo, rhi, False, out)

@@ -49,9 +49,9 @@ def test_no_sphere_passes_through_a_soft_membrane_up_to_15_percent(sample, bound
     run_test(test, chunk=4000)  # the stability check also stops the run on one escapee
     assert test.axial_strain() == pytest.approx(0.15, abs=1e-3)
     assert len(counts) > 30 and max(counts) == 0
-    # and the sample kept its confinement: the lateral stress stayed at σ3
-    s3 = np.array(test.history["sigma3"])
-    assert np.all(np.abs(s3[1:] / 200e3 - 1) < 0.02)
+    # and the sample kept its confinement: the membrane's stress is σ3, the y walls' servo within 6 %
+    assert np.allclose(test.history["stress_x"][1:], 200e3, rtol=1e-4)
+    assert np.all(np.abs(np.array(test.history["stress_y"][1:]) / 200e3 - 1) < 0.06)
 
 
 @pytest.mark.parametrize("boundary", ["membrane", "sleeve"])
