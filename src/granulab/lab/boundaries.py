@@ -243,20 +243,23 @@ class EquivalentForceBoundary(RigidBoundary):
 
     name = "equivalent_force"
 
-    def install(self, sim: Simulation, spec: TestSpec) -> None:
+    servo_faces = ()  # the y walls of a plane-strain test stay fixed
+
+    def _configure(self, sim: Simulation, spec: TestSpec) -> None:
+        """The faces it loads, their stresses, the cell size and the update interval (from the spec)."""
         self.every = spec.equivalent_force.every_steps
         self.cell = spec.equivalent_force.cell_diameters * mean_diameter(sim)
-        free_y = spec.type != "plane_strain"
-        self.faces = ["x-", "x+"] + (["y-", "y+"] if free_y else [])
+        self.faces = ["x-", "x+"] + (["y-", "y+"] if spec.type != "plane_strain" else [])
         self.stress = {f: spec.confining_stress for f in self.faces}
         if spec.type == "true_triaxial":
             self.stress.update({"y-": spec.stress_y, "y+": spec.stress_y})
-        self.servo_faces = () if free_y else ()
+
+    def install(self, sim: Simulation, spec: TestSpec) -> None:
+        self._configure(sim, spec)
         self.size0 = sim.walls.extent()
-        self.faces_at = {}  # the outermost surface position of each face [m], from the last update
         w = sim.walls
-        for f in self.faces:
-            self.faces_at[f] = float(w.pos[w.index(f)])
+        # the outermost surface position of each face [m], from the last update
+        self.faces_at = {f: float(w.pos[w.index(f)]) for f in self.faces}
         park_walls(sim, self.faces)
         self.volume0 = float(np.prod(self.size0))
         self.apply(sim)
@@ -313,14 +316,7 @@ class EquivalentForceBoundary(RigidBoundary):
         return dict(volume0=self.volume0, faces_at=self.faces_at)
 
     def restore(self, sim: Simulation, spec: TestSpec, state: dict) -> None:
-        self.every = spec.equivalent_force.every_steps
-        self.cell = spec.equivalent_force.cell_diameters * mean_diameter(sim)
-        free_y = spec.type != "plane_strain"
-        self.faces = ["x-", "x+"] + (["y-", "y+"] if free_y else [])
-        self.stress = {f: spec.confining_stress for f in self.faces}
-        if spec.type == "true_triaxial":
-            self.stress.update({"y-": spec.stress_y, "y+": spec.stress_y})
-        self.servo_faces = ()
+        self._configure(sim, spec)
         self.volume0 = float(state["volume0"])
         self.faces_at = dict(state["faces_at"])
         sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")
