@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import FASTMATH
+from .cells import cell_sort
 from .laws import contact_force, cross, damp, pair_stiffness, rotate_shear
 
 
@@ -482,7 +483,6 @@ def candidate_pairs(pos, radius, reach, node_pos, tri):
     The spheres are binned on a grid of cell 2·(r_max + reach); each triangle visits the cells
     its bounding box, widened by r_max + reach, overlaps, and tests their spheres (box first, then
     the exact closest point)."""
-    n = pos.shape[0]
     nt = tri.shape[0]
     margin = radius.max() + reach
     cell = 2.0 * margin
@@ -491,22 +491,7 @@ def candidate_pairs(pos, radius, reach, node_pos, tri):
     for d in range(3):
         lo[d] = pos[:, d].min() - margin
         dims[d] = int((pos[:, d].max() + margin - lo[d]) / cell) + 1
-    ncell = dims[0] * dims[1] * dims[2]
-    count = np.zeros(ncell + 1, dtype=np.int64)
-    home = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        k = 0
-        for d in range(3):
-            k = k * dims[d] + min(int((pos[i, d] - lo[d]) / cell), dims[d] - 1)
-        home[i] = k
-        count[k + 1] += 1
-    for k in range(ncell):
-        count[k + 1] += count[k]
-    fill = count[:-1].copy()
-    members = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        members[fill[home[i]]] = i
-        fill[home[i]] += 1
+    members, count = cell_sort(pos, lo, cell, dims)
     keys = np.empty(0, dtype=np.int64)
     for rep in range(2):  # count, then fill
         found = 0
