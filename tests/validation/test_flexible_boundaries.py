@@ -72,7 +72,7 @@ def test_membrane_starts_on_the_walls_box_and_applies_sigma3(sample, boundary):
 
 def test_equivalent_force_boundary_loads_each_face_with_sigma3_times_its_area(sample):
     sim = load(sample)
-    test = setup_test(sim, TestSpec(boundary="equivalent_force"))
+    setup_test(sim, TestSpec(boundary="equivalent_force"))  # loads the faces as it installs
     s, w = sim.spheres, sim.walls
     h = w.pos[w.index("z+")] - w.pos[w.index("z-")]
     for axis in (0, 1):

@@ -105,6 +105,7 @@ class MembraneState:
         self.tri_start, self.tri_list = _csr(self.tri.reshape(-1), m, np.repeat(np.arange(t, dtype=np.int64), 3))
         if m and not (np.all(np.isfinite(self.node_mass)) and np.all(self.node_mass > 0)):
             raise SpecError("membrane node mass", float(np.min(self.node_mass)), "a finite mass > 0 kg")
+        self.node_inv_mass = 1.0 / np.asarray(self.node_mass, dtype=np.float64)  # for the step loop
 
     @property
     def node_count(self) -> int:

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..config import TestSpec
 from ..engine.kernels.laws import pair_stiffness
-from ..engine.membrane import MembraneState, assemble, planar_sheet, sleeve
+from ..engine.membrane import assemble, planar_sheet, sleeve
 from ..engine.model import Material, MaterialTable
 from ..engine.simulation import Simulation
 from ..errors import SpecError
