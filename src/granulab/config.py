@@ -193,8 +193,11 @@ class MembraneSpec(_Spec):
 class EquivalentForceSpec(_Spec):
     """The equivalent-force flexible boundary (test.boundary = "equivalent_force"), SPEC section 3."""
 
-    every_steps: Annotated[int, Field(ge=1)] = Field(10, description="find the outermost particles every this many steps")
+    every_steps: Annotated[int, Field(ge=1)] = Field(10, description="update the loads on the outer particles every this many steps")
     cell_diameters: Positive = Field(1.0, description="face cell size in mean grain diameters [-]")
+    depth_diameters: Positive = Field(
+        0.5, description="depth δ below the outermost surface of a cell within which its particles share the cell's "
+                         "load (weights tapering to zero at δ), in mean grain diameters [-]")
 
 
 class TestSpec(_Spec):

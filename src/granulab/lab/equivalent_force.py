@@ -1,96 +1,142 @@
 """The equivalent-force flexible boundary (SPEC section 3): no lateral bodies; every k steps the
-outermost particle of each cell of a grid on each free lateral face gets the force σ·A_cell along
-the face's inward normal."""
+particles at the surface of each cell of a grid on each free lateral face share the force σ·A_cell
+along the face's inward normal.
+
+Grid: the face of the loaded axis a (x or y) is the plane of the other lateral axis b and z,
+between the platens and across the sample (its spheres' outer surfaces along b, or the rigid y
+walls of a plane-strain test), cut into cells of about ``cell_diameters`` mean grain diameters;
+a sphere belongs to the cell of its centre. Both faces a− and a+ use the same grid.
+
+Load: sphere i reaches out to ρ_i = ±x_i + r_i on the face a±, its cell to R_c = max ρ. The face
+carries σ·(span × height) in all, an equal share for each occupied cell, shared in the cell by
+the weights w_i = max(0, ρ_i − (R_c − δ)) (δ = ``depth_diameters`` mean grain diameters): the
+spheres within δ of the outermost surface, more the farther out. The weights are continuous in
+the positions, so the load does not jump when another sphere becomes the outermost.
+
+Volume (column estimate): each cell of the x-face grid is a column along x of area A_col; its
+extent is max(x + r) − min(x − r) over the spheres in it, and V_x = Σ A_col·extent (an empty
+column counts nothing). It is exact for a box of spheres whose columns are all occupied and
+whose outer spheres touch the box, as a cubic lattice. For a random packing it is the volume
+under the outermost surface of each column: it misses the part of an edge column that its
+spheres do not fill, and each column's extent is that of its farthest sphere, which may stand
+back from the neighbours' (surface roughness, about a fraction of a grain on each face). That
+bias is nearly constant through a test, so the sizes are scaled to start at the walls' box
+(the sizes (w0, d0) the test starts from): εv = 1 − V/V0 is the estimate's own relative change.
+
+    triaxial, true triaxial (four free faces): V = (V_x + V_y)/2 from the x- and the y-columns;
+        w : d in the ratio of the mean extents of the occupied x- and y-columns, w·d·h = V;
+    plane strain (rigid y walls): V = V_x, d = the walls' distance, w = V/(d·h).
+"""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from ..config import TestSpec
+from ..engine.kernels.equivalent_force import cell_reach, column_extents, face_cells, surface_span, tapered_loads
 from ..engine.simulation import Simulation
 from .boundaries import RigidBoundary, mean_diameter, park_walls
 from .compaction import wall_stresses
 
 
 class EquivalentForceBoundary(RigidBoundary):
-    """σ3 on the outermost particles of the free lateral faces, found on a grid every k steps."""
+    """σ3 shared by the outer particles of each cell of the free lateral faces, every k steps."""
 
     name = "equivalent_force"
 
     servo_faces = ()  # the y walls of a plane-strain test stay fixed
 
     def _configure(self, sim: Simulation, spec: TestSpec) -> None:
-        """The faces it loads, their stresses, the cell size and the update interval (from the spec)."""
-        self.every = spec.equivalent_force.every_steps
-        self.cell = spec.equivalent_force.cell_diameters * mean_diameter(sim)
-        self.faces = ["x-", "x+"] + (["y-", "y+"] if spec.type != "plane_strain" else [])
-        self.stress = {f: spec.confining_stress for f in self.faces}
-        if spec.type == "true_triaxial":
-            self.stress.update({"y-": spec.stress_y, "y+": spec.stress_y})
+        """The axes it loads, their stresses, the cell size, the depth δ and the update interval."""
+        ef = spec.equivalent_force
+        diameter = mean_diameter(sim)
+        self.every = ef.every_steps
+        self.cell = ef.cell_diameters * diameter
+        self.depth = ef.depth_diameters * diameter
+        self.axes = (0,) if spec.type == "plane_strain" else (0, 1)
+        self.stress = {0: spec.confining_stress, 1: spec.stress_y if spec.type == "true_triaxial"
+                       else spec.confining_stress}
 
     def install(self, sim: Simulation, spec: TestSpec) -> None:
         self._configure(sim, spec)
-        self.size0 = sim.walls.extent()
-        w = sim.walls
-        # the outermost surface position of each face [m], from the last update
-        self.faces_at = {f: float(w.pos[w.index(f)]) for f in self.faces}
-        park_walls(sim, self.faces)
-        self.volume0 = float(np.prod(self.size0))
+        box = sim.walls.extent()
+        park_walls(sim, ["xy"[a] + side for a in self.axes for side in "-+"])
+        self.scale = np.ones(2)
+        self.scale = box[:2] / self.raw_size(sim)[:2]
+        self.volume0 = float(np.prod(box))
         self.apply(sim)
         sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")
 
-    def apply(self, sim: Simulation) -> None:
-        """Load the outermost particle of each face cell with σ·A_cell (the face's total σ·A is
-        shared among the cells that hold a particle)."""
+    def grid(self, sim: Simulation, axis: int) -> tuple:
+        """The face grid of ``axis``: (cell of each sphere, cells along b, along z, cell area [m²],
+        face area [m²])."""
         s, w = sim.spheres, sim.walls
+        b = 1 - axis
+        if b in self.axes:
+            lo, hi = surface_span(s.pos, s.radius, b)
+        else:  # between the rigid y walls
+            lo, hi = float(w.pos[w.index("y-")]), float(w.pos[w.index("y+")])
+        z0, z1 = float(w.pos[w.index("z-")]), float(w.pos[w.index("z+")])
+        nb = max(1, int(round((hi - lo) / self.cell)))
+        nz = max(1, int(round((z1 - z0) / self.cell)))
+        cell = face_cells(s.pos, b, lo, hi, nb, z0, z1, nz)
+        area = (hi - lo) * (z1 - z0)
+        return cell, nb, nz, area / (nb * nz), area
+
+    def apply(self, sim: Simulation) -> None:
+        """Set every sphere's external force to its share of the faces' loads (module doc)."""
+        s = sim.spheres
         s.external[:] = 0.0
-        z0, z1 = w.pos[w.index("z-")], w.pos[w.index("z+")]
-        inside = (s.pos[:, 2] >= z0) & (s.pos[:, 2] <= z1)
-        for f in self.faces:
-            a = "xyz".index(f[0])
-            b = 1 - a  # the face's other lateral axis
-            if "y-" in self.faces or a == 1:
-                span = (np.min(s.pos[:, b] - s.radius), np.max(s.pos[:, b] + s.radius))
-            else:  # x faces between rigid y walls
-                span = (w.pos[w.index("y-")], w.pos[w.index("y+")])
-            nb = max(1, int(round((span[1] - span[0]) / self.cell)))
-            nz = max(1, int(round((z1 - z0) / self.cell)))
-            ib = np.clip(((s.pos[:, b] - span[0]) / (span[1] - span[0]) * nb).astype(np.int64), 0, nb - 1)
-            iz = np.clip(((s.pos[:, 2] - z0) / (z1 - z0) * nz).astype(np.int64), 0, nz - 1)
-            sign = 1.0 if f[1] == "+" else -1.0
-            reach = sign * s.pos[:, a] + s.radius  # how far out each sphere's surface is
-            cell = np.where(inside, ib * nz + iz, -1)
-            order = np.lexsort((reach, cell))
-            cells_sorted = cell[order]
-            last = np.flatnonzero(np.r_[cells_sorted[1:] != cells_sorted[:-1], True])
-            chosen = order[last]
-            chosen = chosen[cell[chosen] >= 0]
-            if chosen.size == 0:
-                continue
-            area = (span[1] - span[0]) * (z1 - z0)
-            s.external[chosen, a] -= sign * self.stress[f] * area / chosen.size
-            self.faces_at[f] = sign * float(np.mean(reach[chosen]))
+        for axis in self.axes:
+            cell, nb, nz, _, area = self.grid(sim, axis)
+            minus, plus = cell_reach(s.pos, s.radius, cell, axis, nb * nz)
+            total = self.stress[axis] * area
+            tapered_loads(s.pos, s.radius, cell, axis, -1.0, minus, self.depth, total, s.external)
+            tapered_loads(s.pos, s.radius, cell, axis, 1.0, plus, self.depth, total, s.external)
+
+    def columns(self, sim: Simulation, axis: int) -> tuple[float, float]:
+        """(V_axis [m³], mean extent of the occupied columns [m]) of the columns along ``axis``."""
+        s = sim.spheres
+        cell, nb, nz, cell_area, _ = self.grid(sim, axis)
+        minus, plus = cell_reach(s.pos, s.radius, cell, axis, nb * nz)
+        total, occupied = column_extents(minus, plus)
+        return cell_area * total, total / max(occupied, 1)
+
+    def raw_size(self, sim: Simulation) -> np.ndarray:
+        """(w, d, h) [m] of the column estimate before its scaling to the starting box."""
+        w = sim.walls
+        h = float(w.pos[w.index("z+")] - w.pos[w.index("z-")])
+        vx, wx = self.columns(sim, 0)
+        if len(self.axes) == 1:
+            d = float(w.pos[w.index("y+")] - w.pos[w.index("y-")])
+            return np.array([vx / (d * h), d, h])
+        vy, dy = self.columns(sim, 1)
+        k = math.sqrt(0.5 * (vx + vy) / (h * wx * dy))
+        return np.array([k * wx, k * dy, h])
 
     def extent(self, sim: Simulation) -> np.ndarray:
-        w = sim.walls
-        size = w.extent()
-        size[0] = self.faces_at["x+"] - self.faces_at["x-"]
-        if "y-" in self.faces:
-            size[1] = self.faces_at["y+"] - self.faces_at["y-"]
+        """(w, d, h) [m]: the column estimate scaled to start at the walls' box (module doc)."""
+        size = self.raw_size(sim)
+        size[:2] *= self.scale
         return size
 
     def lateral(self, sim: Simulation) -> dict:
         size = self.extent(sim)
-        s = wall_stresses(sim, size)
         w = sim.walls
-        stress_y = self.stress["y+"] if "y+" in self.stress else 0.5 * (s[w.index("y-")] + s[w.index("y+")])
-        return dict(size=size, volume=float(np.prod(size)), stress_x=self.stress["x+"], stress_y=stress_y)
+        if len(self.axes) == 2:
+            stress_y = self.stress[1]
+        else:
+            s = wall_stresses(sim, size)
+            stress_y = 0.5 * (s[w.index("y-")] + s[w.index("y+")])
+        return dict(size=size, volume=float(np.prod(size)), stress_x=self.stress[0], stress_y=stress_y)
 
     def state(self) -> dict:
-        return dict(volume0=self.volume0, faces_at=self.faces_at)
+        return dict(volume0=self.volume0, scale=self.scale.tolist())
 
     def restore(self, sim: Simulation, spec: TestSpec, state: dict) -> None:
         self._configure(sim, spec)
         self.volume0 = float(state["volume0"])
-        self.faces_at = dict(state["faces_at"])
+        self.scale = np.array(state.get("scale", (1.0, 1.0)), dtype=np.float64)
         sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")
