@@ -169,9 +169,10 @@ class MembraneSpec(_Spec):
     stiffness: Positive = Field(400.0, description="axial stiffness k of every edge spring [N/m] (the sheet's 2-D "
                                                    "Young modulus is 2k/√3)")
     tension_only: bool = Field(False, description="springs that resist only stretching")
-    pressure: Literal["fixed", "follower"] = Field(
-        "fixed", description="fixed: σ3 × the area projected on the face plane along the face normal (the reference "
-                             "design); follower: σ3 × the current area, normal to the current triangle")
+    pressure: Optional[Literal["fixed", "follower"]] = Field(
+        None, description="fixed: σ3 × the area projected on the face plane along the face normal (the reference "
+                          "design); follower: σ3 × the current area, normal to the current triangle; default: fixed "
+                          "for the x-face membranes, follower for the sleeve (the only one it takes)")
     edge_length: Optional[Positive] = Field(None, description="mesh edge length [m] (default: the mean grain diameter)")
     margin: Optional[Positive] = Field(None, description="how far the sheets extend beyond the sample on every side "
                                                          "[m] (default: 10 % of the sample height)")
@@ -188,6 +189,10 @@ class MembraneSpec(_Spec):
         0.95, description="Cundall damping ratio of the membrane nodes [-]: high, because the membrane's inertia is "
                          "not physics; it damps accelerations only, so it does not drag a membrane that follows the "
                          "sample")
+
+    def pressure_mode(self, closed: bool) -> str:
+        """The pressure mode of an x-face membrane (closed False) or of the sleeve."""
+        return self.pressure or ("follower" if closed else "fixed")
 
 
 class EquivalentForceSpec(_Spec):
@@ -241,6 +246,10 @@ class TestSpec(_Spec):
         if self.boundary == "sleeve" and self.type != "triaxial":
             raise ValueError(f"test.boundary = 'sleeve' needs test.type = 'triaxial' (the sleeve confines the y faces "
                              f"at σ3; {self.type!r} needs rigid y walls: use 'membrane')")
+        if self.boundary == "sleeve" and self.membrane.pressure == "fixed":
+            raise ValueError("test.membrane.pressure = 'fixed' is invalid for test.boundary = 'sleeve': the sleeve takes "
+                             "the follower pressure (a fixed direction per face is not defined round its corners, "
+                             "where the sleeve wraps from one face to the next)")
         return self
 
 

@@ -131,6 +131,42 @@ def test_follower_load_of_a_closed_deformed_sleeve_has_no_resultant():
     assert np.all(np.abs(out) < 1e-12 * total)
 
 
+def _pressure_on_nodes(m, inward_only, lo, hi):
+    """Pressure part of every node's load [N] (springs of zero stiffness, no contacts)."""
+    from granulab.engine.kernels.membrane import node_forces, pressure_loads
+
+    tri_force, out = np.zeros((m.triangle_count, 3)), np.zeros((m.node_count, 3))
+    pressure_loads(m.node_pos, m.tri, m.tri_dir, m.pressure, m.follower, lo, hi, False, tri_force, m.clip_scratch)
+    none = np.zeros(0, dtype=np.int64)
+    node_forces(m.node_pos, 0.0, False, m.edge_start, m.edge_other, m.edge_rest_of, m.tri_start, m.tri_list, tri_force,
+                np.zeros(m.node_count + 1, dtype=np.int64), none, none, np.zeros((0, 3, 3)), out, m.node_normal,
+                inward_only)
+    return out
+
+
+def test_inward_only_pressure_stops_the_fins_of_a_sleeve_without_changing_the_faces():
+    """A sleeve whose faces have sunk by 1.5 edges while its corner columns stayed (the grains gave
+    way next to the corners): the triangles next to a corner node overhang and their follower loads
+    push it out; inward only, nothing pushes it out, and the face nodes keep their loads."""
+    lo, hi = np.array([-0.03, -0.03]), np.array([0.03, 0.03])
+    edge = 0.006
+    m = assemble([sleeve(lo, hi, (-0.06, 0.06), edge)], 1e-4, pressure=2e5, follower=True)
+    corner = np.abs(np.abs(m.node_normal[:, 0]) - np.abs(m.node_normal[:, 1])) < 1e-12
+    m.node_pos[~corner] -= 1.5 * edge * m.node_normal[~corner]
+    rlo, rhi = _region(-np.inf, np.inf, -0.04, 0.04)
+    free = _pressure_on_nodes(m, False, rlo, rhi)
+    cut = _pressure_on_nodes(m, True, rlo, rhi)
+    mid = np.abs(m.node_pos[:, 2]) < 0.03
+    outward_free = np.einsum("ij,ij->i", free, m.node_normal)
+    outward_cut = np.einsum("ij,ij->i", cut, m.node_normal)
+    assert np.all(outward_free[corner & mid] > 0.1)  # the fins' push, > 0.1 N on every corner node
+    assert np.all(outward_cut <= 1e-12)  # (round-off of the projection)
+    # the cut removes only the outward part: what is left is the load's part across the normal
+    tangential = free - outward_free[:, None] * m.node_normal
+    assert np.allclose(cut[corner & mid], tangential[corner & mid], atol=1e-15)
+    assert np.array_equal(cut[~corner], free[~corner])  # the sunk faces are pushed in as before
+
+
 def test_enclosed_volume_of_sheets_and_sleeve():
     sheets = [planar_sheet("x-", -0.04, (-0.07, 0.07), (-0.13, 0.13), 0.0064),
               planar_sheet("x+", 0.05, (-0.07, 0.07), (-0.13, 0.13), 0.0064)]

@@ -68,6 +68,7 @@ class MembraneState:
     sheets: tuple = ()
     damping: float = 0.95
     cover_gap: float = 0.0  # how far outside the region a node is still free of the cover plates [m]
+    inward_only: bool = False  # the pressure never pushes a node outward (kernels.membrane.node_forces)
 
     # rim nodes held along an axis (-1: free) at a coordinate [m]
     node_hold_axis: np.ndarray = None
@@ -299,6 +300,7 @@ class MembraneContacts:
 
     def __init__(self):
         self.count = 0
+        self.builds = 0  # how many times the candidates were built (for benchmarks)
         self.sphere_id = np.zeros(0, dtype=np.int64)
         self._empty(1, 0)
 
@@ -324,6 +326,7 @@ class MembraneContacts:
 
     def build(self, spheres, membrane: MembraneState, skin: float) -> None:
         n, m, t = spheres.count, membrane.node_count, membrane.triangle_count
+        self.builds += 1
         old_keys = self.sphere_id * max(t, 1) + self.tri
         old = {name: getattr(self, name) for name in self.HISTORY}
         if m == 0:

@@ -36,7 +36,7 @@ WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
 
 
-MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "cover_gap")
+MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "cover_gap", "inward_only")
 NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "wall_start", "wall_list", "wall_owner", "wall_pos_at_build")
 
 
@@ -169,7 +169,8 @@ load_state = load_sample  # a checkpoint is read like a sample; its exact lists 
 
 def _read_membrane(g) -> MembraneState:
     fields = {name: g[name][()] for name in MembraneState.PER_NODE + MembraneState.PER_TRIANGLE + ("region", "edge_rest")}
-    scalars = {name: g.attrs[name].item() if hasattr(g.attrs[name], "item") else g.attrs[name] for name in MEMBRANE_SCALARS}
+    scalars = {name: g.attrs[name].item() if hasattr(g.attrs[name], "item") else g.attrs[name] for name in MEMBRANE_SCALARS
+               if name in g.attrs}  # (files written before a scalar existed keep its default)
     return MembraneState(**fields, **scalars, sheets=tuple(json.loads(g.attrs["sheets"])))
 
 

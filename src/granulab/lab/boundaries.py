@@ -127,11 +127,13 @@ class MembraneBoundary(RigidBoundary):
                                 m_table.young[0], r_max, m_table.poisson[0])[0]
         self.node_mass = (10 * (3 * kn_max + 6 * ms.stiffness) * (sim.dt / 0.5) ** 2 if ms.node_mass == "auto"
                           else ms.node_mass)
+        follower = ms.pressure_mode(self.closed) == "follower"
         region = [-1, -1] if self.closed else [w.index("y-"), w.index("y+")]
         region += [w.index("z-"), w.index("z+")]
         membrane = assemble(sheets, self.node_mass, stiffness=ms.stiffness, tension_only=ms.tension_only,
-                            pressure=spec.confining_stress, follower=ms.pressure == "follower", material=material,
+                            pressure=spec.confining_stress, follower=follower, material=material,
                             damping=ms.damping, cover_gap=0.25 * edge,
+                            inward_only=follower,
                             region=np.array(region, dtype=np.int64))
         membrane.hold_rims((2,) if self.closed else (1, 2))
         sim.attach_membrane(membrane)

@@ -20,7 +20,12 @@ springs and the triangles carry the confining pressure. Geometry and loads (SI u
   follower load F = −σ·A (none on a triangle turned inside out, A·d < 0), fixed-direction load F = −σ·(A·d)·d (d the triangle's initial outward
   normal: "σ3 times the area projected on the face plane"; the projection is signed, so that the
   layers of a fold in the membrane cancel and the resultant stays σ times the region's projected
-  area however the membrane wrinkles); each node gets F/3.
+  area however the membrane wrinkles); each node gets F/3;
+* inward only (the follower mode and the sleeve): the pressure part P of a node's load is cut to
+  its inward component along the node's face normal nf, P ← P − max(P·nf, 0)·nf. A mesh without
+  bending stiffness cannot resist a fin: where the grains give way at a corner, the triangles next
+  to a node on the ridge overhang, their follower loads sum outward, and the fin would grow
+  without bound against springs that, at 40 N/m, carry a few per cent of a node's pressure load.
 
 Every sum runs in a fixed order (per sphere over its candidates, per node over its edges,
 triangles and contact slots), so results do not depend on the thread count.
@@ -345,9 +350,11 @@ def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tr
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest,
-                tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force):
+                tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force,
+                node_normal, inward_only):
     """Force on every node [N]: its edge springs, a third of the pressure load of each of its
-    triangles, and the reactions of the sphere contacts on it (in that order)."""
+    triangles (cut to its inward part along node_normal when inward_only), and the reactions of
+    the sphere contacts on it (in that order)."""
     for n in prange(node_pos.shape[0]):
         fx = fy = fz = 0.0
         for k in range(edge_start[n], edge_start[n + 1]):
@@ -363,11 +370,22 @@ def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_
             fx += f * dx
             fy += f * dy
             fz += f * dz
+        px = py = pz = 0.0
         for k in range(tri_start[n], tri_start[n + 1]):
             t = tri_list[k]
-            fx += tri_force[t, 0] / 3.0
-            fy += tri_force[t, 1] / 3.0
-            fz += tri_force[t, 2] / 3.0
+            px += tri_force[t, 0] / 3.0
+            py += tri_force[t, 1] / 3.0
+            pz += tri_force[t, 2] / 3.0
+        if inward_only:
+            nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
+            out = px * nx + py * ny + pz * nz
+            if out > 0.0:
+                px -= out * nx
+                py -= out * ny
+                pz -= out * nz
+        fx += px
+        fy += py
+        fz += pz
         for k in range(cand_start[n], cand_start[n + 1]):
             c = cand_slot[k]
             j = cand_corner[k]
