@@ -152,7 +152,7 @@ def test_membrane_on_a_rigid_block_transmits_the_applied_pressure(layout, follow
     # the sleeve shrinks around the block's rounded corners and wrinkles on its ripples: its springs
     # carry a part of the load round the corners as hoop forces, 1.3 % at 400 N/m, 0.15 % at 40 N/m,
     # 0.02 % at 4 N/m; the x-face sheets end on the cover plates and transmit σ·A at any stiffness
-    m = assemble(sheets, node_mass=2e-5, stiffness=400.0 if layout == "x faces" else 4.0, pressure=sigma, cover_gap=0.25 * edge,
+    m = assemble(sheets, node_mass=2e-5, stiffness=400.0 if layout == "x faces" else 4.0, pressure=sigma, chamfer=0.5 * edge,
                  follower=follower, inward_only=follower)
     sim = simulation(centres, np.full(len(centres), r), m, box=box, fixed=True, damping=0.5, dt=2e-6)
     if layout == "sleeve":

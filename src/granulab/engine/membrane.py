@@ -67,7 +67,7 @@ class MembraneState:
     region: np.ndarray = field(default_factory=lambda: np.array([-1, -1, -1, -1], dtype=np.int64))
     sheets: tuple = ()
     damping: float = 0.95
-    cover_gap: float = 0.0  # how far outside the region a node is still free of the cover plates [m]
+    chamfer: float = 0.0  # of the cover plates along the region's border [m] (kernels.membrane.move_nodes)
     inward_only: bool = False  # the pressure never pushes a node outward (kernels.membrane.node_forces)
 
     # rim nodes held along an axis (-1: free) at a coordinate [m]

@@ -241,7 +241,7 @@ class Simulation:
                        1.0 / c.mass, c.inertia, c.fixed, c.force, c.torque, s.external, self._membrane_args(),
                        float(self.membrane.stiffness), bool(self.membrane.tension_only), float(self.membrane.pressure),
                        bool(self.membrane.follower), int(self.membrane.material), float(self.membrane.damping),
-                       float(self.membrane.cover_gap), bool(self.membrane.inward_only), node_limit_sq)
+                       float(self.membrane.chamfer), bool(self.membrane.inward_only), node_limit_sq)
 
     def _membrane_args(self) -> tuple:
         m, k = self.membrane, self.membrane_contacts

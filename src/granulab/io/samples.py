@@ -36,7 +36,7 @@ WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
 
 
-MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "cover_gap", "inward_only")
+MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "chamfer", "inward_only")
 NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "wall_start", "wall_list", "wall_owner", "wall_pos_at_build")
 
 

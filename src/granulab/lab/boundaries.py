@@ -132,7 +132,7 @@ class MembraneBoundary(RigidBoundary):
         region += [w.index("z-"), w.index("z+")]
         membrane = assemble(sheets, self.node_mass, stiffness=ms.stiffness, tension_only=ms.tension_only,
                             pressure=spec.confining_stress, follower=follower, material=material,
-                            damping=ms.damping, cover_gap=0.25 * edge,
+                            damping=ms.damping, chamfer=0.5 * edge,
                             inward_only=follower,
                             region=np.array(region, dtype=np.int64))
         membrane.hold_rims((2,) if self.closed else (1, 2))

@@ -242,6 +242,16 @@ def _inside(x, y, z, lo, hi, use_y):
     return (lo[1] <= z) and (z <= hi[1]) and ((not use_y) or ((lo[0] <= y) and (y <= hi[0])))
 
 
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _outside(y, z, lo, hi, use_y):
+    """Distance of a point outside the active region across its bounds [m] (≤ 0 inside): the
+    largest of lo_z − z, z − hi_z (and lo_y − y, y − hi_y when the y walls bound it)."""
+    u = max(lo[1] - z, z - hi[1])
+    if use_y:
+        u = max(u, max(lo[0] - y, y - hi[0]))
+    return u
+
+
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _clip(poly, count, axis, bound, keep_above, out):
     """Sutherland–Hodgman: the part of the convex polygon poly[:count] with x_axis ≥ bound
@@ -396,25 +406,27 @@ def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, cover_gap,
+def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, chamfer,
                node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_limit_sq):
-    """Leapfrog with Cundall damping for every node; a node outside the active region and
-    without a loaded triangle is held by the cover plates on the outer side of its face plane
-    (n·x ≥ plane: position projected back, inward velocity removed): the nodes on the region's
-    border rest on the sample, whichever side of the border round-off puts them. Returns how many
-    nodes moved beyond the travel limit."""
+    """Leapfrog with Cundall damping for every node; a node outside the active region is held by
+    the cover plates, which move with the walls bounding the region: n·x ≥ plane − c·max(0, 1 − u/c)
+    (position projected back, inward velocity removed), u the node's distance outside the region,
+    c the chamfer [m]. The plates are the face plane, chamfered at 45° over c along the region's
+    border: a node sunk into the sample's surface voids by up to c is pushed out gradually as a
+    platen sweeps past it, not in one jump, and the border nodes rest on the sample whichever side
+    of the border round-off puts them. Returns how many nodes moved beyond the travel limit."""
     far = 0
-    lo_cover = lo - cover_gap
-    hi_cover = hi + cover_gap
     for n in prange(node_pos.shape[0]):
         im = node_inv_mass[n]
         for d in range(3):
             a = damp(node_force[n, d] * im, node_vel[n, d], dt, damping)
             node_vel[n, d] += dt * a
             node_pos[n, d] += dt * node_vel[n, d]
-        if not _inside(node_pos[n, 0], node_pos[n, 1], node_pos[n, 2], lo_cover, hi_cover, use_y):
+        u = _outside(node_pos[n, 1], node_pos[n, 2], lo, hi, use_y)
+        if u > 0.0:
             nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
-            s = nx * node_pos[n, 0] + ny * node_pos[n, 1] + nz * node_pos[n, 2] - node_plane[n]
+            depth = chamfer - u if u < chamfer else 0.0
+            s = nx * node_pos[n, 0] + ny * node_pos[n, 1] + nz * node_pos[n, 2] - node_plane[n] + depth
             if s < 0.0:
                 node_pos[n, 0] -= s * nx
                 node_pos[n, 1] -= s * ny
@@ -494,13 +506,63 @@ def ray_crossings(points, direction, node_pos, tri, tri_mask, counts):
 
 
 @njit(cache=True, error_model="numpy")
+def _triangle_cells(node_pos, a, b, c, margin, lo, cell, dims, g0, g1):
+    """Grid cells (g0..g1 per axis) that the triangle's box widened by margin overlaps; False if none."""
+    for d in range(3):
+        tmin = min(node_pos[a, d], node_pos[b, d], node_pos[c, d]) - margin
+        tmax = max(node_pos[a, d], node_pos[b, d], node_pos[c, d]) + margin
+        g0[d] = max(int(math.floor((tmin - lo[d]) / cell)), 0)
+        g1[d] = min(int(math.floor((tmax - lo[d]) / cell)), dims[d] - 1)
+        if g1[d] < g0[d]:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count, out, fill):
+    """Spheres within radius + reach of triangle t: counted, and written to out[fill:] when out is
+    not empty (box test first, then the exact closest point). Returns the count."""
+    a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+    g0 = np.empty(3, dtype=np.int64)
+    g1 = np.empty(3, dtype=np.int64)
+    if not _triangle_cells(node_pos, a, b, c, margin, lo, cell, dims, g0, g1):
+        return 0
+    bmin = np.empty(3)
+    bmax = np.empty(3)
+    for d in range(3):
+        bmin[d] = min(node_pos[a, d], node_pos[b, d], node_pos[c, d])
+        bmax[d] = max(node_pos[a, d], node_pos[b, d], node_pos[c, d])
+    found = 0
+    for gx in range(g0[0], g1[0] + 1):
+        for gy in range(g0[1], g1[1] + 1):
+            for gz in range(g0[2], g1[2] + 1):
+                k = (gx * dims[1] + gy) * dims[2] + gz
+                for q in range(count[k], count[k + 1]):
+                    i = members[q]
+                    lim = radius[i] + reach
+                    if (pos[i, 0] < bmin[0] - lim or pos[i, 0] > bmax[0] + lim or pos[i, 1] < bmin[1] - lim
+                            or pos[i, 1] > bmax[1] + lim or pos[i, 2] < bmin[2] - lim or pos[i, 2] > bmax[2] + lim):
+                        continue
+                    qx, qy, qz, _, _, _, _ = closest_on_triangle(
+                        pos[i, 0], pos[i, 1], pos[i, 2], node_pos[a, 0], node_pos[a, 1], node_pos[a, 2],
+                        node_pos[b, 0], node_pos[b, 1], node_pos[b, 2], node_pos[c, 0], node_pos[c, 1], node_pos[c, 2])
+                    d2 = (pos[i, 0] - qx) ** 2 + (pos[i, 1] - qy) ** 2 + (pos[i, 2] - qz) ** 2
+                    if d2 <= lim * lim:
+                        if out.shape[0] > 0:
+                            out[fill + found] = i
+                        found += 1
+    return found
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
 def candidate_pairs(pos, radius, reach, node_pos, tri):
     """(sphere, triangle) pairs whose closest distance is at most radius + reach [m]; returns
     (spheres, triangles), sorted by sphere then triangle.
 
     The spheres are binned on a grid of cell 2·(r_max + reach); each triangle visits the cells
     its bounding box, widened by r_max + reach, overlaps, and tests their spheres (box first, then
-    the exact closest point)."""
+    the exact closest point): in parallel over the triangles, counted, then written at each
+    triangle's offset, so the result does not depend on the thread count."""
     nt = tri.shape[0]
     margin = radius.max() + reach
     cell = 2.0 * margin
@@ -510,40 +572,20 @@ def candidate_pairs(pos, radius, reach, node_pos, tri):
         lo[d] = pos[:, d].min() - margin
         dims[d] = int((pos[:, d].max() + margin - lo[d]) / cell) + 1
     members, count = cell_sort(pos, lo, cell, dims)
-    keys = np.empty(0, dtype=np.int64)
-    for rep in range(2):  # count, then fill
-        found = 0
-        for t in range(nt):
-            a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
-            g0 = np.empty(3, dtype=np.int64)
-            g1 = np.empty(3, dtype=np.int64)
-            empty = False
-            for d in range(3):
-                tmin = min(node_pos[a, d], node_pos[b, d], node_pos[c, d]) - margin
-                tmax = max(node_pos[a, d], node_pos[b, d], node_pos[c, d]) + margin
-                g0[d] = max(int(math.floor((tmin - lo[d]) / cell)), 0)
-                g1[d] = min(int(math.floor((tmax - lo[d]) / cell)), dims[d] - 1)
-                if g1[d] < g0[d]:
-                    empty = True
-            if empty:
-                continue
-            for gx in range(g0[0], g1[0] + 1):
-                for gy in range(g0[1], g1[1] + 1):
-                    for gz in range(g0[2], g1[2] + 1):
-                        k = (gx * dims[1] + gy) * dims[2] + gz
-                        for q in range(count[k], count[k + 1]):
-                            i = members[q]
-                            lim = radius[i] + reach
-                            qx, qy, qz, _, _, _, _ = closest_on_triangle(
-                                pos[i, 0], pos[i, 1], pos[i, 2], node_pos[a, 0], node_pos[a, 1], node_pos[a, 2],
-                                node_pos[b, 0], node_pos[b, 1], node_pos[b, 2], node_pos[c, 0], node_pos[c, 1],
-                                node_pos[c, 2])
-                            d2 = (pos[i, 0] - qx) ** 2 + (pos[i, 1] - qy) ** 2 + (pos[i, 2] - qz) ** 2
-                            if d2 <= lim * lim:
-                                if rep == 1:
-                                    keys[found] = i * nt + t
-                                found += 1
-        if rep == 0:
-            keys = np.empty(found, dtype=np.int64)
+    per_triangle = np.zeros(nt + 1, dtype=np.int64)
+    nothing = np.empty(0, dtype=np.int64)
+    for t in prange(nt):
+        per_triangle[t + 1] = _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims,
+                                                   members, count, nothing, 0)
+    for t in range(nt):
+        per_triangle[t + 1] += per_triangle[t]
+    spheres = np.empty(per_triangle[nt], dtype=np.int64)
+    for t in prange(nt):
+        _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count, spheres,
+                             per_triangle[t])
+    keys = np.empty(spheres.shape[0], dtype=np.int64)
+    for t in range(nt):
+        for k in range(per_triangle[t], per_triangle[t + 1]):
+            keys[k] = spheres[k] * nt + t
     keys = np.sort(keys)
     return keys // nt, keys % nt

@@ -27,7 +27,7 @@ def advance(nsteps, dt, damping, gravity,
             wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build,
             clump, offset, member_start, members, cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed,
             cforce, ctorque, external, membrane, mem_stiffness, mem_tension_only, mem_pressure, mem_follower,
-            mem_material, mem_damping, mem_cover_gap, mem_inward_only, node_travel_limit_sq):
+            mem_material, mem_damping, mem_chamfer, mem_inward_only, node_travel_limit_sq):
     """Run up to ``nsteps`` steps. Returns (steps done, what must be rebuilt: 0 nothing, 1 the
     neighbour lists, 2 only the membrane's contact candidates: a node moved far).
 
@@ -120,7 +120,7 @@ def advance(nsteps, dt, damping, gravity,
                         tri_start, tri_list, tri_force, ncand_start, ncand_slot, ncand_corner, cand_react, node_force,
                         node_normal, mem_inward_only)
             nodes_far = move_nodes(dt, mem_damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
-                                    mem_cover_gap, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build,
+                                    mem_chamfer, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build,
                                     node_travel_limit_sq)
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
