@@ -203,6 +203,8 @@ class EquivalentForceSpec(_Spec):
     depth_diameters: Positive = Field(
         0.5, description="depth δ below the outermost surface of a cell within which its particles share the cell's "
                          "load (weights tapering to zero at δ), in mean grain diameters [-]")
+    seating_steps: Annotated[int, Field(ge=0)] = Field(
+        5000, description="steps under the loads with the platens at rest before the test (V0 is taken after them)")
 
 
 class TestSpec(_Spec):

@@ -68,23 +68,6 @@ def test_membrane_starts_on_the_walls_box_and_applies_sigma3(sample, boundary):
     assert row["volumetric_strain"] == pytest.approx(0.0, abs=2e-3)
 
 
-def test_equivalent_force_boundary_loads_each_face_with_sigma3_times_its_area(sample):
-    sim = load(sample)
-    setup_test(sim, TestSpec(boundary="equivalent_force"))  # loads the faces as it installs
-    s, w = sim.spheres, sim.walls
-    h = w.pos[w.index("z+")] - w.pos[w.index("z-")]
-    for axis in (0, 1):
-        other = 1 - axis
-        width = np.max(s.pos[:, other] + s.radius) - np.min(s.pos[:, other] - s.radius)
-        loaded = s.external[:, axis]
-        assert loaded[loaded < 0].sum() == pytest.approx(-200e3 * width * h, rel=1e-12)  # the + face, pushed in
-        assert loaded[loaded > 0].sum() == pytest.approx(200e3 * width * h, rel=1e-12)
-        # on the outermost particles only
-        out = np.flatnonzero(loaded < 0)
-        assert np.all(s.pos[out, axis] + s.radius[out] > np.median(s.pos[:, axis]))
-    assert np.all(s.external[:, 2] == 0)
-
-
 def test_a_membrane_test_continues_bit_for_bit_from_a_checkpoint(sample, tmp_path):
     from granulab.io.samples import load_state, save_state
     from granulab.lab.compression import resume_test, test_state

@@ -3,9 +3,13 @@ particles at the surface of each cell of a grid on each free lateral face share 
 along the face's inward normal.
 
 Grid: the face of the loaded axis a (x or y) is the plane of the other lateral axis b and z,
-between the platens and across the sample (its spheres' outer surfaces along b, or the rigid y
-walls of a plane-strain test), cut into cells of about ``cell_diameters`` mean grain diameters;
-a sphere belongs to the cell of its centre. Both faces a− and a+ use the same grid.
+between the platens and across the sample, cut into cells of about ``cell_diameters`` mean grain
+diameters; a sphere belongs to the cell of its centre (clamped into the grid along b). Both faces
+a− and a+ use the same grid. Across the sample means between the faces of b: the rigid y walls of
+a plane-strain test, or else the positions of the free b faces at the last update, each the
+median of its cells' outermost surfaces. Not the spheres' outermost surfaces: a grain that stands
+out of a b face would make an edge row of cells that holds only grains of that face, and the
+outermost of them along a, pushed along a, would be a grain in the middle of the b face.
 
 Load: sphere i reaches out to ρ_i = ±x_i + r_i on the face a±, its cell to R_c = max ρ. The face
 carries σ·(span × height) in all, an equal share for each occupied cell, shared in the cell by
@@ -17,11 +21,11 @@ Volume (column estimate): each cell of the x-face grid is a column along x of ar
 extent is max(x + r) − min(x − r) over the spheres in it, and V_x = Σ A_col·extent (an empty
 column counts nothing). It is exact for a box of spheres whose columns are all occupied and
 whose outer spheres touch the box, as a cubic lattice. For a random packing it is the volume
-under the outermost surface of each column: it misses the part of an edge column that its
-spheres do not fill, and each column's extent is that of its farthest sphere, which may stand
-back from the neighbours' (surface roughness, about a fraction of a grain on each face). That
-bias is nearly constant through a test, so the sizes are scaled to start at the walls' box
-(the sizes (w0, d0) the test starts from): εv = 1 − V/V0 is the estimate's own relative change.
+under the outermost surface of each column: each column's extent is that of its farthest
+spheres, which stand out of the face's mean surface by a fraction of a grain (surface
+roughness), and the grains that stand out of the b faces are counted in the edge columns. That
+bias is nearly constant through a test, so the sizes are scaled to start at the walls' box (the
+sizes (w0, d0) the test starts from): εv = 1 − V/V0 is the estimate's own relative change.
 
     triaxial, true triaxial (four free faces): V = (V_x + V_y)/2 from the x- and the y-columns;
         w : d in the ratio of the mean extents of the occupied x- and y-columns, w·d·h = V;
@@ -35,9 +39,9 @@ import math
 import numpy as np
 
 from ..config import TestSpec
-from ..engine.kernels.equivalent_force import cell_reach, column_extents, face_cells, surface_span, tapered_loads
+from ..engine.kernels.equivalent_force import cell_reach, column_extents, face_cells, median_reach, tapered_loads
 from ..engine.simulation import Simulation
-from .boundaries import RigidBoundary, mean_diameter, park_walls
+from .boundaries import MembraneBoundary, RigidBoundary, mean_diameter, park_walls
 from .compaction import wall_stresses
 
 
@@ -55,27 +59,33 @@ class EquivalentForceBoundary(RigidBoundary):
         self.every = ef.every_steps
         self.cell = ef.cell_diameters * diameter
         self.depth = ef.depth_diameters * diameter
+        self.seating_steps = ef.seating_steps
         self.axes = (0,) if spec.type == "plane_strain" else (0, 1)
         self.stress = {0: spec.confining_stress, 1: spec.stress_y if spec.type == "true_triaxial"
                        else spec.confining_stress}
 
     def install(self, sim: Simulation, spec: TestSpec) -> None:
         self._configure(sim, spec)
-        box = sim.walls.extent()
+        w = sim.walls
+        box = w.extent()
+        # the free faces start on the walls
+        self.faces_at = {a: (float(w.pos[w.index("xy"[a] + "-")]), float(w.pos[w.index("xy"[a] + "+")]))
+                         for a in self.axes}
         park_walls(sim, ["xy"[a] + side for a in self.axes for side in "-+"])
         self.scale = np.ones(2)
         self.scale = box[:2] / self.raw_size(sim)[:2]
-        self.volume0 = float(np.prod(box))
         self.apply(sim)
         sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")
+        MembraneBoundary.seat(sim, self.seating_steps)
+        self.volume0 = float(np.prod(self.extent(sim)))
 
     def grid(self, sim: Simulation, axis: int) -> tuple:
-        """The face grid of ``axis``: (cell of each sphere, cells along b, along z, cell area [m²],
-        face area [m²])."""
+        """The face grid of ``axis`` (module doc): (cell of each sphere, cells along b, along z,
+        cell area [m²], face area [m²])."""
         s, w = sim.spheres, sim.walls
         b = 1 - axis
         if b in self.axes:
-            lo, hi = surface_span(s.pos, s.radius, b)
+            lo, hi = self.faces_at[b]
         else:  # between the rigid y walls
             lo, hi = float(w.pos[w.index("y-")]), float(w.pos[w.index("y+")])
         z0, z1 = float(w.pos[w.index("z-")]), float(w.pos[w.index("z+")])
@@ -86,15 +96,19 @@ class EquivalentForceBoundary(RigidBoundary):
         return cell, nb, nz, area / (nb * nz), area
 
     def apply(self, sim: Simulation) -> None:
-        """Set every sphere's external force to its share of the faces' loads (module doc)."""
+        """Set every sphere's external force to its share of the faces' loads, then the faces'
+        positions for the next update's grids (module doc)."""
         s = sim.spheres
         s.external[:] = 0.0
+        faces_at = {}
         for axis in self.axes:
             cell, nb, nz, _, area = self.grid(sim, axis)
             minus, plus = cell_reach(s.pos, s.radius, cell, axis, nb * nz)
             total = self.stress[axis] * area
             tapered_loads(s.pos, s.radius, cell, axis, -1.0, minus, self.depth, total, s.external)
             tapered_loads(s.pos, s.radius, cell, axis, 1.0, plus, self.depth, total, s.external)
+            faces_at[axis] = (-median_reach(minus), median_reach(plus))
+        self.faces_at = faces_at
 
     def columns(self, sim: Simulation, axis: int) -> tuple[float, float]:
         """(V_axis [m³], mean extent of the occupied columns [m]) of the columns along ``axis``."""
@@ -133,10 +147,12 @@ class EquivalentForceBoundary(RigidBoundary):
         return dict(size=size, volume=float(np.prod(size)), stress_x=self.stress[0], stress_y=stress_y)
 
     def state(self) -> dict:
-        return dict(volume0=self.volume0, scale=self.scale.tolist())
+        return dict(volume0=self.volume0, scale=self.scale.tolist(),
+                    faces_at=[list(self.faces_at[a]) for a in self.axes])
 
     def restore(self, sim: Simulation, spec: TestSpec, state: dict) -> None:
         self._configure(sim, spec)
         self.volume0 = float(state["volume0"])
-        self.scale = np.array(state.get("scale", (1.0, 1.0)), dtype=np.float64)
+        self.scale = np.array(state["scale"], dtype=np.float64)
+        self.faces_at = {a: tuple(state["faces_at"][a]) for a in self.axes}
         sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")

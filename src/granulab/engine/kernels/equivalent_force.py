@@ -107,3 +107,21 @@ def column_extents(minus, plus):
             total += plus[c] + minus[c]
             occupied += 1
     return total, occupied
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def median_reach(reach):
+    """Median of the outermost surfaces R_c of the occupied cells of a face [m] (NaN: none)."""
+    occupied = 0
+    for c in range(reach.shape[0]):
+        if reach[c] > -math.inf:
+            occupied += 1
+    if occupied == 0:
+        return math.nan
+    values = np.empty(occupied)
+    k = 0
+    for c in range(reach.shape[0]):
+        if reach[c] > -math.inf:
+            values[k] = reach[c]
+            k += 1
+    return np.median(values)

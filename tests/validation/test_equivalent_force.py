@@ -1,0 +1,295 @@
+"""The equivalent-force boundary: each face carries σ × its area, shared by the spheres within δ
+of their cell's outermost surface with tapered weights (checked against a brute-force selection),
+loads that change continuously with the positions, the column volume (exact on a cubic
+lattice), thread-count independence and a checkpointed test that continues bit for bit."""
+
+import json
+
+import numba
+import numpy as np
+import pytest
+
+from conftest import make_sim
+from granulab.config import PreparationSpec, TestSpec, run_spec
+from granulab.engine.bodies import solid_volume
+from granulab.engine.kernels.equivalent_force import cell_reach, tapered_loads
+from granulab.errors import SpecError
+from granulab.lab.compression import attach_recorders, setup_test
+from granulab.lab.equivalent_force import EquivalentForceBoundary
+from granulab.lab.preparation import prepare
+
+SMALL = {"material": {"young": 2e8, "poisson": 0.3, "density": 2800.0, "friction_deg": 30.0},
+         "cloud": {"box": [0.035, 0.035, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8, "seed": 1},
+         "compaction": {"stress": 200e3, "friction_deg": 30.0}}
+
+BOX = np.array([0.06, 0.05, 0.1])
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory):
+    from granulab.io.samples import save_sample
+
+    sim, meta = prepare(PreparationSpec.model_validate(SMALL))
+    path = tmp_path_factory.mktemp("ef") / "small.h5"
+    save_sample(path, sim, meta)
+    return path
+
+
+def load(path):
+    from granulab.io.samples import load_sample
+
+    return load_sample(path)[0]
+
+
+def cloud(seed=3, n=1500):
+    """A random cloud of spheres (radii 1.5–2.5 mm, overlaps allowed) in the box [0, BOX]."""
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(0.0015, 0.0025, n)
+    pos = rng.uniform(0.0, 1.0, (n, 3)) * (BOX - 2 * radii[:, None]) + radii[:, None]
+    return make_sim(pos, radii, box=((0.0, 0.0, 0.0), tuple(BOX)))
+
+
+def lattice(n, d=0.004):
+    """Spheres of diameter d on a cubic lattice of n = (nx, ny, nz) touching each other and the
+    walls of the box [0, n·d]."""
+    idx = np.stack(np.meshgrid(*[np.arange(k) for k in n], indexing="ij"), -1).reshape(-1, 3)
+    return make_sim((idx + 0.5) * d, np.full(len(idx), 0.5 * d), box=((0.0, 0.0, 0.0), tuple(np.array(n) * d)))
+
+
+def installed(sim, **spec):
+    """An equivalent-force boundary installed on ``sim`` without seating."""
+    ef = dict(seating_steps=0, **spec.pop("equivalent_force", {}))
+    boundary = EquivalentForceBoundary()
+    boundary.install(sim, TestSpec(boundary="equivalent_force", equivalent_force=ef, **spec))
+    return boundary
+
+
+def face_loads(sim, boundary, axis, side):
+    """The loads of one face alone (N, 3) [N], and the face's area [m²]."""
+    s = sim.spheres
+    cell, nb, nz, _, area = boundary.grid(sim, axis)
+    minus, plus = cell_reach(s.pos, s.radius, cell, axis, nb * nz)
+    ext = np.zeros_like(s.pos)
+    tapered_loads(s.pos, s.radius, cell, axis, side, plus if side > 0 else minus, boundary.depth,
+                  boundary.stress[axis] * area, ext)
+    return ext, area
+
+
+def brute_force_loads(sim, boundary, axis, side):
+    """The same face's loads cell by cell: the spheres whose surface lies less than δ below the
+    cell's outermost one share σ·area/(occupied cells) by weights ρ − (ρ_max − δ)."""
+    s, w = sim.spheres, sim.walls
+    b = 1 - axis
+    lo, hi = boundary.faces_at[b] if b in boundary.axes else (w.pos[w.index("y-")], w.pos[w.index("y+")])
+    z0, z1 = w.pos[w.index("z-")], w.pos[w.index("z+")]
+    nb = max(1, int(round((hi - lo) / boundary.cell)))
+    nz = max(1, int(round((z1 - z0) / boundary.cell)))
+    ib = np.clip(np.floor((s.pos[:, b] - lo) / (hi - lo) * nb).astype(int), 0, nb - 1)
+    iz = np.clip(np.floor((s.pos[:, 2] - z0) / (z1 - z0) * nz).astype(int), 0, nz - 1)
+    inside = (s.pos[:, 2] >= z0) & (s.pos[:, 2] <= z1)
+    reach = side * s.pos[:, axis] + s.radius
+    shares = []
+    for j in range(nb):
+        for k in range(nz):
+            members = np.flatnonzero(inside & (ib == j) & (iz == k))
+            if members.size:
+                top = reach[members].max()
+                near = members[reach[members] > top - boundary.depth]
+                weights = reach[near] - (top - boundary.depth)
+                shares.append((near, weights / weights.sum()))
+    ext = np.zeros_like(s.pos)
+    per_cell = boundary.stress[axis] * (hi - lo) * (z1 - z0) / len(shares)
+    for near, share in shares:
+        ext[near, axis] -= side * per_cell * share
+    return ext
+
+
+FACES = [(0, -1.0), (0, 1.0), (1, -1.0), (1, 1.0)]
+
+
+@pytest.mark.parametrize("kind", ["triaxial", "true_triaxial", "plane_strain"])
+def test_each_face_carries_its_stress_times_its_area_along_its_inward_normal(kind):
+    sim = cloud()
+    extra = dict(stress_y=120e3) if kind == "true_triaxial" else {}
+    boundary = installed(sim, type=kind, confining_stress=200e3, **extra)
+    faces_at = dict(boundary.faces_at)
+    boundary.apply(sim)
+    boundary.faces_at = faces_at  # the grids of the update just made
+    total = np.zeros_like(sim.spheres.pos)
+    faces = FACES[:2] if kind == "plane_strain" else FACES
+    for axis, side in faces:
+        ext, area = face_loads(sim, boundary, axis, side)
+        stress = 120e3 if (kind == "true_triaxial" and axis == 1) else 200e3
+        assert ext[:, axis].sum() == pytest.approx(-side * stress * area, rel=1e-12)
+        assert np.all(-side * ext[:, axis] >= 0) and np.all(ext[:, [a for a in range(3) if a != axis]] == 0)
+        total += ext
+    assert np.allclose(sim.spheres.external, total, rtol=0, atol=1e-12 * np.abs(total).max())
+    if kind == "plane_strain":  # the face spans the rigid y walls; no load along y
+        w = sim.walls
+        assert face_loads(sim, boundary, 0, 1.0)[1] == pytest.approx(BOX[1] * (w.pos[w.index("z+")] -
+                                                                               w.pos[w.index("z-")]), rel=1e-12)
+        assert np.all(sim.spheres.external[:, 1] == 0)
+
+
+@pytest.mark.parametrize("kind, depth", [("triaxial", 0.5), ("triaxial", 1.5), ("plane_strain", 0.3)])
+def test_only_spheres_within_depth_of_their_cells_outermost_surface_share_its_load(kind, depth):
+    sim = cloud(seed=7)
+    boundary = installed(sim, type=kind, equivalent_force=dict(depth_diameters=depth))
+    boundary.apply(sim)  # the faces now at the median surfaces, not on the walls
+    for axis, side in FACES[:2] if kind == "plane_strain" else FACES:
+        ext, _ = face_loads(sim, boundary, axis, side)
+        reference = brute_force_loads(sim, boundary, axis, side)
+        assert np.array_equal(ext[:, axis] != 0, reference[:, axis] != 0)
+        assert np.allclose(ext, reference, rtol=1e-12, atol=1e-14)
+        # many cells' loads are shared by more than one sphere
+        cell = boundary.grid(sim, axis)[0]
+        loaded = ext[:, axis] != 0
+        assert np.count_nonzero(loaded) > 1.1 * np.unique(cell[loaded]).size
+
+
+def test_the_loads_change_continuously_when_the_outermost_sphere_of_a_cell_changes():
+    sim = cloud(seed=11)
+    boundary = installed(sim)
+    boundary.apply(sim)
+    faces_at = dict(boundary.faces_at)
+    s = sim.spheres
+    ext, _ = face_loads(sim, boundary, 0, 1.0)
+    cell = boundary.grid(sim, 0)[0]
+    # a cell of the x+ face whose load two spheres share; tie them, then move the outermost by ±ε
+    c = next(c for c in np.unique(cell) if c >= 0 and np.count_nonzero(ext[cell == c, 0]) >= 2)
+    members = np.flatnonzero((cell == c) & (ext[:, 0] != 0))
+    reach = s.pos[members, 0] + s.radius[members]
+    first, second = members[np.argsort(reach)[::-1][:2]]
+    s.pos[first, 0] -= (s.pos[first, 0] + s.radius[first]) - (s.pos[second, 0] + s.radius[second])
+    eps = 1e-9 * boundary.cell
+    loads = []
+    for shift in (eps, -eps):
+        s.pos[first, 0] += shift
+        boundary.faces_at = dict(faces_at)
+        boundary.apply(sim)
+        loads.append(s.external.copy())
+        s.pos[first, 0] -= shift
+    cell_load = -ext[members, 0].sum()
+    # the outermost sphere changed; the loads moved by about ε/δ of the cell's load, not by all of it
+    assert loads[0][first, 0] < loads[0][second, 0] < 0 and loads[1][second, 0] < loads[1][first, 0] < 0
+    assert np.abs(loads[0] - loads[1]).max() < 10 * eps / boundary.depth * cell_load
+    # and a tiny move of any sphere moves its cell's loads by a tiny amount
+    rng = np.random.default_rng(2)
+    boundary.faces_at = dict(faces_at)
+    boundary.apply(sim)
+    before = s.external.copy()
+    for i in rng.choice(np.flatnonzero(before[:, 0] != 0), 20, replace=False):
+        s.pos[i] += rng.normal(0.0, eps, 3)
+    boundary.faces_at = dict(faces_at)
+    boundary.apply(sim)
+    assert 0 < np.abs(s.external - before).max() < 1e-6 * cell_load
+
+
+@pytest.mark.parametrize("kind", ["triaxial", "true_triaxial", "plane_strain"])
+@pytest.mark.parametrize("cell", [1.0, 1.5])
+def test_the_column_volume_of_a_cubic_lattice_is_its_box(kind, cell):
+    n, d = (5, 4, 8), 0.004
+    sim = lattice(n, d)
+    box = np.array(n) * d
+    extra = dict(stress_y=100e3) if kind == "true_triaxial" else {}
+    boundary = installed(sim, type=kind, equivalent_force=dict(cell_diameters=cell), **extra)
+    for size in (boundary.raw_size(sim), boundary.extent(sim)):
+        assert size == pytest.approx(box, rel=1e-12)
+    boundary.apply(sim)  # the free faces now at the median outermost surfaces: the same planes
+    lateral = boundary.lateral(sim)
+    assert lateral["size"] == pytest.approx(box, rel=1e-12)
+    assert lateral["volume"] == pytest.approx(np.prod(box), rel=1e-12)
+    assert boundary.volume0 == pytest.approx(np.prod(box), rel=1e-12)
+
+
+def test_the_column_volume_follows_a_stepped_face():
+    # the x+ layer of the upper half is missing: V = N·d³, the mean x extent is 4.5 layers
+    n, d = (5, 4, 8), 0.004
+    sim = lattice(n, d)
+    s = sim.spheres
+    keep = ~((s.pos[:, 0] > 4 * d) & (s.pos[:, 2] > 4 * d))
+    stepped = make_sim(s.pos[keep], s.radius[keep], box=((0.0, 0.0, 0.0), tuple(np.array(n) * d)))
+    boundary = installed(stepped)
+    size = boundary.raw_size(stepped)
+    assert size == pytest.approx([4.5 * d, 4 * d, 8 * d], rel=1e-12)
+    assert np.prod(size) == pytest.approx(np.count_nonzero(keep) * d ** 3, rel=1e-12)
+
+
+def test_a_bad_depth_names_the_key_value_and_what_is_allowed():
+    for value in (0.0, -0.5):
+        with pytest.raises(SpecError) as info:
+            run_spec({"sample": {"file": "sample.h5"}, "test": {"equivalent_force": {"depth_diameters": value}}})
+        assert info.value.key == "test.equivalent_force.depth_diameters"
+        assert f"= {value!r}" in str(info.value) and "greater than 0" in str(info.value)
+
+
+def test_equivalent_force_boundary_loads_each_face_with_sigma3_times_its_area(sample):
+    sim = load(sample)
+    test = setup_test(sim, TestSpec(boundary="equivalent_force"))  # loads the faces as it installs
+    boundary = test.boundary
+    faces_at = dict(boundary.faces_at)
+    boundary.apply(sim)
+    s, w = sim.spheres, sim.walls
+    h = w.pos[w.index("z+")] - w.pos[w.index("z-")]
+    for axis in (0, 1):
+        lo, hi = faces_at[1 - axis]  # across the other faces, as they were at the update
+        loaded = s.external[:, axis]
+        assert loaded[loaded < 0].sum() == pytest.approx(-200e3 * (hi - lo) * h, rel=1e-12)  # the + face, pushed in
+        assert loaded[loaded > 0].sum() == pytest.approx(200e3 * (hi - lo) * h, rel=1e-12)
+        # on the outer particles only
+        out = np.flatnonzero(loaded < 0)
+        assert np.all(s.pos[out, axis] + s.radius[out] > np.median(s.pos[:, axis]))
+    assert np.all(s.external[:, 2] == 0)
+
+
+def test_the_volume_at_the_start_of_the_test_is_the_seated_samples(sample):
+    sim = load(sample)
+    box = sim.walls.extent()
+    test = setup_test(sim, TestSpec(boundary="equivalent_force", equivalent_force={"seating_steps": 1000}))
+    attach_recorders(test, 1000, 0.0025)
+    row = {k: v[0] for k, v in test.history.items()}
+    assert row["volumetric_strain"] == pytest.approx(0.0, abs=1e-12)
+    # V0 is the seated sample's: the loads pushed its outer grains into the surface voids
+    volume = test.boundary.lateral(sim)["volume"]
+    assert test.boundary.volume0 == pytest.approx(volume, rel=1e-12) and volume < np.prod(box)
+    assert row["porosity"] == pytest.approx(1 - solid_volume(sim.spheres, sim.clumps) / volume, rel=1e-12)
+    assert row["stress_x"] == row["stress_y"] == 200e3
+
+
+def run_threads(sample, threads):
+    numba.set_num_threads(threads)
+    sim = load(sample)
+    test = setup_test(sim, TestSpec(boundary="equivalent_force", equivalent_force={"seating_steps": 300}))
+    attach_recorders(test, 100, 0.0025)
+    sim.run(600)
+    return sim, test
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_one_and_two_threads_identical(sample, restore_threads):
+    (one, t1), (two, t2) = run_threads(sample, 1), run_threads(sample, 2)
+    for name in ("pos", "vel", "external"):
+        assert np.array_equal(one.spheres.by_id(name), two.spheres.by_id(name)), name
+    assert t1.history["volumetric_strain"] == t2.history["volumetric_strain"]
+    assert np.abs(one.spheres.external).max() > 0
+
+
+def test_an_equivalent_force_test_continues_bit_for_bit_from_a_checkpoint(sample, tmp_path):
+    from granulab.io.samples import load_state, save_state
+    from granulab.lab.compression import resume_test, test_state
+
+    sim = load(sample)
+    spec = TestSpec(boundary="equivalent_force", equivalent_force={"seating_steps": 200, "every_steps": 7})
+    test = setup_test(sim, spec)
+    attach_recorders(test, 100, 0.0025)
+    sim.run(503)
+    save_state(tmp_path / "check.h5", sim)
+    state = json.loads(json.dumps(test_state(test)))  # as a checkpoint stores it
+    sim.run(600)
+    again, _ = load_state(tmp_path / "check.h5")
+    resumed = resume_test(again, spec, state, 100, 0.0025)
+    again.run(600)
+    for name in ("pos", "vel", "angvel", "external"):
+        assert np.array_equal(sim.spheres.by_id(name), again.spheres.by_id(name))
+    assert resumed.history["volumetric_strain"] == test.history["volumetric_strain"]
+    assert len(test.history["volumetric_strain"]) > 8
