@@ -64,39 +64,50 @@ def installed(sim, **spec):
     return boundary
 
 
+def face_position(boundary, axis, side):
+    """(the face's outward position side·x [m], its b faces' positions (−inf, inf: walls))."""
+    lo, hi = boundary.faces_at[axis]
+    return (hi if side > 0 else -lo), boundary.faces_at.get(1 - axis, (-np.inf, np.inf))
+
+
 def face_loads(sim, boundary, axis, side):
     """The loads of one face alone (N, 3) [N], and the face's area [m²]."""
     s = sim.spheres
     cell, nb, nz, _, area = boundary.grid(sim, axis)
     minus, plus = cell_reach(s.pos, s.radius, cell, axis, nb * nz)
     ext = np.zeros_like(s.pos)
+    face, (b_lo, b_hi) = face_position(boundary, axis, side)
     tapered_loads(s.pos, s.radius, cell, axis, side, plus if side > 0 else minus, boundary.depth,
-                  boundary.stress[axis] * area, ext)
+                  boundary.stress[axis] * area, face, b_lo, b_hi, ext)
     return ext, area
 
 
 def brute_force_loads(sim, boundary, axis, side):
     """The same face's loads cell by cell: the spheres whose surface lies less than δ below the
-    cell's outermost one share σ·area/(occupied cells) by weights ρ − (ρ_max − δ)."""
+    cell's outermost one share σ·area/(occupied cells) by weights ρ − (ρ_max − δ), times the
+    factor that fades out a sphere lying deeper behind this face than behind a b face."""
     s, w = sim.spheres, sim.walls
     b = 1 - axis
     lo, hi = boundary.faces_at[b] if b in boundary.axes else (w.pos[w.index("y-")], w.pos[w.index("y+")])
     z0, z1 = w.pos[w.index("z-")], w.pos[w.index("z+")]
-    nb = max(1, int(round((hi - lo) / boundary.cell)))
-    nz = max(1, int(round((z1 - z0) / boundary.cell)))
+    nb, nz = boundary.shape[axis]
     ib = np.clip(np.floor((s.pos[:, b] - lo) / (hi - lo) * nb).astype(int), 0, nb - 1)
     iz = np.clip(np.floor((s.pos[:, 2] - z0) / (z1 - z0) * nz).astype(int), 0, nz - 1)
     inside = (s.pos[:, 2] >= z0) & (s.pos[:, 2] <= z1)
     reach = side * s.pos[:, axis] + s.radius
+    face, (b_lo, b_hi) = face_position(boundary, axis, side)
+    behind_b = np.minimum(b_hi - (s.pos[:, b] + s.radius), (s.pos[:, b] - s.radius) - b_lo)
+    own = np.clip(1 + (behind_b - (face - reach)) / boundary.depth, 0, 1)
     shares = []
     for j in range(nb):
         for k in range(nz):
             members = np.flatnonzero(inside & (ib == j) & (iz == k))
             if members.size:
                 top = reach[members].max()
-                near = members[reach[members] > top - boundary.depth]
-                weights = reach[near] - (top - boundary.depth)
-                shares.append((near, weights / weights.sum()))
+                near = members[(reach[members] > top - boundary.depth) & (own[members] > 0)]
+                weights = (reach[near] - (top - boundary.depth)) * own[near]
+                if near.size:
+                    shares.append((near, weights / weights.sum()))
     ext = np.zeros_like(s.pos)
     per_cell = boundary.stress[axis] * (hi - lo) * (z1 - z0) / len(shares)
     for near, share in shares:
@@ -147,6 +158,27 @@ def test_only_spheres_within_depth_of_their_cells_outermost_surface_share_its_lo
         assert np.count_nonzero(loaded) > 1.1 * np.unique(cell[loaded]).size
 
 
+def test_a_grain_of_the_other_face_is_not_pushed_along_this_face_at_a_notched_corner():
+    # a cubic lattice without its column of corner spheres at x−, y−: the x− edge cell next to
+    # the y− face holds only grains of the y− face, the outermost of them a grain diameter
+    # inside the x− face; it would be pushed along the y− face
+    n, d = (5, 4, 8), 0.004
+    sim = lattice(n, d)
+    s = sim.spheres
+    keep = ~((s.pos[:, 0] < d) & (s.pos[:, 1] < d))
+    notched = make_sim(s.pos[keep], s.radius[keep], box=((0.0, 0.0, 0.0), tuple(np.array(n) * d)))
+    boundary = installed(notched)  # loads the faces with the walls as their positions
+    s = notched.spheres
+    on_y_face, on_x_face = s.pos[:, 1] < d, s.pos[:, 0] < d
+    assert np.all(s.external[on_y_face, 0] <= 0) and np.all(s.external[on_x_face, 1] <= 0)  # x+, y+ only
+    assert np.all(s.external[on_y_face, 1] > 0) and np.all(s.external[on_x_face, 0] > 0)
+    # and the face still carries σ × its area, in the other cells
+    h = n[2] * d
+    x_minus = s.external[:, 0][s.external[:, 0] > 0]
+    assert x_minus.sum() == pytest.approx(200e3 * n[1] * d * h, rel=1e-12)
+    assert x_minus.size == (n[1] - 1) * n[2]
+
+
 def test_the_loads_change_continuously_when_the_outermost_sphere_of_a_cell_changes():
     sim = cloud(seed=11)
     boundary = installed(sim)
@@ -155,8 +187,10 @@ def test_the_loads_change_continuously_when_the_outermost_sphere_of_a_cell_chang
     s = sim.spheres
     ext, _ = face_loads(sim, boundary, 0, 1.0)
     cell = boundary.grid(sim, 0)[0]
-    # a cell of the x+ face whose load two spheres share; tie them, then move the outermost by ±ε
-    c = next(c for c in np.unique(cell) if c >= 0 and np.count_nonzero(ext[cell == c, 0]) >= 2)
+    # a cell of the x+ face, away from the y faces, whose load two spheres share; tie them, then
+    # move the outermost by ±ε
+    middle = np.abs(s.pos[:, 1] - 0.5 * BOX[1]) < 0.3 * BOX[1]
+    c = next(c for c in np.unique(cell) if c >= 0 and np.count_nonzero(ext[(cell == c) & middle, 0]) >= 2)
     members = np.flatnonzero((cell == c) & (ext[:, 0] != 0))
     reach = s.pos[members, 0] + s.radius[members]
     first, second = members[np.argsort(reach)[::-1][:2]]
@@ -203,16 +237,18 @@ def test_the_column_volume_of_a_cubic_lattice_is_its_box(kind, cell):
 
 
 def test_the_column_volume_follows_a_stepped_face():
-    # the x+ layer of the upper half is missing: V = N·d³, the mean x extent is 4.5 layers
+    # plane strain: the x+ layer of the upper half is missing, V = N·d³, the width 4.5 layers
     n, d = (5, 4, 8), 0.004
     sim = lattice(n, d)
     s = sim.spheres
     keep = ~((s.pos[:, 0] > 4 * d) & (s.pos[:, 2] > 4 * d))
     stepped = make_sim(s.pos[keep], s.radius[keep], box=((0.0, 0.0, 0.0), tuple(np.array(n) * d)))
-    boundary = installed(stepped)
-    size = boundary.raw_size(stepped)
-    assert size == pytest.approx([4.5 * d, 4 * d, 8 * d], rel=1e-12)
-    assert np.prod(size) == pytest.approx(np.count_nonzero(keep) * d ** 3, rel=1e-12)
+    boundary = installed(stepped, type="plane_strain")
+    for _ in range(2):  # on the walls, then on the faces found
+        size = boundary.raw_size(stepped)
+        assert size == pytest.approx([4.5 * d, 4 * d, 8 * d], rel=1e-12)
+        assert np.prod(size) == pytest.approx(np.count_nonzero(keep) * d ** 3, rel=1e-12)
+        boundary.apply(stepped)
 
 
 def test_a_bad_depth_names_the_key_value_and_what_is_allowed():

@@ -3,19 +3,23 @@ particles at the surface of each cell of a grid on each free lateral face share 
 along the face's inward normal.
 
 Grid: the face of the loaded axis a (x or y) is the plane of the other lateral axis b and z,
-between the platens and across the sample, cut into cells of about ``cell_diameters`` mean grain
-diameters; a sphere belongs to the cell of its centre (clamped into the grid along b). Both faces
-a− and a+ use the same grid. Across the sample means between the faces of b: the rigid y walls of
-a plane-strain test, or else the positions of the free b faces at the last update, each the
-median of its cells' outermost surfaces. Not the spheres' outermost surfaces: a grain that stands
-out of a b face would make an edge row of cells that holds only grains of that face, and the
-outermost of them along a, pushed along a, would be a grain in the middle of the b face.
+between the platens and across the sample, cut into cells of ``cell_diameters`` mean grain
+diameters at the start of the test (their number stays, they stretch with the sample); a sphere
+belongs to the cell of its centre (clamped into the grid along b). Both faces a− and a+ use the
+same grid. Across the sample means between the faces of b: the rigid y walls of a plane-strain
+test, or else the positions of the free b faces at the last update, each the median of its
+cells' outermost surfaces. Not the spheres' outermost surfaces: a grain that stands out of a b
+face would make an edge row of cells that holds only grains of that face.
 
 Load: sphere i reaches out to ρ_i = ±x_i + r_i on the face a±, its cell to R_c = max ρ. The face
 carries σ·(span × height) in all, an equal share for each occupied cell, shared in the cell by
-the weights w_i = max(0, ρ_i − (R_c − δ)) (δ = ``depth_diameters`` mean grain diameters): the
-spheres within δ of the outermost surface, more the farther out. The weights are continuous in
-the positions, so the load does not jump when another sphere becomes the outermost.
+the weights w_i = max(0, ρ_i − (R_c − δ))·e_i (δ = ``depth_diameters`` mean grain diameters):
+the spheres within δ of the outermost surface, more the farther out. e_i tapers from 1 to 0 as
+the sphere lies from as deep to δ deeper behind face a than behind the nearer b face
+(engine.kernels.equivalent_force.tapered_loads): at a rounded corner the outermost sphere of an
+edge cell can be a grain of the b face far inside face a, which a's load would push along the b
+face. The weights are continuous in the positions, so the load does not jump when another sphere
+becomes the outermost.
 
 Volume (column estimate): each cell of the x-face grid is a column along x of area A_col; its
 extent is max(x + r) − min(x − r) over the spheres in it, and V_x = Σ A_col·extent (an empty
@@ -71,6 +75,10 @@ class EquivalentForceBoundary(RigidBoundary):
         # the free faces start on the walls
         self.faces_at = {a: (float(w.pos[w.index("xy"[a] + "-")]), float(w.pos[w.index("xy"[a] + "+")]))
                          for a in self.axes}
+        self.shape = {}
+        for axis in self.axes:
+            lo, hi, z0, z1 = self.bounds(sim, axis)
+            self.shape[axis] = (max(1, int(round((hi - lo) / self.cell))), max(1, int(round((z1 - z0) / self.cell))))
         park_walls(sim, ["xy"[a] + side for a in self.axes for side in "-+"])
         self.scale = np.ones(2)
         self.scale = box[:2] / self.raw_size(sim)[:2]
@@ -79,19 +87,24 @@ class EquivalentForceBoundary(RigidBoundary):
         MembraneBoundary.seat(sim, self.seating_steps)
         self.volume0 = float(np.prod(self.extent(sim)))
 
-    def grid(self, sim: Simulation, axis: int) -> tuple:
-        """The face grid of ``axis`` (module doc): (cell of each sphere, cells along b, along z,
-        cell area [m²], face area [m²])."""
-        s, w = sim.spheres, sim.walls
+    def bounds(self, sim: Simulation, axis: int) -> tuple[float, float, float, float]:
+        """(lo, hi, z0, z1) [m]: the face grid of ``axis`` spans [lo, hi] along the other lateral
+        axis b (the b faces' last positions, or the rigid y walls) and the platens' [z0, z1]."""
+        w = sim.walls
         b = 1 - axis
         if b in self.axes:
             lo, hi = self.faces_at[b]
-        else:  # between the rigid y walls
+        else:
             lo, hi = float(w.pos[w.index("y-")]), float(w.pos[w.index("y+")])
-        z0, z1 = float(w.pos[w.index("z-")]), float(w.pos[w.index("z+")])
-        nb = max(1, int(round((hi - lo) / self.cell)))
-        nz = max(1, int(round((z1 - z0) / self.cell)))
-        cell = face_cells(s.pos, b, lo, hi, nb, z0, z1, nz)
+        return lo, hi, float(w.pos[w.index("z-")]), float(w.pos[w.index("z+")])
+
+    def grid(self, sim: Simulation, axis: int) -> tuple:
+        """The face grid of ``axis`` (module doc): (cell of each sphere, cells along b, along z,
+        cell area [m²], face area [m²]). Its cells keep their number from the start of the test
+        and stretch with the sample, so that no update renumbers them all."""
+        lo, hi, z0, z1 = self.bounds(sim, axis)
+        nb, nz = self.shape[axis]
+        cell = face_cells(sim.spheres.pos, 1 - axis, lo, hi, nb, z0, z1, nz)
         area = (hi - lo) * (z1 - z0)
         return cell, nb, nz, area / (nb * nz), area
 
@@ -105,8 +118,10 @@ class EquivalentForceBoundary(RigidBoundary):
             cell, nb, nz, _, area = self.grid(sim, axis)
             minus, plus = cell_reach(s.pos, s.radius, cell, axis, nb * nz)
             total = self.stress[axis] * area
-            tapered_loads(s.pos, s.radius, cell, axis, -1.0, minus, self.depth, total, s.external)
-            tapered_loads(s.pos, s.radius, cell, axis, 1.0, plus, self.depth, total, s.external)
+            lo, hi = self.faces_at[axis]
+            b_lo, b_hi = self.faces_at.get(1 - axis, (-math.inf, math.inf))
+            tapered_loads(s.pos, s.radius, cell, axis, -1.0, minus, self.depth, total, -lo, b_lo, b_hi, s.external)
+            tapered_loads(s.pos, s.radius, cell, axis, 1.0, plus, self.depth, total, hi, b_lo, b_hi, s.external)
             faces_at[axis] = (-median_reach(minus), median_reach(plus))
         self.faces_at = faces_at
 
@@ -147,12 +162,16 @@ class EquivalentForceBoundary(RigidBoundary):
         return dict(size=size, volume=float(np.prod(size)), stress_x=self.stress[0], stress_y=stress_y)
 
     def state(self) -> dict:
-        return dict(volume0=self.volume0, scale=self.scale.tolist(),
-                    faces_at=[list(self.faces_at[a]) for a in self.axes])
+        # the lengths as well: the mean diameter summed in another sphere order may differ in its last bit
+        return dict(volume0=self.volume0, scale=self.scale.tolist(), cell=self.cell, depth=self.depth,
+                    faces_at=[list(self.faces_at[a]) for a in self.axes],
+                    shape=[list(self.shape[a]) for a in self.axes])
 
     def restore(self, sim: Simulation, spec: TestSpec, state: dict) -> None:
         self._configure(sim, spec)
         self.volume0 = float(state["volume0"])
+        self.cell, self.depth = float(state["cell"]), float(state["depth"])
         self.scale = np.array(state["scale"], dtype=np.float64)
         self.faces_at = {a: tuple(state["faces_at"][a]) for a in self.axes}
+        self.shape = {a: tuple(int(n) for n in state["shape"][a]) for a in self.axes}
         sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")

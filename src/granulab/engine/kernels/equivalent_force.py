@@ -61,27 +61,38 @@ def cell_reach(pos, radius, cell, axis, ncell):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def tapered_loads(pos, radius, cell, axis, side, reach, depth, total, external):
+def tapered_loads(pos, radius, cell, axis, side, reach, depth, total, face, b_lo, b_hi, external):
     """Add one face's load to ``external`` (N, 3) [N]; returns the number of occupied cells m.
 
-    The face is the side ``side`` (±1) of ``axis``; sphere i reaches out to ρ_i = side·x_i + r_i,
-    its cell c to R_c = reach[c]. Each occupied cell carries total/m, shared by the weights
-    w_i = max(0, ρ_i − (R_c − δ)) normalised over the cell (δ = ``depth`` [m] > 0, so the
-    outermost sphere has w = δ), along the inward normal −side:
+    The face is the side ``side`` (±1) of ``axis``, at the outward position ``face`` (its last
+    position times side) [m]; sphere i reaches out to ρ_i = side·x_i + r_i, its cell c to
+    R_c = reach[c]. Each occupied cell carries total/m, shared by the weights
 
-        F_i = −side · (total/m) · w_i / Σ_(j in c) w_j.
+        w_i = max(0, ρ_i − (R_c − δ)) · e_i,   e_i = clip(1 + (D_b,i − D_a,i)/δ, 0, 1),
 
-    Every weight is continuous in the positions (R_c is a maximum of continuous functions), so
-    the loads move smoothly from one sphere to the next when the outermost one changes.
+    normalised over the cell (δ = ``depth`` [m] > 0), along the inward normal −side:
+    F_i = −side · (total/m) · w_i / Σ_(j in c) w_j. A cell with no positive weight is not
+    occupied. D_a,i = face − ρ_i is how deep the sphere lies behind this face, D_b,i how deep
+    behind the nearer face of the other lateral axis b (faces at ``b_lo``, ``b_hi``; ±inf for
+    rigid walls: e = 1): a sphere on a b face does not carry this face's load (the outermost
+    sphere of an edge cell at a rounded corner may be one, far inside this face, and would be
+    pushed along that face). Every factor is continuous in the positions (R_c is a maximum of
+    continuous functions), so the loads move smoothly from one sphere to the next when the
+    outermost one changes.
     """
+    b = 1 - axis
     n, ncell = pos.shape[0], reach.shape[0]
     weight = np.zeros(n)
     weight_sum = np.zeros(ncell)
     for i in range(n):
         c = cell[i]
-        if c >= 0:
-            weight[i] = max(0.0, side * pos[i, axis] + radius[i] - (reach[c] - depth))
-            weight_sum[c] += weight[i]
+        if c < 0:
+            continue
+        rho = side * pos[i, axis] + radius[i]
+        behind_b = min(b_hi - (pos[i, b] + radius[i]), (pos[i, b] - radius[i]) - b_lo)
+        own = min(max(1.0 + (behind_b - (face - rho)) / depth, 0.0), 1.0)
+        weight[i] = max(0.0, rho - (reach[c] - depth)) * own
+        weight_sum[c] += weight[i]
     occupied = 0
     for c in range(ncell):
         if weight_sum[c] > 0.0:
