@@ -162,22 +162,9 @@ class MembraneBoundary(RigidBoundary):
         sim.materials = MaterialTable(mats)
         return len(mats) - 1
 
-    def _bounds(self, sim: Simulation):
-        w, region = sim.walls, sim.membrane.region
-        use_y = region[0] >= 0
-        lo = np.array([w.pos[region[0]] if use_y else -np.inf, w.pos[region[2]]])
-        hi = np.array([w.pos[region[1]] if use_y else np.inf, w.pos[region[3]]])
-        return lo, hi, bool(use_y)
-
     def volume(self, sim: Simulation) -> float:
-        """Volume enclosed by the membrane, the platens (and the y walls) [m³] (once per step)."""
-        cached = getattr(self, "_volume_at", None)
-        if cached is not None and cached[0] == sim.step:
-            return cached[1]
-        lo, hi, use_y = self._bounds(sim)
-        v = sim.membrane.enclosed_volume(lo, hi, use_y)
-        self._volume_at = (sim.step, v)
-        return v
+        """Volume enclosed by the membrane, the platens (and the y walls) [m³]."""
+        return sim.membrane_volume()
 
     def extent(self, sim: Simulation) -> np.ndarray:
         w = sim.walls

@@ -122,7 +122,7 @@ def _has_node(tri, t, node):
     return tri[t, 0] == node or tri[t, 1] == node or tri[t, 2] == node
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _covered(c, start, end, tri, cand_tri, cand_region):
     """True if the edge/vertex contact of candidate c is counted elsewhere (see the module doc)."""
     t = cand_tri[c]
@@ -152,7 +152,20 @@ def _drop(c, cand_active, cand_react):
             cand_react[c, k, d] = 0.0
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
+def _far_from_box(px, py, pz, r, node_pos, a, b, e):
+    """True if the point is farther than r from the box of nodes a, b, e along an axis (no contact)."""
+    xa, xb, xe = node_pos[a, 0], node_pos[b, 0], node_pos[e, 0]
+    if px + r < min(xa, xb, xe) or px - r > max(xa, xb, xe):
+        return True
+    ya, yb, ye = node_pos[a, 1], node_pos[b, 1], node_pos[e, 1]
+    if py + r < min(ya, yb, ye) or py - r > max(ya, yb, ye):
+        return True
+    za, zb, ze = node_pos[a, 2], node_pos[b, 2], node_pos[e, 2]
+    return pz + r < min(za, zb, ze) or pz - r > max(za, zb, ze)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                     node_pos, node_vel, tri, mem_material, cand_start, cand_tri, cand_region, cand_geom,
                     cand_shear, cand_normal, cand_active, cand_react):
@@ -172,6 +185,9 @@ def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, t
     for c in range(start, end):
         t = cand_tri[c]
         a, b, e = tri[t, 0], tri[t, 1], tri[t, 2]
+        if _far_from_box(px, py, pz, r, node_pos, a, b, e):
+            cand_region[c] = -1
+            continue
         qx, qy, qz, wa, wb, wc, region = closest_on_triangle(
             px, py, pz, node_pos[a, 0], node_pos[a, 1], node_pos[a, 2], node_pos[b, 0], node_pos[b, 1], node_pos[b, 2],
             node_pos[e, 0], node_pos[e, 1], node_pos[e, 2])
@@ -236,85 +252,65 @@ def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, t
     return fx, fy, fz, tx, ty, tz
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _inside(x, y, z, lo, hi, use_y):
-    """Inside the active region: lo = (ylo, zlo), hi = (yhi, zhi)."""
-    return (lo[1] <= z) and (z <= hi[1]) and ((not use_y) or ((lo[0] <= y) and (y <= hi[0])))
+@njit(cache=True, inline="always", error_model="numpy")
+def _scalar_bounds(lo, hi, use_y):
+    """(ylo, yhi, zlo, zhi) of the region from lo = (ylo, zlo), hi = (yhi, zhi); ±inf for y unless use_y."""
+    return (lo[0] if use_y else -np.inf), (hi[0] if use_y else np.inf), lo[1], hi[1]
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _outside(y, z, lo, hi, use_y):
+def _outside(y, z, ylo, yhi, zlo, zhi):
     """Distance of a point outside the active region across its bounds [m] (≤ 0 inside): the
     largest of lo_z − z, z − hi_z (and lo_y − y, y − hi_y when the y walls bound it)."""
-    u = max(lo[1] - z, z - hi[1])
-    if use_y:
-        u = max(u, max(lo[0] - y, y - hi[0]))
-    return u
+    return max(max(zlo - z, z - zhi), max(ylo - y, y - yhi))
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def _clip(poly, count, axis, bound, keep_above, out):
     """Sutherland–Hodgman: the part of the convex polygon poly[:count] with x_axis ≥ bound
-    (keep_above) or ≤ bound, into out; returns its vertex count."""
+    (keep_above) or ≤ bound, into out; returns its vertex count. (Indexed element by element:
+    row views of the arrays would be reference-counted objects in the loop, ten times slower.)"""
     m = 0
     for k in range(count):
-        p = poly[k]
-        q = poly[(k + 1) % count]
-        sp = (p[axis] - bound) if keep_above else (bound - p[axis])
-        sq = (q[axis] - bound) if keep_above else (bound - q[axis])
+        j = (k + 1) % count
+        sp = (poly[k, axis] - bound) if keep_above else (bound - poly[k, axis])
+        sq = (poly[j, axis] - bound) if keep_above else (bound - poly[j, axis])
         if sp >= 0.0:
-            out[m, 0], out[m, 1], out[m, 2] = p[0], p[1], p[2]
+            out[m, 0], out[m, 1], out[m, 2] = poly[k, 0], poly[k, 1], poly[k, 2]
             m += 1
         if (sp >= 0.0) != (sq >= 0.0):
             f = sp / (sp - sq)
             for d in range(3):
-                out[m, d] = p[d] + f * (q[d] - p[d])
+                out[m, d] = poly[k, d] + f * (poly[j, d] - poly[k, d])
             m += 1
     return m
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _beyond_one_bound(node_pos, a, b, c, lo, hi, use_y):
-    """True if the three nodes lie beyond the same bound of the region (nothing of the triangle inside)."""
-    za, zb, zc = node_pos[a, 2], node_pos[b, 2], node_pos[c, 2]
-    if (za < lo[1] and zb < lo[1] and zc < lo[1]) or (za > hi[1] and zb > hi[1] and zc > hi[1]):
-        return True
-    if use_y:
-        ya, yb, yc = node_pos[a, 1], node_pos[b, 1], node_pos[c, 1]
-        if (ya < lo[0] and yb < lo[0] and yc < lo[0]) or (ya > hi[0] and yb > hi[0] and yc > hi[0]):
-            return True
-    return False
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def clipped_area(node_pos, tri, t, lo, hi, use_y, scratch):
+def clipped_area(node_pos, tri, t, ylo, yhi, zlo, zhi, scratch):
     """(A, ∫x·nx dA) of the part of triangle t inside the active region: its area vector A [m²]
     (outward) and the integral of x·n_x over it [m³] (x is linear on the triangle, so each fan
     triangle contributes A_x times the mean x of its corners). scratch: (T, 16, 3) work space of
-    the clipping (no allocation in the loops)."""
+    the clipping (no allocation in the loops). Bounds ylo, yhi, zlo, zhi [m] (±inf: unbounded)."""
     a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
-    inside = 0
-    for k in range(3):
-        n = tri[t, k]
-        inside += 1 if _inside(node_pos[n, 0], node_pos[n, 1], node_pos[n, 2], lo, hi, use_y) else 0
-    if inside == 0 and _beyond_one_bound(node_pos, a, b, c, lo, hi, use_y):
+    xa, ya, za = node_pos[a, 0], node_pos[a, 1], node_pos[a, 2]
+    xb, yb, zb = node_pos[b, 0], node_pos[b, 1], node_pos[b, 2]
+    xc, yc, zc = node_pos[c, 0], node_pos[c, 1], node_pos[c, 2]
+    z0, z1, y0, y1 = min(za, zb, zc), max(za, zb, zc), min(ya, yb, yc), max(ya, yb, yc)
+    if zlo <= z0 and z1 <= zhi and ylo <= y0 and y1 <= yhi:  # most triangles: wholly inside
+        ax, ay, az = cross(xb - xa, yb - ya, zb - za, xc - xa, yc - ya, zc - za)
+        return 0.5 * ax, 0.5 * ay, 0.5 * az, 0.5 * ax * (xa + xb + xc) / 3.0
+    if z1 < zlo or z0 > zhi or y1 < ylo or y0 > yhi:  # wholly beyond one bound
         return 0.0, 0.0, 0.0, 0.0
-    if inside == 3:
-        ux, uy, uz = node_pos[b, 0] - node_pos[a, 0], node_pos[b, 1] - node_pos[a, 1], node_pos[b, 2] - node_pos[a, 2]
-        vx, vy, vz = node_pos[c, 0] - node_pos[a, 0], node_pos[c, 1] - node_pos[a, 1], node_pos[c, 2] - node_pos[a, 2]
-        ax, ay, az = cross(ux, uy, uz, vx, vy, vz)
-        xm = (node_pos[a, 0] + node_pos[b, 0] + node_pos[c, 0]) / 3.0
-        return 0.5 * ax, 0.5 * ay, 0.5 * az, 0.5 * ax * xm
     poly = scratch[t, :8]
     work = scratch[t, 8:]
     for k in range(3):
         n = tri[t, k]
         poly[k, 0], poly[k, 1], poly[k, 2] = node_pos[n, 0], node_pos[n, 1], node_pos[n, 2]
-    m = _clip(poly, 3, 2, lo[1], True, work)
-    m = _clip(work, m, 2, hi[1], False, poly)
-    if use_y:
-        m = _clip(poly, m, 1, lo[0], True, work)
-        m = _clip(work, m, 1, hi[0], False, poly)
+    m = _clip(poly, 3, 2, zlo, True, work)
+    m = _clip(work, m, 2, zhi, False, poly)
+    m = _clip(poly, m, 1, ylo, True, work)  # (an infinite bound keeps the polygon as it is)
+    m = _clip(work, m, 1, yhi, False, poly)
     sx = sy = sz = ix = 0.0
     for k in range(1, m - 1):
         ux, uy, uz = poly[k, 0] - poly[0, 0], poly[k, 1] - poly[0, 1], poly[k, 2] - poly[0, 2]
@@ -342,10 +338,13 @@ def region_bounds(wall_pos, region):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tri_force, scratch):
-    """Total pressure load on each triangle [N] into tri_force (see the module doc)."""
+def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tri_force, tri_volume, scratch):
+    """Total pressure load on each triangle [N] into tri_force (see the module doc), and each
+    triangle's part ∫x·nx dA of the enclosed volume [m³] into tri_volume (enclosed_volume)."""
+    ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for t in prange(tri.shape[0]):
-        ax, ay, az, _ = clipped_area(node_pos, tri, t, lo, hi, use_y, scratch)
+        ax, ay, az, ix = clipped_area(node_pos, tri, t, ylo, yhi, zlo, zhi, scratch)
+        tri_volume[t] = ix
         if follower:
             # an inverted triangle (turned inside out, A·d < 0) gets no load: pressed outward it
             # would run away, the mesh having no bending stiffness to turn it back
@@ -416,13 +415,14 @@ def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_
     platen sweeps past it, not in one jump, and the border nodes rest on the sample whichever side
     of the border round-off puts them. Returns how many nodes moved beyond the travel limit."""
     far = 0
+    ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for n in prange(node_pos.shape[0]):
         im = node_inv_mass[n]
         for d in range(3):
             a = damp(node_force[n, d] * im, node_vel[n, d], dt, damping)
             node_vel[n, d] += dt * a
             node_pos[n, d] += dt * node_vel[n, d]
-        u = _outside(node_pos[n, 1], node_pos[n, 2], lo, hi, use_y)
+        u = _outside(node_pos[n, 1], node_pos[n, 2], ylo, yhi, zlo, zhi)
         if u > 0.0:
             nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
             depth = chamfer - u if u < chamfer else 0.0
@@ -454,8 +454,9 @@ def enclosed_volume(node_pos, tri, lo, hi, use_y, scratch):
     whose flux through those walls is zero. The triangles are clipped in parallel and summed in
     triangle order (the same sum for any thread count)."""
     part = np.empty(tri.shape[0])
+    ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for t in prange(tri.shape[0]):
-        _, _, _, ix = clipped_area(node_pos, tri, t, lo, hi, use_y, scratch)
+        _, _, _, ix = clipped_area(node_pos, tri, t, ylo, yhi, zlo, zhi, scratch)
         part[t] = ix
     v = 0.0
     for t in range(tri.shape[0]):
@@ -467,7 +468,8 @@ def pressure_resultant(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y
     """Sum of the pressure loads of all triangles [N] into out (3,) (a Python launcher: a parallel
     kernel is not called from a serial compiled one)."""
     f = np.zeros((tri.shape[0], 3))
-    pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, f, np.empty((tri.shape[0], 16, 3)))
+    pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, f, np.empty(tri.shape[0]),
+                   np.empty((tri.shape[0], 16, 3)))
     out[:] = f.sum(axis=0)
 
 
@@ -505,7 +507,7 @@ def ray_crossings(points, direction, node_pos, tri, tri_mask, counts):
         counts[i] = c
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _triangle_cells(node_pos, a, b, c, margin, lo, cell, dims, g0, g1):
     """Grid cells (g0..g1 per axis) that the triangle's box widened by margin overlaps; False if none."""
     for d in range(3):
@@ -518,7 +520,7 @@ def _triangle_cells(node_pos, a, b, c, margin, lo, cell, dims, g0, g1):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count, out, fill):
     """Spheres within radius + reach of triangle t: counted, and written to out[fill:] when out is
     not empty (box test first, then the exact closest point). Returns the count."""
@@ -527,11 +529,9 @@ def _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell,
     g1 = np.empty(3, dtype=np.int64)
     if not _triangle_cells(node_pos, a, b, c, margin, lo, cell, dims, g0, g1):
         return 0
-    bmin = np.empty(3)
-    bmax = np.empty(3)
-    for d in range(3):
-        bmin[d] = min(node_pos[a, d], node_pos[b, d], node_pos[c, d])
-        bmax[d] = max(node_pos[a, d], node_pos[b, d], node_pos[c, d])
+    x0, x1 = min(node_pos[a, 0], node_pos[b, 0], node_pos[c, 0]), max(node_pos[a, 0], node_pos[b, 0], node_pos[c, 0])
+    y0, y1 = min(node_pos[a, 1], node_pos[b, 1], node_pos[c, 1]), max(node_pos[a, 1], node_pos[b, 1], node_pos[c, 1])
+    z0, z1 = min(node_pos[a, 2], node_pos[b, 2], node_pos[c, 2]), max(node_pos[a, 2], node_pos[b, 2], node_pos[c, 2])
     found = 0
     for gx in range(g0[0], g1[0] + 1):
         for gy in range(g0[1], g1[1] + 1):
@@ -540,8 +540,8 @@ def _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell,
                 for q in range(count[k], count[k + 1]):
                     i = members[q]
                     lim = radius[i] + reach
-                    if (pos[i, 0] < bmin[0] - lim or pos[i, 0] > bmax[0] + lim or pos[i, 1] < bmin[1] - lim
-                            or pos[i, 1] > bmax[1] + lim or pos[i, 2] < bmin[2] - lim or pos[i, 2] > bmax[2] + lim):
+                    if (pos[i, 0] < x0 - lim or pos[i, 0] > x1 + lim or pos[i, 1] < y0 - lim or pos[i, 1] > y1 + lim
+                            or pos[i, 2] < z0 - lim or pos[i, 2] > z1 + lim):
                         continue
                     qx, qy, qz, _, _, _, _ = closest_on_triangle(
                         pos[i, 0], pos[i, 1], pos[i, 2], node_pos[a, 0], node_pos[a, 1], node_pos[a, 2],

@@ -47,8 +47,12 @@ def advance(nsteps, dt, damping, gravity,
      node_hold_at, node_pos_at_build, tri, tri_dir,
      tri_force, edge_start, edge_other, edge_rest, tri_start, tri_list, region, cand_start, cand_tri, cand_region,
      cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner,
-     clip_scratch) = membrane
+     clip_scratch, tri_volume) = membrane
     has_membrane = node_pos.shape[0] > 0
+    if has_membrane:  # the pressure loads of the positions now (then at the end of every step)
+        lo, hi, use_y = region_bounds(wall_pos, region)
+        pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force, tri_volume,
+                       clip_scratch)
     n = pos.shape[0]
     nw = wall_axis.shape[0]
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
@@ -114,8 +118,6 @@ def advance(nsteps, dt, damping, gravity,
                     far += _is_far(members[k], pos, pos_at_build, travel_limit_sq)
                 moved_far += far
         if has_membrane:  # loads from the positions of the step, then the nodes move
-            lo, hi, use_y = region_bounds(wall_pos, region)
-            pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force, clip_scratch)
             node_forces(node_pos, mem_stiffness, mem_tension_only, edge_start, edge_other, edge_rest,
                         tri_start, tri_list, tri_force, ncand_start, ncand_slot, ncand_corner, cand_react, node_force,
                         node_normal, mem_inward_only)
@@ -127,6 +129,10 @@ def advance(nsteps, dt, damping, gravity,
             wall_pos[w] += wall_vel[w] * dt
             if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > travel_limit_sq:
                 moved_far += 1
+        if has_membrane:  # the next step's pressure loads, from the positions the nodes and walls moved to
+            lo, hi, use_y = region_bounds(wall_pos, region)
+            pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force, tri_volume,
+                           clip_scratch)
         if moved_far > 0:
             return step + 1, 1
         if has_membrane and nodes_far > 0:
