@@ -168,6 +168,27 @@ def test_inward_only_pressure_stops_the_fins_of_a_sleeve_without_changing_the_fa
     assert np.array_equal(cut[~corner], free[~corner])  # the sunk faces are pushed in as before
 
 
+def test_cover_plates_hold_the_nodes_outside_the_region_on_a_chamfered_face_plane():
+    """A sheet sunk 1 cm into the sample everywhere: inside the region the nodes stay where they
+    are; outside it, at a distance u from its border, they come back to a depth of max(0, c − u)."""
+    from granulab.engine.kernels.membrane import move_nodes
+
+    chamfer = 0.003
+    m = assemble([planar_sheet("x+", 0.05, (-0.05, -0.04, 0.04, 0.05), (-0.1, -0.08, 0.08, 0.1), 0.004)], 1e-4)
+    m.node_pos[:, 0] -= 0.01
+    lo, hi = _region(-0.04, 0.04, -0.08, 0.08)
+    y, z = m.node_pos[:, 1], m.node_pos[:, 2]
+    u = np.maximum.reduce([-0.08 - z, z - 0.08, -0.04 - y, y - 0.04])
+    zero = np.zeros_like(m.node_pos)
+    move_nodes(1e-9, 0.0, m.node_pos, m.node_vel, zero, m.node_inv_mass, m.node_normal, m.node_plane, chamfer,
+               m.node_hold_axis, m.node_hold_at, lo, hi, True, m.node_pos.copy(), 1.0)
+    depth = 0.05 - m.node_pos[:, 0]
+    assert np.all(depth[u <= 0] == pytest.approx(0.01, abs=1e-12))
+    outside = u > 0
+    assert np.allclose(depth[outside], np.maximum(0.0, chamfer - u[outside]), atol=1e-12)
+    assert np.any(outside & (u < chamfer)) and np.any(u >= chamfer)  # both parts of the plates are tested
+
+
 def test_enclosed_volume_of_sheets_and_sleeve():
     sheets = [planar_sheet("x-", -0.04, (-0.07, 0.07), (-0.13, 0.13), 0.0064),
               planar_sheet("x+", 0.05, (-0.07, 0.07), (-0.13, 0.13), 0.0064)]

@@ -160,8 +160,8 @@ def test_membrane_on_a_rigid_block_transmits_the_applied_pressure(layout, follow
     sim.run(4000)
     f = sim.membrane_contacts.forces_on_spheres()
     pos = sim.spheres.pos
-    # the sleeve's corner columns end on the rounded corners of the block, where a quarter-edge
-    # band beyond the platens' lines is free of the cover plates: 0.3 % there
+    # the sleeve's corner columns end on the rounded corners of the block, where the cover plates'
+    # chamfer along the platens' lines lets the nodes in: 0.3 % there
     tolerance = 1e-3 if layout == "x faces" else 3e-3
     for axis in ((0,) if layout == "x faces" else (0, 1)):
         others = [k for k in range(3) if k != axis]
