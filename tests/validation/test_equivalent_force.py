@@ -9,7 +9,7 @@ import numba
 import numpy as np
 import pytest
 
-from conftest import make_sim
+from conftest import lattice_packing, make_sim
 from granulab.config import PreparationSpec, TestSpec, run_spec
 from granulab.engine.bodies import solid_volume
 from granulab.engine.kernels.equivalent_force import cell_reach, tapered_loads
@@ -65,42 +65,51 @@ def installed(sim, **spec):
 
 
 def face_position(boundary, axis, side):
-    """(the face's outward position side·x [m], its b faces' positions (−inf, inf: walls))."""
-    lo, hi = boundary.faces_at[axis]
-    return (hi if side > 0 else -lo), boundary.faces_at.get(1 - axis, (-np.inf, np.inf))
+    """(the face's outward position side·x [m], its b faces' (±inf: walls)), per row."""
+    nz = boundary.nz
+    lo, hi = (np.full(nz, x) for x in boundary.faces_mid[axis])
+    b_faces = boundary.faces_mid.get(1 - axis, (-np.inf, np.inf))
+    return (hi if side > 0 else -lo), tuple(np.full(nz, x) for x in b_faces)
 
 
 def face_loads(sim, boundary, axis, side):
     """The loads of one face alone (N, 3) [N], and the face's area [m²]."""
     s = sim.spheres
-    cell, nb, nz, _, area = boundary.grid(sim, axis)
-    minus, plus = cell_reach(s.pos, s.radius, cell, axis, nb * nz)
+    cell, area = boundary.grid(sim, axis)
+    minus, plus = cell_reach(s.pos, s.radius, cell, axis, area.size)
     ext = np.zeros_like(s.pos)
     face, (b_lo, b_hi) = face_position(boundary, axis, side)
     tapered_loads(s.pos, s.radius, cell, axis, side, plus if side > 0 else minus, boundary.depth,
                   boundary.stress[axis] * area, face, b_lo, b_hi, ext)
-    return ext, area
+    return ext, area.sum()
 
 
 def brute_force_loads(sim, boundary, axis, side):
-    """The same face's loads cell by cell: the spheres whose surface lies less than δ below the
-    cell's outermost one share σ·area/(occupied cells) by weights ρ − (ρ_max − δ), times the
+    """The same face's loads cell by cell: the cells' edges span the b faces, row k carries σ ×
+    its width (between the b faces at that height) × its height, an equal share for each
+    occupied cell; the spheres whose surface lies
+    less than δ below their cell's outermost one share it by weights ρ − (ρ_max − δ), times the
     factor that fades out a sphere lying deeper behind this face than behind a b face."""
     s, w = sim.spheres, sim.walls
     b = 1 - axis
-    lo, hi = boundary.faces_at[b] if b in boundary.axes else (w.pos[w.index("y-")], w.pos[w.index("y+")])
+    nz, nb = boundary.nz, boundary.nb[axis]
+    if b in boundary.axes:
+        edges, (lo, hi) = boundary.faces_mid[b], boundary.faces_at[b]
+    else:
+        edges = (w.pos[w.index("y-")], w.pos[w.index("y+")])
+        lo, hi = np.full(nz, edges[0]), np.full(nz, edges[1])
     z0, z1 = w.pos[w.index("z-")], w.pos[w.index("z+")]
-    nb, nz = boundary.shape[axis]
-    ib = np.clip(np.floor((s.pos[:, b] - lo) / (hi - lo) * nb).astype(int), 0, nb - 1)
     iz = np.clip(np.floor((s.pos[:, 2] - z0) / (z1 - z0) * nz).astype(int), 0, nz - 1)
+    ib = np.clip(np.floor((s.pos[:, b] - edges[0]) / (edges[1] - edges[0]) * nb).astype(int), 0, nb - 1)
     inside = (s.pos[:, 2] >= z0) & (s.pos[:, 2] <= z1)
     reach = side * s.pos[:, axis] + s.radius
     face, (b_lo, b_hi) = face_position(boundary, axis, side)
-    behind_b = np.minimum(b_hi - (s.pos[:, b] + s.radius), (s.pos[:, b] - s.radius) - b_lo)
-    own = np.clip(1 + (behind_b - (face - reach)) / boundary.depth, 0, 1)
-    shares = []
-    for j in range(nb):
-        for k in range(nz):
+    behind_b = np.minimum(b_hi[iz] - (s.pos[:, b] + s.radius), (s.pos[:, b] - s.radius) - b_lo[iz])
+    own = np.clip(1 + (behind_b - (face[iz] - reach)) / boundary.depth, 0, 1)
+    ext = np.zeros_like(s.pos)
+    for k in range(nz):  # every row of these clouds and lattices has an occupied cell
+        shares = []
+        for j in range(nb):
             members = np.flatnonzero(inside & (ib == j) & (iz == k))
             if members.size:
                 top = reach[members].max()
@@ -108,10 +117,9 @@ def brute_force_loads(sim, boundary, axis, side):
                 weights = (reach[near] - (top - boundary.depth)) * own[near]
                 if near.size:
                     shares.append((near, weights / weights.sum()))
-    ext = np.zeros_like(s.pos)
-    per_cell = boundary.stress[axis] * (hi - lo) * (z1 - z0) / len(shares)
-    for near, share in shares:
-        ext[near, axis] -= side * per_cell * share
+        row_load = boundary.stress[axis] * (hi[k] - lo[k]) * (z1 - z0) / nz
+        for near, share in shares:
+            ext[near, axis] -= side * row_load / len(shares) * share
     return ext
 
 
@@ -123,9 +131,9 @@ def test_each_face_carries_its_stress_times_its_area_along_its_inward_normal(kin
     sim = cloud()
     extra = dict(stress_y=120e3) if kind == "true_triaxial" else {}
     boundary = installed(sim, type=kind, confining_stress=200e3, **extra)
-    faces_at = dict(boundary.faces_at)
+    faces = boundary.faces_at, boundary.faces_mid
     boundary.apply(sim)
-    boundary.faces_at = faces_at  # the grids of the update just made
+    boundary.faces_at, boundary.faces_mid = faces  # the grids of the update just made
     total = np.zeros_like(sim.spheres.pos)
     faces = FACES[:2] if kind == "plane_strain" else FACES
     for axis, side in faces:
@@ -135,11 +143,14 @@ def test_each_face_carries_its_stress_times_its_area_along_its_inward_normal(kin
         assert np.all(-side * ext[:, axis] >= 0) and np.all(ext[:, [a for a in range(3) if a != axis]] == 0)
         total += ext
     assert np.allclose(sim.spheres.external, total, rtol=0, atol=1e-12 * np.abs(total).max())
+    w = sim.walls
+    h = w.pos[w.index("z+")] - w.pos[w.index("z-")]
     if kind == "plane_strain":  # the face spans the rigid y walls; no load along y
-        w = sim.walls
-        assert face_loads(sim, boundary, 0, 1.0)[1] == pytest.approx(BOX[1] * (w.pos[w.index("z+")] -
-                                                                               w.pos[w.index("z-")]), rel=1e-12)
+        assert face_loads(sim, boundary, 0, 1.0)[1] == pytest.approx(BOX[1] * h, rel=1e-12)
         assert np.all(sim.spheres.external[:, 1] == 0)
+    else:  # the x faces' rows span the y faces, row by row
+        lo, hi = boundary.faces_at[1]
+        assert face_loads(sim, boundary, 0, 1.0)[1] == pytest.approx(np.sum(hi - lo) * h / boundary.nz, rel=1e-12)
 
 
 @pytest.mark.parametrize("kind, depth", [("triaxial", 0.5), ("triaxial", 1.5), ("plane_strain", 0.3)])
@@ -180,18 +191,19 @@ def test_a_grain_of_the_other_face_is_not_pushed_along_this_face_at_a_notched_co
 
 
 def test_the_loads_change_continuously_when_the_outermost_sphere_of_a_cell_changes():
-    sim = cloud(seed=11)
-    boundary = installed(sim)
+    pos, radii, lo, hi = lattice_packing(8, 8, 14, radius=0.002, spread=0.1, seed=5)
+    sim = make_sim(pos, radii, box=(lo, hi))
+    boundary = installed(sim, equivalent_force=dict(cell_diameters=2.0))  # 2 × 2 outer spheres a cell
     boundary.apply(sim)
-    faces_at = dict(boundary.faces_at)
+    faces = boundary.faces_at, boundary.faces_mid
     s = sim.spheres
     ext, _ = face_loads(sim, boundary, 0, 1.0)
     cell = boundary.grid(sim, 0)[0]
     # a cell of the x+ face, away from the y faces, whose load two spheres share; tie them, then
     # move the outermost by ±ε
-    middle = np.abs(s.pos[:, 1] - 0.5 * BOX[1]) < 0.3 * BOX[1]
+    middle = np.abs(s.pos[:, 1] - 0.5 * (lo[1] + hi[1])) < 0.3 * (hi[1] - lo[1])
     c = next(c for c in np.unique(cell) if c >= 0 and np.count_nonzero(ext[(cell == c) & middle, 0]) >= 2)
-    members = np.flatnonzero((cell == c) & (ext[:, 0] != 0))
+    members = np.flatnonzero((cell == c) & (ext[:, 0] != 0) & middle)
     reach = s.pos[members, 0] + s.radius[members]
     first, second = members[np.argsort(reach)[::-1][:2]]
     s.pos[first, 0] -= (s.pos[first, 0] + s.radius[first]) - (s.pos[second, 0] + s.radius[second])
@@ -199,7 +211,7 @@ def test_the_loads_change_continuously_when_the_outermost_sphere_of_a_cell_chang
     loads = []
     for shift in (eps, -eps):
         s.pos[first, 0] += shift
-        boundary.faces_at = dict(faces_at)
+        boundary.faces_at, boundary.faces_mid = faces
         boundary.apply(sim)
         loads.append(s.external.copy())
         s.pos[first, 0] -= shift
@@ -209,12 +221,12 @@ def test_the_loads_change_continuously_when_the_outermost_sphere_of_a_cell_chang
     assert np.abs(loads[0] - loads[1]).max() < 10 * eps / boundary.depth * cell_load
     # and a tiny move of any sphere moves its cell's loads by a tiny amount
     rng = np.random.default_rng(2)
-    boundary.faces_at = dict(faces_at)
+    boundary.faces_at, boundary.faces_mid = faces
     boundary.apply(sim)
     before = s.external.copy()
     for i in rng.choice(np.flatnonzero(before[:, 0] != 0), 20, replace=False):
         s.pos[i] += rng.normal(0.0, eps, 3)
-    boundary.faces_at = dict(faces_at)
+    boundary.faces_at, boundary.faces_mid = faces
     boundary.apply(sim)
     assert 0 < np.abs(s.external - before).max() < 1e-6 * cell_load
 
@@ -251,6 +263,27 @@ def test_the_column_volume_follows_a_stepped_face():
         boundary.apply(stepped)
 
 
+def test_the_rows_follow_a_sample_wider_at_the_top_in_load_and_volume():
+    # a cubic lattice 4 grains deep in its lower half and 5 in its upper half: each row of the x
+    # faces carries σ × its own width × its height, and the column volume is N·d³
+    n, d = (5, 5, 8), 0.004
+    sim = lattice(n, d)
+    s = sim.spheres
+    keep = ~((s.pos[:, 1] > 4 * d) & (s.pos[:, 2] < 4 * d))
+    wider = make_sim(s.pos[keep], s.radius[keep], box=((0.0, 0.0, 0.0), tuple(np.array(n) * d)))
+    boundary = installed(wider)
+    boundary.apply(wider)  # the y faces found row by row
+    lo, hi = boundary.faces_at[1]
+    assert hi - lo == pytest.approx(np.where(np.arange(8) < 4, 4 * d, 5 * d), rel=1e-12)
+    s = wider.spheres
+    row = np.floor(s.pos[:, 2] / d).astype(int)
+    x_plus = np.bincount(row, np.minimum(s.external[:, 0], 0.0), minlength=8)
+    assert x_plus == pytest.approx(-200e3 * (hi - lo) * d, rel=1e-12)
+    size = boundary.raw_size(wider)
+    assert size == pytest.approx([5 * d, 4.5 * d, 8 * d], rel=1e-12)
+    assert np.prod(size) == pytest.approx(np.count_nonzero(keep) * d ** 3, rel=1e-12)
+
+
 def test_a_bad_depth_names_the_key_value_and_what_is_allowed():
     for value in (0.0, -0.5):
         with pytest.raises(SpecError) as info:
@@ -268,10 +301,11 @@ def test_equivalent_force_boundary_loads_each_face_with_sigma3_times_its_area(sa
     s, w = sim.spheres, sim.walls
     h = w.pos[w.index("z+")] - w.pos[w.index("z-")]
     for axis in (0, 1):
-        lo, hi = faces_at[1 - axis]  # across the other faces, as they were at the update
+        lo, hi = faces_at[1 - axis]  # across the other faces, row by row, as they were at the update
+        area = np.mean(hi - lo) * h
         loaded = s.external[:, axis]
-        assert loaded[loaded < 0].sum() == pytest.approx(-200e3 * (hi - lo) * h, rel=1e-12)  # the + face, pushed in
-        assert loaded[loaded > 0].sum() == pytest.approx(200e3 * (hi - lo) * h, rel=1e-12)
+        assert loaded[loaded < 0].sum() == pytest.approx(-200e3 * area, rel=1e-12)  # the + face, pushed in
+        assert loaded[loaded > 0].sum() == pytest.approx(200e3 * area, rel=1e-12)
         # on the outer particles only
         out = np.flatnonzero(loaded < 0)
         assert np.all(s.pos[out, axis] + s.radius[out] > np.median(s.pos[:, axis]))

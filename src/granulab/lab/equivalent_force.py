@@ -2,34 +2,41 @@
 particles at the surface of each cell of a grid on each free lateral face share the force σ·A_cell
 along the face's inward normal.
 
-Grid: the face of the loaded axis a (x or y) is the plane of the other lateral axis b and z,
-between the platens and across the sample, cut into cells of ``cell_diameters`` mean grain
-diameters at the start of the test (their number stays, they stretch with the sample); a sphere
-belongs to the cell of its centre (clamped into the grid along b). Both faces a− and a+ use the
-same grid. Across the sample means between the faces of b: the rigid y walls of a plane-strain
-test, or else the positions of the free b faces at the last update, each the median of its
-cells' outermost surfaces. Not the spheres' outermost surfaces: a grain that stands out of a b
-face would make an edge row of cells that holds only grains of that face.
+Grid: the face of the loaded axis a (x or y) is the plane of the other lateral axis b and z. It
+has nz rows between the platens, each of nb cells across the sample: between the rigid y walls
+of a plane-strain test, or else between the free b faces as they were at the last update, each
+at the median of the outermost surfaces of its cells (not at the one grain that stands out
+most: an edge cell would hold only grains of the b face). The cells' edges use the whole faces'
+medians (row by row, the edges would shift with every row's own median and move grains from
+cell to cell far more often); each row's width, which sets its load and its share of the volume,
+is between the b faces' medians in that row, so that a sample that bulges at some heights gets
+its load there. Cells are ``cell_diameters`` mean grain diameters at the start; their numbers
+stay, they stretch with the sample, so that no update renumbers them all. A sphere belongs to
+the cell of its centre (clamped into its row). Both faces a− and a+ use the same grid.
 
 Load: sphere i reaches out to ρ_i = ±x_i + r_i on the face a±, its cell to R_c = max ρ. The face
-carries σ·(span × height) in all, an equal share for each occupied cell, shared in the cell by
-the weights w_i = max(0, ρ_i − (R_c − δ))·e_i (δ = ``depth_diameters`` mean grain diameters):
-the spheres within δ of the outermost surface, more the farther out. e_i tapers from 1 to 0 as
-the sphere lies from as deep to δ deeper behind face a than behind the nearer b face
+carries σ × its area (Σ of the rows' width × height) in all, each row σ × its own area, shared
+equally by its occupied cells (an empty cell's share goes to the others of its row), shared in
+the cell by the
+weights w_i = max(0, ρ_i − (R_c − δ))·e_i (δ = ``depth_diameters`` mean grain diameters): the
+spheres within δ of the outermost surface, more the farther out. e_i tapers from 1 to 0 as the
+sphere lies from as deep to δ deeper behind face a than behind the nearer b face
 (engine.kernels.equivalent_force.tapered_loads): at a rounded corner the outermost sphere of an
 edge cell can be a grain of the b face far inside face a, which a's load would push along the b
 face. The weights are continuous in the positions, so the load does not jump when another sphere
 becomes the outermost.
 
-Volume (column estimate): each cell of the x-face grid is a column along x of area A_col; its
-extent is max(x + r) − min(x − r) over the spheres in it, and V_x = Σ A_col·extent (an empty
-column counts nothing). It is exact for a box of spheres whose columns are all occupied and
-whose outer spheres touch the box, as a cubic lattice. For a random packing it is the volume
-under the outermost surface of each column: each column's extent is that of its farthest
-spheres, which stand out of the face's mean surface by a fraction of a grain (surface
-roughness), and the grains that stand out of the b faces are counted in the edge columns. That
-bias is nearly constant through a test, so the sizes are scaled to start at the walls' box (the
-sizes (w0, d0) the test starts from): εv = 1 − V/V0 is the estimate's own relative change.
+Volume (column estimate): each cell of the x-face grid, with its edges row by row, is a column
+along x; its extent is
+max(x + r) − min(x − r) over the spheres in it, and V_x = Σ over the rows of the row's width ×
+its height × the mean extent of its occupied columns (an empty column, a gap in the grid, takes
+its row's mean). It is exact for a box of spheres whose outer spheres touch the box, as a cubic
+lattice, and follows a sample that bulges or steps at some heights. For a random packing it is
+the volume under the outermost surface of each column: each column's extent is that of its
+farthest spheres, which stand out of the face's mean surface by a fraction of a grain (surface
+roughness), and the rows' widths are between the b faces' median surfaces. That bias is nearly
+constant through a test, so the sizes are scaled to start at the walls' box (the sizes (w0, d0)
+the test starts from): εv = 1 − V/V0 is the estimate's own relative change.
 
     triaxial, true triaxial (four free faces): V = (V_x + V_y)/2 from the x- and the y-columns;
         w : d in the ratio of the mean extents of the occupied x- and y-columns, w·d·h = V;
@@ -43,7 +50,8 @@ import math
 import numpy as np
 
 from ..config import TestSpec
-from ..engine.kernels.equivalent_force import cell_reach, column_extents, face_cells, median_reach, tapered_loads
+from ..engine.kernels.equivalent_force import (cell_reach, face_cells, face_median, row_extents, row_medians,
+                                               tapered_loads)
 from ..engine.simulation import Simulation
 from .boundaries import MembraneBoundary, RigidBoundary, mean_diameter, park_walls
 from .compaction import wall_stresses
@@ -72,13 +80,12 @@ class EquivalentForceBoundary(RigidBoundary):
         self._configure(sim, spec)
         w = sim.walls
         box = w.extent()
-        # the free faces start on the walls
-        self.faces_at = {a: (float(w.pos[w.index("xy"[a] + "-")]), float(w.pos[w.index("xy"[a] + "+")]))
-                         for a in self.axes}
-        self.shape = {}
-        for axis in self.axes:
-            lo, hi, z0, z1 = self.bounds(sim, axis)
-            self.shape[axis] = (max(1, int(round((hi - lo) / self.cell))), max(1, int(round((z1 - z0) / self.cell))))
+        self.nz = max(1, int(round(box[2] / self.cell)))
+        self.nb = {a: max(1, int(round(box[1 - a] / self.cell))) for a in self.axes}
+        # the free faces start on the walls: row by row, and the whole face
+        self.faces_at = {a: (np.full(self.nz, float(w.pos[w.index("xy"[a] + "-")])),
+                             np.full(self.nz, float(w.pos[w.index("xy"[a] + "+")]))) for a in self.axes}
+        self.faces_mid = {a: (float(lo[0]), float(hi[0])) for a, (lo, hi) in self.faces_at.items()}
         park_walls(sim, ["xy"[a] + side for a in self.axes for side in "-+"])
         self.scale = np.ones(2)
         self.scale = box[:2] / self.raw_size(sim)[:2]
@@ -87,51 +94,64 @@ class EquivalentForceBoundary(RigidBoundary):
         MembraneBoundary.seat(sim, self.seating_steps)
         self.volume0 = float(np.prod(self.extent(sim)))
 
-    def bounds(self, sim: Simulation, axis: int) -> tuple[float, float, float, float]:
-        """(lo, hi, z0, z1) [m]: the face grid of ``axis`` spans [lo, hi] along the other lateral
-        axis b (the b faces' last positions, or the rigid y walls) and the platens' [z0, z1]."""
-        w = sim.walls
+    def across(self, sim: Simulation, axis: int, rows: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) (nz,) [m]: where each row of the face grid of ``axis`` begins and ends along
+        the other lateral axis b: the b faces' last positions, row by row (``rows``) or the whole
+        faces', or the rigid y walls."""
         b = 1 - axis
         if b in self.axes:
-            lo, hi = self.faces_at[b]
-        else:
-            lo, hi = float(w.pos[w.index("y-")]), float(w.pos[w.index("y+")])
-        return lo, hi, float(w.pos[w.index("z-")]), float(w.pos[w.index("z+")])
+            if rows:
+                return self.faces_at[b]
+            lo, hi = self.faces_mid[b]
+            return np.full(self.nz, lo), np.full(self.nz, hi)
+        w = sim.walls
+        return (np.full(self.nz, float(w.pos[w.index("y-")])), np.full(self.nz, float(w.pos[w.index("y+")])))
 
-    def grid(self, sim: Simulation, axis: int) -> tuple:
-        """The face grid of ``axis`` (module doc): (cell of each sphere, cells along b, along z,
-        cell area [m²], face area [m²]). Its cells keep their number from the start of the test
-        and stretch with the sample, so that no update renumbers them all."""
-        lo, hi, z0, z1 = self.bounds(sim, axis)
-        nb, nz = self.shape[axis]
-        cell = face_cells(sim.spheres.pos, 1 - axis, lo, hi, nb, z0, z1, nz)
-        area = (hi - lo) * (z1 - z0)
-        return cell, nb, nz, area / (nb * nz), area
+    def grid(self, sim: Simulation, axis: int, rows: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """The face grid of ``axis`` (module doc): (cell of each sphere, area of each cell [m²]).
+        Its cells' edges: across the whole b faces (the loads), or row by row (``rows``, the
+        volume); their areas: row by row."""
+        w = sim.walls
+        z0, z1 = float(w.pos[w.index("z-")]), float(w.pos[w.index("z+")])
+        lo, hi = self.across(sim, axis, rows)
+        nb = self.nb[axis]
+        cell = face_cells(sim.spheres.pos, 1 - axis, lo, hi, nb, z0, z1)
+        lo, hi = self.across(sim, axis, True)
+        return cell, np.tile((hi - lo) / nb * ((z1 - z0) / self.nz), nb)
 
     def apply(self, sim: Simulation) -> None:
         """Set every sphere's external force to its share of the faces' loads, then the faces'
         positions for the next update's grids (module doc)."""
         s = sim.spheres
         s.external[:] = 0.0
-        faces_at = {}
+        faces_at, faces_mid = {}, {}
+        walls = (np.full(self.nz, -math.inf), np.full(self.nz, math.inf))
         for axis in self.axes:
-            cell, nb, nz, _, area = self.grid(sim, axis)
-            minus, plus = cell_reach(s.pos, s.radius, cell, axis, nb * nz)
-            total = self.stress[axis] * area
-            lo, hi = self.faces_at[axis]
-            b_lo, b_hi = self.faces_at.get(1 - axis, (-math.inf, math.inf))
-            tapered_loads(s.pos, s.radius, cell, axis, -1.0, minus, self.depth, total, -lo, b_lo, b_hi, s.external)
-            tapered_loads(s.pos, s.radius, cell, axis, 1.0, plus, self.depth, total, hi, b_lo, b_hi, s.external)
-            faces_at[axis] = (-median_reach(minus), median_reach(plus))
-        self.faces_at = faces_at
+            cell, area = self.grid(sim, axis)
+            minus, plus = cell_reach(s.pos, s.radius, cell, axis, area.size)
+            nominal = self.stress[axis] * area
+            lo, hi = (np.full(self.nz, x) for x in self.faces_mid[axis])
+            b_lo, b_hi = (np.full(self.nz, x) for x in self.faces_mid[1 - axis]) if 1 - axis in self.axes else walls
+            tapered_loads(s.pos, s.radius, cell, axis, -1.0, minus, self.depth, nominal, -lo, b_lo, b_hi, s.external)
+            tapered_loads(s.pos, s.radius, cell, axis, 1.0, plus, self.depth, nominal, hi, b_lo, b_hi, s.external)
+            # a row with no occupied cell keeps its last position
+            old_lo, old_hi = self.faces_at[axis]
+            new_lo, new_hi = -row_medians(minus, self.nz), row_medians(plus, self.nz)
+            faces_at[axis] = (np.where(np.isnan(new_lo), old_lo, new_lo), np.where(np.isnan(new_hi), old_hi, new_hi))
+            faces_mid[axis] = (-face_median(minus), face_median(plus))
+        self.faces_at, self.faces_mid = faces_at, faces_mid
 
     def columns(self, sim: Simulation, axis: int) -> tuple[float, float]:
-        """(V_axis [m³], mean extent of the occupied columns [m]) of the columns along ``axis``."""
-        s = sim.spheres
-        cell, nb, nz, cell_area, _ = self.grid(sim, axis)
-        minus, plus = cell_reach(s.pos, s.radius, cell, axis, nb * nz)
-        total, occupied = column_extents(minus, plus)
-        return cell_area * total, total / max(occupied, 1)
+        """(V_axis [m³], mean extent of the occupied columns [m]) of the columns along ``axis``:
+        V_axis = Σ over the rows of width × height × the mean extent of the row's occupied columns."""
+        s, w = sim.spheres, sim.walls
+        cell, area = self.grid(sim, axis, rows=True)
+        minus, plus = cell_reach(s.pos, s.radius, cell, axis, area.size)
+        total, occupied = row_extents(minus, plus, self.nz)
+        lo, hi = self.across(sim, axis, True)
+        dz = float(w.pos[w.index("z+")] - w.pos[w.index("z-")]) / self.nz
+        volume = float(np.sum((hi - lo) * dz * total / np.maximum(occupied, 1)))
+        return volume, float(total.sum() / max(occupied.sum(), 1))
 
     def raw_size(self, sim: Simulation) -> np.ndarray:
         """(w, d, h) [m] of the column estimate before its scaling to the starting box."""
@@ -164,14 +184,18 @@ class EquivalentForceBoundary(RigidBoundary):
     def state(self) -> dict:
         # the lengths as well: the mean diameter summed in another sphere order may differ in its last bit
         return dict(volume0=self.volume0, scale=self.scale.tolist(), cell=self.cell, depth=self.depth,
-                    faces_at=[list(self.faces_at[a]) for a in self.axes],
-                    shape=[list(self.shape[a]) for a in self.axes])
+                    nz=self.nz, nb=[self.nb[a] for a in self.axes],
+                    faces_at=[[self.faces_at[a][0].tolist(), self.faces_at[a][1].tolist()] for a in self.axes],
+                    faces_mid=[list(self.faces_mid[a]) for a in self.axes])
 
     def restore(self, sim: Simulation, spec: TestSpec, state: dict) -> None:
         self._configure(sim, spec)
         self.volume0 = float(state["volume0"])
         self.cell, self.depth = float(state["cell"]), float(state["depth"])
         self.scale = np.array(state["scale"], dtype=np.float64)
-        self.faces_at = {a: tuple(state["faces_at"][a]) for a in self.axes}
-        self.shape = {a: tuple(int(n) for n in state["shape"][a]) for a in self.axes}
+        self.nz = int(state["nz"])
+        self.nb = {a: int(state["nb"][a]) for a in self.axes}
+        self.faces_at = {a: (np.array(state["faces_at"][a][0], dtype=np.float64),
+                             np.array(state["faces_at"][a][1], dtype=np.float64)) for a in self.axes}
+        self.faces_mid = {a: tuple(float(x) for x in state["faces_mid"][a]) for a in self.axes}
         sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")

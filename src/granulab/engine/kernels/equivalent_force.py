@@ -1,9 +1,11 @@
 """The equivalent-force boundary's grid work (numba only): face cells, the outermost surface of
-each cell, the tapered loads and the column extents.
+each cell, the tapered loads, the faces' positions and the column extents.
 
 A face grid lies on the plane of the lateral axis b and z; it is shared by the two faces of the
-loaded axis a (the faces a− and a+) and its cells are the columns of the volume estimate. Every
-loop runs in sphere order on one thread, so the results do not depend on the thread count.
+loaded axis a (the faces a− and a+) and its cells are the columns of the volume estimate. It has
+nz rows between the platens; row k spans [lo_k, hi_k] along b and has nb cells; cell c = ib·nz +
+iz, so its row is c mod nz. Every loop runs in sphere (or cell) order on one thread, so the
+results do not depend on the thread count.
 """
 
 import math
@@ -15,32 +17,21 @@ from . import FASTMATH
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def surface_span(pos, radius, axis):
-    """(min(x − r), max(x + r)) over the spheres along ``axis`` [m]."""
-    lo = math.inf
-    hi = -math.inf
-    for i in range(pos.shape[0]):
-        lo = min(lo, pos[i, axis] - radius[i])
-        hi = max(hi, pos[i, axis] + radius[i])
-    return lo, hi
+def face_cells(pos, b, lo, hi, nb, z0, z1):
+    """Cell of each sphere centre in the grid of nz = len(lo) rows of nb cells (module doc).
 
-
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def face_cells(pos, b, lo, hi, nb, z0, z1, nz):
-    """Cell of each sphere centre in the nb × nz grid on [lo, hi] × [z0, z1] of the (b, z) plane.
-
-    Cell index ib·nz + iz with ib = ⌊(x_b − lo)/(hi − lo)·nb⌋ and iz = ⌊(z − z0)/(z1 − z0)·nz⌋,
-    clamped into the grid along b; −1 for a centre outside [z0, z1] (between the platens only).
+    iz = ⌊(z − z0)/(z1 − z0)·nz⌋ and ib = ⌊(x_b − lo_iz)/(hi_iz − lo_iz)·nb⌋, clamped into the
+    grid along b; −1 for a centre outside [z0, z1] (between the platens only).
     """
-    n = pos.shape[0]
+    n, nz = pos.shape[0], lo.shape[0]
     cell = np.empty(n, dtype=np.int64)
     for i in range(n):
         z = pos[i, 2]
         if z < z0 or z > z1:
             cell[i] = -1
             continue
-        ib = min(max(int(math.floor((pos[i, b] - lo) / (hi - lo) * nb)), 0), nb - 1)
         iz = min(max(int(math.floor((z - z0) / (z1 - z0) * nz)), 0), nz - 1)
+        ib = min(max(int(math.floor((pos[i, b] - lo[iz]) / (hi[iz] - lo[iz]) * nb)), 0), nb - 1)
         cell[i] = ib * nz + iz
     return cell
 
@@ -61,27 +52,29 @@ def cell_reach(pos, radius, cell, axis, ncell):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def tapered_loads(pos, radius, cell, axis, side, reach, depth, total, face, b_lo, b_hi, external):
-    """Add one face's load to ``external`` (N, 3) [N]; returns the number of occupied cells m.
+def tapered_loads(pos, radius, cell, axis, side, reach, depth, nominal, face, b_lo, b_hi, external):
+    """Add one face's load to ``external`` (N, 3) [N]; returns the number of occupied cells.
 
-    The face is the side ``side`` (±1) of ``axis``, at the outward position ``face`` (its last
-    position times side) [m]; sphere i reaches out to ρ_i = side·x_i + r_i, its cell c to
-    R_c = reach[c]. Each occupied cell carries total/m, shared by the weights
+    The face is the side ``side`` (±1) of ``axis``, row k of it at the outward position face_k
+    (its last position times side) [m]; sphere i, in row k, reaches out to ρ_i = side·x_i + r_i,
+    its cell c to R_c = reach[c]. Row k carries T_k = Σ over its cells of ``nominal`` (σ × the
+    cell's area [N]), an occupied cell nominal_c · T_k / Σ_(occupied in k) nominal (the loads of
+    the rows with no occupied cell, if any, go to all occupied cells in proportion), shared by
+    the weights
 
         w_i = max(0, ρ_i − (R_c − δ)) · e_i,   e_i = clip(1 + (D_b,i − D_a,i)/δ, 0, 1),
 
-    normalised over the cell (δ = ``depth`` [m] > 0), along the inward normal −side:
-    F_i = −side · (total/m) · w_i / Σ_(j in c) w_j. A cell with no positive weight is not
-    occupied. D_a,i = face − ρ_i is how deep the sphere lies behind this face, D_b,i how deep
-    behind the nearer face of the other lateral axis b (faces at ``b_lo``, ``b_hi``; ±inf for
-    rigid walls: e = 1): a sphere on a b face does not carry this face's load (the outermost
-    sphere of an edge cell at a rounded corner may be one, far inside this face, and would be
-    pushed along that face). Every factor is continuous in the positions (R_c is a maximum of
-    continuous functions), so the loads move smoothly from one sphere to the next when the
-    outermost one changes.
+    normalised over the cell (δ = ``depth`` [m] > 0), along the inward normal −side. A cell with
+    no positive weight is not occupied. D_a,i = face_k − ρ_i is how deep the sphere lies behind
+    this face, D_b,i how deep behind the nearer face of the other lateral axis b (row k of those
+    at ``b_lo``, ``b_hi``; ±inf for rigid walls: e = 1): a sphere on a b face does not carry this
+    face's load (the outermost sphere of an edge cell at a rounded corner may be one, far inside
+    this face, and would be pushed along that face). Every factor is continuous in the positions
+    (R_c is a maximum of continuous functions), so the loads move smoothly from one sphere to the
+    next when the outermost one changes.
     """
     b = 1 - axis
-    n, ncell = pos.shape[0], reach.shape[0]
+    n, ncell, nz = pos.shape[0], reach.shape[0], face.shape[0]
     weight = np.zeros(n)
     weight_sum = np.zeros(ncell)
     for i in range(n):
@@ -89,50 +82,83 @@ def tapered_loads(pos, radius, cell, axis, side, reach, depth, total, face, b_lo
         if c < 0:
             continue
         rho = side * pos[i, axis] + radius[i]
-        behind_b = min(b_hi - (pos[i, b] + radius[i]), (pos[i, b] - radius[i]) - b_lo)
-        own = min(max(1.0 + (behind_b - (face - rho)) / depth, 0.0), 1.0)
-        weight[i] = max(0.0, rho - (reach[c] - depth)) * own
+        taper = rho - (reach[c] - depth)
+        if taper <= 0.0:  # most spheres: deeper than δ
+            continue
+        k = c % nz
+        behind_b = min(b_hi[k] - (pos[i, b] + radius[i]), (pos[i, b] - radius[i]) - b_lo[k])
+        own = min(max(1.0 + (behind_b - (face[k] - rho)) / depth, 0.0), 1.0)
+        weight[i] = taper * own
         weight_sum[c] += weight[i]
+    row_total = np.zeros(nz)
+    row_carried = np.zeros(nz)
     occupied = 0
     for c in range(ncell):
+        row_total[c % nz] += nominal[c]
         if weight_sum[c] > 0.0:
+            row_carried[c % nz] += nominal[c]
             occupied += 1
     if occupied == 0:
         return 0
-    cell_load = total / occupied
+    total = 0.0
+    lost = 0.0
+    for k in range(nz):
+        total += row_total[k]
+        if row_carried[k] == 0.0:
+            lost += row_total[k]
+    row_scale = np.zeros(nz)
+    for k in range(nz):
+        if row_carried[k] > 0.0:
+            row_scale[k] = row_total[k] / row_carried[k] * (total / (total - lost))
     for i in range(n):
         if weight[i] > 0.0:
-            external[i, axis] -= side * (cell_load * (weight[i] / weight_sum[cell[i]]))
+            c = cell[i]
+            external[i, axis] -= side * (nominal[c] * row_scale[c % nz] * (weight[i] / weight_sum[c]))
     return occupied
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def column_extents(minus, plus):
-    """(Σ extents [m], occupied columns) of the columns of a face grid: the extent of column c
-    along the loaded axis is max(x + r) − min(x − r) = R+_c + R−_c over its spheres (empty
-    columns count nothing)."""
-    total = 0.0
-    occupied = 0
+def row_medians(reach, nz):
+    """Median over each row's occupied cells of their outermost surfaces R_c [m] (nz,) (NaN:
+    a row with no occupied cell)."""
+    nb = reach.shape[0] // nz
+    out = np.full(nz, math.nan)
+    values = np.empty(nb)
+    for k in range(nz):
+        m = 0
+        for ib in range(nb):
+            r = reach[ib * nz + k]
+            if r > -math.inf:
+                values[m] = r
+                m += 1
+        if m > 0:
+            out[k] = np.median(values[:m])
+    return out
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def row_extents(minus, plus, nz):
+    """(Σ extent_c [m], occupied columns) of each row (nz,) of a face grid's columns: the extent
+    of column c along the loaded axis is max(x + r) − min(x − r) = R+_c + R−_c over its spheres
+    (empty columns count nothing)."""
+    total = np.zeros(nz)
+    occupied = np.zeros(nz, dtype=np.int64)
     for c in range(plus.shape[0]):
         if plus[c] > -math.inf:
-            total += plus[c] + minus[c]
-            occupied += 1
+            total[c % nz] += plus[c] + minus[c]
+            occupied[c % nz] += 1
     return total, occupied
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def median_reach(reach):
-    """Median of the outermost surfaces R_c of the occupied cells of a face [m] (NaN: none)."""
-    occupied = 0
+def face_median(reach):
+    """Median over all occupied cells of a face of their outermost surfaces R_c [m] (NaN: none)."""
+    values = np.empty(reach.shape[0])
+    m = 0
     for c in range(reach.shape[0]):
         if reach[c] > -math.inf:
-            occupied += 1
-    if occupied == 0:
+            values[m] = reach[c]
+            m += 1
+    if m == 0:
         return math.nan
-    values = np.empty(occupied)
-    k = 0
-    for c in range(reach.shape[0]):
-        if reach[c] > -math.inf:
-            values[k] = reach[c]
-            k += 1
-    return np.median(values)
+    return np.median(values[:m])
