@@ -319,9 +319,9 @@ def test_the_volume_at_the_start_of_the_test_is_the_seated_samples(sample):
     attach_recorders(test, 1000, 0.0025)
     row = {k: v[0] for k, v in test.history.items()}
     assert row["volumetric_strain"] == pytest.approx(0.0, abs=1e-12)
-    # V0 is the seated sample's: the loads pushed its outer grains into the surface voids
+    # V0 is the seated sample's, not the walls' box
     volume = test.boundary.lateral(sim)["volume"]
-    assert test.boundary.volume0 == pytest.approx(volume, rel=1e-12) and volume < np.prod(box)
+    assert test.boundary.volume0 == pytest.approx(volume, rel=1e-12) and abs(volume / np.prod(box) - 1) > 1e-3
     assert row["porosity"] == pytest.approx(1 - solid_volume(sim.spheres, sim.clumps) / volume, rel=1e-12)
     assert row["stress_x"] == row["stress_y"] == 200e3
 

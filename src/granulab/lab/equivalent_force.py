@@ -26,17 +26,17 @@ edge cell can be a grain of the b face far inside face a, which a's load would p
 face. The weights are continuous in the positions, so the load does not jump when another sphere
 becomes the outermost.
 
-Volume (column estimate): each cell of the x-face grid, with its edges row by row, is a column
-along x; its extent is
-max(x + r) − min(x − r) over the spheres in it, and V_x = Σ over the rows of the row's width ×
-its height × the mean extent of its occupied columns (an empty column, a gap in the grid, takes
-its row's mean). It is exact for a box of spheres whose outer spheres touch the box, as a cubic
-lattice, and follows a sample that bulges or steps at some heights. For a random packing it is
-the volume under the outermost surface of each column: each column's extent is that of its
+Volume (column estimate, Cavalieri): the x columns lie on the (y, z) plane in rows of COLUMN
+cells between the platens; each row spans its spheres' outer surfaces along y, in columns of
+about COLUMN cells; a column's extent
+is max(x + r) − min(x − r) over the spheres in it (an empty column counts nothing), and V_x =
+Σ column area × extent. It is exact for a box of spheres whose outer spheres touch the box, as
+a cubic lattice, and follows a sample that bulges or steps at some heights. For a random packing
+it is the volume under the outermost surface of each column: each column's extent is that of its
 farthest spheres, which stand out of the face's mean surface by a fraction of a grain (surface
-roughness), and the rows' widths are between the b faces' median surfaces. That bias is nearly
-constant through a test, so the sizes are scaled to start at the walls' box (the sizes (w0, d0)
-the test starts from): εv = 1 − V/V0 is the estimate's own relative change.
+roughness), and an edge column counts its whole area. That bias is nearly constant through a
+test, so the sizes are scaled to start at the walls' box (the sizes (w0, d0) the test starts
+from): εv = 1 − V/V0 is the estimate's own relative change.
 
     triaxial, true triaxial (four free faces): V = (V_x + V_y)/2 from the x- and the y-columns;
         w : d in the ratio of the mean extents of the occupied x- and y-columns, w·d·h = V;
@@ -50,11 +50,17 @@ import math
 import numpy as np
 
 from ..config import TestSpec
-from ..engine.kernels.equivalent_force import (cell_reach, face_cells, face_median, row_extents, row_medians,
+from ..engine.kernels.equivalent_force import (cell_reach, column_volume, face_cells, face_median, row_medians,
                                                tapered_loads)
 from ..engine.simulation import Simulation
 from .boundaries import MembraneBoundary, RigidBoundary, mean_diameter, park_walls
 from .compaction import wall_stresses
+
+# the volume's columns are this many face cells wide and high: with one-grain columns the
+# farthest grain of a column stands back from the walls more as the sample dilates (in the
+# calibration triaxial with rigid walls they find εv = −4.6 % where the walls have −5.5 % at
+# ε1 = 10 %); with two they find −5.5 %
+COLUMN = 2
 
 
 class EquivalentForceBoundary(RigidBoundary):
@@ -81,6 +87,7 @@ class EquivalentForceBoundary(RigidBoundary):
         w = sim.walls
         box = w.extent()
         self.nz = max(1, int(round(box[2] / self.cell)))
+        self.nz_columns = max(1, int(round(box[2] / (COLUMN * self.cell))))
         self.nb = {a: max(1, int(round(box[1 - a] / self.cell))) for a in self.axes}
         # the free faces start on the walls: row by row, and the whole face
         self.faces_at = {a: (np.full(self.nz, float(w.pos[w.index("xy"[a] + "-")])),
@@ -107,15 +114,13 @@ class EquivalentForceBoundary(RigidBoundary):
         w = sim.walls
         return (np.full(self.nz, float(w.pos[w.index("y-")])), np.full(self.nz, float(w.pos[w.index("y+")])))
 
-    def grid(self, sim: Simulation, axis: int, rows: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """The face grid of ``axis`` (module doc): (cell of each sphere, area of each cell [m²]).
-        Its cells' edges: across the whole b faces (the loads), or row by row (``rows``, the
-        volume); their areas: row by row."""
+    def grid(self, sim: Simulation, axis: int) -> tuple[np.ndarray, np.ndarray]:
+        """The face grid of ``axis`` (module doc): (cell of each sphere, area of each cell [m²]),
+        the cells' edges across the whole b faces, their areas row by row."""
         w = sim.walls
         z0, z1 = float(w.pos[w.index("z-")]), float(w.pos[w.index("z+")])
-        lo, hi = self.across(sim, axis, rows)
         nb = self.nb[axis]
-        cell = face_cells(sim.spheres.pos, 1 - axis, lo, hi, nb, z0, z1)
+        cell = face_cells(sim.spheres.pos, 1 - axis, *self.across(sim, axis, False), nb, z0, z1)
         lo, hi = self.across(sim, axis, True)
         return cell, np.tile((hi - lo) / nb * ((z1 - z0) / self.nz), nb)
 
@@ -142,16 +147,12 @@ class EquivalentForceBoundary(RigidBoundary):
         self.faces_at, self.faces_mid = faces_at, faces_mid
 
     def columns(self, sim: Simulation, axis: int) -> tuple[float, float]:
-        """(V_axis [m³], mean extent of the occupied columns [m]) of the columns along ``axis``:
-        V_axis = Σ over the rows of width × height × the mean extent of the row's occupied columns."""
+        """(V_axis [m³], mean extent of the occupied columns [m]) of the columns along ``axis``
+        (module doc)."""
         s, w = sim.spheres, sim.walls
-        cell, area = self.grid(sim, axis, rows=True)
-        minus, plus = cell_reach(s.pos, s.radius, cell, axis, area.size)
-        total, occupied = row_extents(minus, plus, self.nz)
-        lo, hi = self.across(sim, axis, True)
-        dz = float(w.pos[w.index("z+")] - w.pos[w.index("z-")]) / self.nz
-        volume = float(np.sum((hi - lo) * dz * total / np.maximum(occupied, 1)))
-        return volume, float(total.sum() / max(occupied.sum(), 1))
+        volume, total, occupied = column_volume(s.pos, s.radius, axis, float(w.pos[w.index("z-")]),
+                                                float(w.pos[w.index("z+")]), self.nz_columns, COLUMN * self.cell)
+        return volume, total / max(occupied, 1)
 
     def raw_size(self, sim: Simulation) -> np.ndarray:
         """(w, d, h) [m] of the column estimate before its scaling to the starting box."""
@@ -184,7 +185,7 @@ class EquivalentForceBoundary(RigidBoundary):
     def state(self) -> dict:
         # the lengths as well: the mean diameter summed in another sphere order may differ in its last bit
         return dict(volume0=self.volume0, scale=self.scale.tolist(), cell=self.cell, depth=self.depth,
-                    nz=self.nz, nb=[self.nb[a] for a in self.axes],
+                    nz=self.nz, nz_columns=self.nz_columns, nb=[self.nb[a] for a in self.axes],
                     faces_at=[[self.faces_at[a][0].tolist(), self.faces_at[a][1].tolist()] for a in self.axes],
                     faces_mid=[list(self.faces_mid[a]) for a in self.axes])
 
@@ -193,7 +194,7 @@ class EquivalentForceBoundary(RigidBoundary):
         self.volume0 = float(state["volume0"])
         self.cell, self.depth = float(state["cell"]), float(state["depth"])
         self.scale = np.array(state["scale"], dtype=np.float64)
-        self.nz = int(state["nz"])
+        self.nz, self.nz_columns = int(state["nz"]), int(state["nz_columns"])
         self.nb = {a: int(state["nb"][a]) for a in self.axes}
         self.faces_at = {a: (np.array(state["faces_at"][a][0], dtype=np.float64),
                              np.array(state["faces_at"][a][1], dtype=np.float64)) for a in self.axes}

@@ -1,5 +1,5 @@
 """The equivalent-force boundary's grid work (numba only): face cells, the outermost surface of
-each cell, the tapered loads, the faces' positions and the column extents.
+each cell, the tapered loads, the faces' positions and the column volume.
 
 A face grid lies on the plane of the lateral axis b and z; it is shared by the two faces of the
 loaded axis a (the faces a− and a+) and its cells are the columns of the volume estimate. It has
@@ -137,17 +137,56 @@ def row_medians(reach, nz):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def row_extents(minus, plus, nz):
-    """(Σ extent_c [m], occupied columns) of each row (nz,) of a face grid's columns: the extent
-    of column c along the loaded axis is max(x + r) − min(x − r) = R+_c + R−_c over its spheres
-    (empty columns count nothing)."""
-    total = np.zeros(nz)
-    occupied = np.zeros(nz, dtype=np.int64)
-    for c in range(plus.shape[0]):
-        if plus[c] > -math.inf:
-            total[c % nz] += plus[c] + minus[c]
-            occupied[c % nz] += 1
-    return total, occupied
+def column_volume(pos, radius, axis, z0, z1, nz, cell_size):
+    """(V [m³], Σ extents [m], occupied columns) of the columns along ``axis`` (Cavalieri).
+
+    The (b, z) plane between the platens has nz rows; row k spans its spheres' outer surfaces
+    along b, [min(x_b − r), max(x_b + r)], in nb_k = max(1, round(width_k/``cell_size``)) columns
+    (a sphere in the column of its centre). The extent of a column along ``axis`` is max(x + r) −
+    min(x − r) over its spheres (an empty column: 0), and V = Σ column area × extent. A grain
+    that stands out of a b face widens its row by up to a grain, but only its own short column
+    gets the width.
+    """
+    b = 1 - axis
+    n = pos.shape[0]
+    row = np.full(n, -1, dtype=np.int64)
+    lo = np.full(nz, math.inf)
+    hi = np.full(nz, -math.inf)
+    for i in range(n):
+        z = pos[i, 2]
+        if z < z0 or z > z1:
+            continue
+        k = min(max(int(math.floor((z - z0) / (z1 - z0) * nz)), 0), nz - 1)
+        row[i] = k
+        lo[k] = min(lo[k], pos[i, b] - radius[i])
+        hi[k] = max(hi[k], pos[i, b] + radius[i])
+    count = np.zeros(nz, dtype=np.int64)
+    start = np.zeros(nz + 1, dtype=np.int64)
+    for k in range(nz):
+        if hi[k] > lo[k]:
+            count[k] = max(1, int(round((hi[k] - lo[k]) / cell_size)))
+        start[k + 1] = start[k] + count[k]
+    low = np.full(start[nz], math.inf)
+    high = np.full(start[nz], -math.inf)
+    for i in range(n):
+        k = row[i]
+        if k < 0:
+            continue
+        j = min(max(int(math.floor((pos[i, b] - lo[k]) / (hi[k] - lo[k]) * count[k])), 0), count[k] - 1)
+        c = start[k] + j
+        low[c] = min(low[c], pos[i, axis] - radius[i])
+        high[c] = max(high[c], pos[i, axis] + radius[i])
+    dz = (z1 - z0) / nz
+    volume = 0.0
+    total = 0.0
+    occupied = 0
+    for k in range(nz):
+        for c in range(start[k], start[k + 1]):
+            if high[c] > -math.inf:
+                volume += (hi[k] - lo[k]) / count[k] * dz * (high[c] - low[c])
+                total += high[c] - low[c]
+                occupied += 1
+    return volume, total, occupied
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
