@@ -91,6 +91,7 @@ class MembraneState:
         self.node_force = np.zeros((m, 3))
         self.tri_force = np.zeros((t, 3))  # pressure load of each triangle at the current positions [N]
         self.tri_volume = np.zeros(t)  # each triangle's part of the enclosed volume [m³]
+        self.node_scratch = np.zeros((m, 3))  # the nodes' new positions within a step [m]
         self.clip_scratch = np.empty((t, 16, 3))  # work space of the clipping kernels
         pairs = np.concatenate([self.tri[:, [0, 1]], self.tri[:, [1, 2]], self.tri[:, [2, 0]]])
         pairs = np.unique(np.sort(pairs, axis=1), axis=0) if t else np.zeros((0, 2), dtype=np.int64)

@@ -357,93 +357,143 @@ def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tr
         tri_force[t, 0], tri_force[t, 1], tri_force[t, 2] = fx, fy, fz
 
 
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _node_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start, tri_list,
+                tri_force, cand_start, cand_slot, cand_corner, cand_react, node_normal, inward_only):
+    """Force on node n [N]: its edge springs, a third of the pressure load of each of its
+    triangles (cut to its inward part along node_normal when inward_only), and the reactions of
+    the sphere contacts on it (in that order)."""
+    fx = fy = fz = 0.0
+    for k in range(edge_start[n], edge_start[n + 1]):
+        m = edge_other[k]
+        dx = node_pos[m, 0] - node_pos[n, 0]
+        dy = node_pos[m, 1] - node_pos[n, 1]
+        dz = node_pos[m, 2] - node_pos[n, 2]
+        length = math.sqrt(dx * dx + dy * dy + dz * dz)
+        stretch = length - edge_rest[k]
+        if tension_only and stretch < 0.0:
+            continue
+        f = stiffness * stretch / length
+        fx += f * dx
+        fy += f * dy
+        fz += f * dz
+    px = py = pz = 0.0
+    for k in range(tri_start[n], tri_start[n + 1]):
+        t = tri_list[k]
+        px += tri_force[t, 0]
+        py += tri_force[t, 1]
+        pz += tri_force[t, 2]
+    px, py, pz = px * THIRD, py * THIRD, pz * THIRD
+    if inward_only:
+        nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
+        out = px * nx + py * ny + pz * nz
+        if out > 0.0:
+            px -= out * nx
+            py -= out * ny
+            pz -= out * nz
+    fx += px
+    fy += py
+    fz += pz
+    for k in range(cand_start[n], cand_start[n + 1]):
+        c = cand_slot[k]
+        j = cand_corner[k]
+        fx += cand_react[c, j, 0]
+        fy += cand_react[c, j, 1]
+        fz += cand_react[c, j, 2]
+    return fx, fy, fz
+
+
+THIRD = 1.0 / 3.0
+
+
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest,
                 tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force,
                 node_normal, inward_only):
-    """Force on every node [N]: its edge springs, a third of the pressure load of each of its
-    triangles (cut to its inward part along node_normal when inward_only), and the reactions of
-    the sphere contacts on it (in that order)."""
+    """Force on every node [N] into node_force (_node_force)."""
     for n in prange(node_pos.shape[0]):
-        fx = fy = fz = 0.0
-        for k in range(edge_start[n], edge_start[n + 1]):
-            m = edge_other[k]
-            dx = node_pos[m, 0] - node_pos[n, 0]
-            dy = node_pos[m, 1] - node_pos[n, 1]
-            dz = node_pos[m, 2] - node_pos[n, 2]
-            length = math.sqrt(dx * dx + dy * dy + dz * dz)
-            stretch = length - edge_rest[k]
-            if tension_only and stretch < 0.0:
-                continue
-            f = stiffness * stretch / length
-            fx += f * dx
-            fy += f * dy
-            fz += f * dz
-        px = py = pz = 0.0
-        for k in range(tri_start[n], tri_start[n + 1]):
-            t = tri_list[k]
-            px += tri_force[t, 0] / 3.0
-            py += tri_force[t, 1] / 3.0
-            pz += tri_force[t, 2] / 3.0
-        if inward_only:
-            nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
-            out = px * nx + py * ny + pz * nz
-            if out > 0.0:
-                px -= out * nx
-                py -= out * ny
-                pz -= out * nz
-        fx += px
-        fy += py
-        fz += pz
-        for k in range(cand_start[n], cand_start[n + 1]):
-            c = cand_slot[k]
-            j = cand_corner[k]
-            fx += cand_react[c, j, 0]
-            fy += cand_react[c, j, 1]
-            fz += cand_react[c, j, 2]
+        fx, fy, fz = _node_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start,
+                                 tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_normal,
+                                 inward_only)
         node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv_mass, node_normal, node_plane,
+               chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build, travel_limit_sq):
+    """Leapfrog with Cundall damping of node n from node_pos[n] to new_pos[n] under the force F;
+    a node outside the active region is held by the cover plates, which move with the walls
+    bounding the region: n·x ≥ plane − c·max(0, 1 − u/c) (position projected back, inward velocity
+    removed), u the node's distance outside the region, c the chamfer [m]. The plates are the face
+    plane, chamfered at 45° over c along the region's border: a node sunk into the sample's surface
+    voids by up to c is pushed out gradually as a platen sweeps past it, not in one jump, and the
+    border nodes rest on the sample whichever side of the border round-off puts them. Returns 1 if
+    the node moved beyond the travel limit since the last candidate build."""
+    im = node_inv_mass[n]
+    node_vel[n, 0] += dt * damp(fx * im, node_vel[n, 0], dt, damping)
+    node_vel[n, 1] += dt * damp(fy * im, node_vel[n, 1], dt, damping)
+    node_vel[n, 2] += dt * damp(fz * im, node_vel[n, 2], dt, damping)
+    new_pos[n, 0] = node_pos[n, 0] + dt * node_vel[n, 0]
+    new_pos[n, 1] = node_pos[n, 1] + dt * node_vel[n, 1]
+    new_pos[n, 2] = node_pos[n, 2] + dt * node_vel[n, 2]
+    u = _outside(new_pos[n, 1], new_pos[n, 2], ylo, yhi, zlo, zhi)
+    if u > 0.0:
+        nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
+        depth = chamfer - u if u < chamfer else 0.0
+        s = nx * new_pos[n, 0] + ny * new_pos[n, 1] + nz * new_pos[n, 2] - node_plane[n] + depth
+        if s < 0.0:
+            new_pos[n, 0] -= s * nx
+            new_pos[n, 1] -= s * ny
+            new_pos[n, 2] -= s * nz
+            vn = nx * node_vel[n, 0] + ny * node_vel[n, 1] + nz * node_vel[n, 2]
+            if vn < 0.0:
+                node_vel[n, 0] -= vn * nx
+                node_vel[n, 1] -= vn * ny
+                node_vel[n, 2] -= vn * nz
+    a = node_hold_axis[n]
+    if a >= 0:
+        new_pos[n, a] = node_hold_at[n]
+        node_vel[n, a] = 0.0
+    ex = new_pos[n, 0] - node_pos_at_build[n, 0]
+    ey = new_pos[n, 1] - node_pos_at_build[n, 1]
+    ez = new_pos[n, 2] - node_pos_at_build[n, 2]
+    return 0 if ex * ex + ey * ey + ez * ez <= travel_limit_sq else 1
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, chamfer,
                node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_limit_sq):
-    """Leapfrog with Cundall damping for every node; a node outside the active region is held by
-    the cover plates, which move with the walls bounding the region: n·x ≥ plane − c·max(0, 1 − u/c)
-    (position projected back, inward velocity removed), u the node's distance outside the region,
-    c the chamfer [m]. The plates are the face plane, chamfered at 45° over c along the region's
-    border: a node sunk into the sample's surface voids by up to c is pushed out gradually as a
-    platen sweeps past it, not in one jump, and the border nodes rest on the sample whichever side
-    of the border round-off puts them. Returns how many nodes moved beyond the travel limit."""
+    """Move every node under node_force (_move_node, in place). Returns how many nodes moved
+    beyond the travel limit."""
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for n in prange(node_pos.shape[0]):
-        im = node_inv_mass[n]
-        for d in range(3):
-            a = damp(node_force[n, d] * im, node_vel[n, d], dt, damping)
-            node_vel[n, d] += dt * a
-            node_pos[n, d] += dt * node_vel[n, d]
-        u = _outside(node_pos[n, 1], node_pos[n, 2], ylo, yhi, zlo, zhi)
-        if u > 0.0:
-            nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
-            depth = chamfer - u if u < chamfer else 0.0
-            s = nx * node_pos[n, 0] + ny * node_pos[n, 1] + nz * node_pos[n, 2] - node_plane[n] + depth
-            if s < 0.0:
-                node_pos[n, 0] -= s * nx
-                node_pos[n, 1] -= s * ny
-                node_pos[n, 2] -= s * nz
-                vn = nx * node_vel[n, 0] + ny * node_vel[n, 1] + nz * node_vel[n, 2]
-                if vn < 0.0:
-                    node_vel[n, 0] -= vn * nx
-                    node_vel[n, 1] -= vn * ny
-                    node_vel[n, 2] -= vn * nz
-        a = node_hold_axis[n]
-        if a >= 0:
-            node_pos[n, a] = node_hold_at[n]
-            node_vel[n, a] = 0.0
-        ex = node_pos[n, 0] - node_pos_at_build[n, 0]
-        ey = node_pos[n, 1] - node_pos_at_build[n, 1]
-        ez = node_pos[n, 2] - node_pos_at_build[n, 2]
-        far += 0 if ex * ex + ey * ey + ez * ez <= travel_limit_sq else 1
+        far += _move_node(n, dt, damping, node_force[n, 0], node_force[n, 1], node_force[n, 2], node_pos, node_pos,
+                          node_vel, node_inv_mass, node_normal, node_plane, chamfer, node_hold_axis, node_hold_at,
+                          ylo, yhi, zlo, zhi, node_pos_at_build, travel_limit_sq)
+    return far
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def step_nodes(dt, damping, node_pos, new_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
+               chamfer, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_limit_sq,
+               stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start, tri_list, tri_force,
+               cand_start, cand_slot, cand_corner, cand_react, inward_only):
+    """node_forces and move_nodes in one parallel loop (the forces read the neighbours' positions
+    of the step, so the new positions go to new_pos and are copied back after the loop). Returns
+    how many nodes moved beyond the travel limit."""
+    far = 0
+    ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
+    for n in prange(node_pos.shape[0]):
+        fx, fy, fz = _node_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start,
+                                 tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_normal,
+                                 inward_only)
+        node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
+        far += _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv_mass, node_normal,
+                          node_plane, chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build,
+                          travel_limit_sq)
+    for n in range(node_pos.shape[0]):
+        node_pos[n, 0], node_pos[n, 1], node_pos[n, 2] = new_pos[n, 0], new_pos[n, 1], new_pos[n, 2]
     return far
 
 

@@ -13,7 +13,7 @@ from numba import njit, prange
 from . import FASTMATH
 from .contacts import CHUNK, sphere_pair_forces, wall_contact
 from .integrate import leapfrog_clump, leapfrog_sphere
-from .membrane import move_nodes, node_forces, pressure_loads, region_bounds, sphere_membrane
+from .membrane import pressure_loads, region_bounds, sphere_membrane, step_nodes
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
@@ -47,7 +47,7 @@ def advance(nsteps, dt, damping, gravity,
      node_hold_at, node_pos_at_build, tri, tri_dir,
      tri_force, edge_start, edge_other, edge_rest, tri_start, tri_list, region, cand_start, cand_tri, cand_region,
      cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner,
-     clip_scratch, tri_volume) = membrane
+     clip_scratch, tri_volume, node_scratch) = membrane
     has_membrane = node_pos.shape[0] > 0
     if has_membrane:  # the pressure loads of the positions now (then at the end of every step)
         lo, hi, use_y = region_bounds(wall_pos, region)
@@ -118,12 +118,11 @@ def advance(nsteps, dt, damping, gravity,
                     far += _is_far(members[k], pos, pos_at_build, travel_limit_sq)
                 moved_far += far
         if has_membrane:  # loads from the positions of the step, then the nodes move
-            node_forces(node_pos, mem_stiffness, mem_tension_only, edge_start, edge_other, edge_rest,
-                        tri_start, tri_list, tri_force, ncand_start, ncand_slot, ncand_corner, cand_react, node_force,
-                        node_normal, mem_inward_only)
-            nodes_far = move_nodes(dt, mem_damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
-                                    mem_chamfer, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build,
-                                    node_travel_limit_sq)
+            nodes_far = step_nodes(dt, mem_damping, node_pos, node_scratch, node_vel, node_force, node_inv_mass,
+                                   node_normal, node_plane, mem_chamfer, node_hold_axis, node_hold_at, lo, hi, use_y,
+                                   node_pos_at_build, node_travel_limit_sq, mem_stiffness, mem_tension_only,
+                                   edge_start, edge_other, edge_rest, tri_start, tri_list, tri_force, ncand_start,
+                                   ncand_slot, ncand_corner, cand_react, mem_inward_only)
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
