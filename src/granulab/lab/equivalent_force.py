@@ -8,18 +8,16 @@ of a plane-strain test, or else between the free b faces as they were at the las
 at the median of the outermost surfaces of its cells (not at the one grain that stands out
 most: an edge cell would hold only grains of the b face). The cells' edges use the whole faces'
 medians (row by row, the edges would shift with every row's own median and move grains from
-cell to cell far more often); each row's width, which sets its load and its share of the volume,
-is between the b faces' medians in that row, so that a sample that bulges at some heights gets
-its load there. Cells are ``cell_diameters`` mean grain diameters at the start; their numbers
+cell to cell far more often); each row's width, which sets its load, is between the b faces'
+medians in that row, so that a sample that bulges at some heights gets its load there. Cells are ``cell_diameters`` mean grain diameters at the start; their numbers
 stay, they stretch with the sample, so that no update renumbers them all. A sphere belongs to
 the cell of its centre (clamped into its row). Both faces a− and a+ use the same grid.
 
 Load: sphere i reaches out to ρ_i = ±x_i + r_i on the face a±, its cell to R_c = max ρ. The face
 carries σ × its area (Σ of the rows' width × height) in all, each row σ × its own area, shared
 equally by its occupied cells (an empty cell's share goes to the others of its row), shared in
-the cell by the
-weights w_i = max(0, ρ_i − (R_c − δ))·e_i (δ = ``depth_diameters`` mean grain diameters): the
-spheres within δ of the outermost surface, more the farther out. e_i tapers from 1 to 0 as the
+the cell by the weights w_i = max(0, ρ_i − (R_c − δ))·e_i (δ = ``depth_diameters`` mean grain
+diameters): the spheres within δ of the outermost surface, more the farther out. e_i tapers from 1 to 0 as the
 sphere lies from as deep to δ deeper behind face a than behind the nearer b face
 (engine.kernels.equivalent_force.tapered_loads): at a rounded corner the outermost sphere of an
 edge cell can be a grain of the b face far inside face a, which a's load would push along the b
@@ -28,9 +26,8 @@ becomes the outermost.
 
 Volume (column estimate, Cavalieri): the x columns lie on the (y, z) plane in rows of COLUMN
 cells between the platens; each row spans its spheres' outer surfaces along y, in columns of
-about COLUMN cells; a column's extent
-is max(x + r) − min(x − r) over the spheres in it (an empty column counts nothing), and V_x =
-Σ column area × extent. It is exact for a box of spheres whose outer spheres touch the box, as
+about COLUMN cells; a column's extent is max(x + r) − min(x − r) over the spheres in it (an
+empty column counts nothing), and V_x = Σ column area × extent. It is exact for a box of spheres whose outer spheres touch the box, as
 a cubic lattice, and follows a sample that bulges or steps at some heights. For a random packing
 it is the volume under the outermost surface of each column: each column's extent is that of its
 farthest spheres, which stand out of the face's mean surface by a fraction of a grain (surface
