@@ -225,3 +225,17 @@ def test_candidate_search_finds_exactly_the_pairs_within_reach():
                 expected.append((i, t))
     assert len(expected) > 100
     assert list(zip(first.tolist(), second.tolist())) == expected
+
+
+def test_candidate_search_holds_triangles_with_more_spheres_than_its_single_pass_holds():
+    from granulab.engine.kernels.membrane import CAPACITY, candidate_pairs
+
+    rng = np.random.default_rng(6)
+    node_pos = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.1, 0.1, 0.0]])
+    tri = np.array([[0, 1, 2], [1, 3, 2]])
+    pos = np.column_stack([rng.uniform(0.0, 0.05, 300), rng.uniform(0.0, 0.04, 300), rng.uniform(-0.002, 0.002, 300)])
+    radius = np.full(300, 0.001)
+    first, second = candidate_pairs(pos, radius, 0.0005, node_pos, tri)
+    hits = np.abs(pos[:, 2]) <= 0.0015  # all of them lie over the first triangle
+    assert np.count_nonzero(hits) > 3 * CAPACITY
+    assert list(zip(first.tolist(), second.tolist())) == [(i, 0) for i in np.flatnonzero(hits)]

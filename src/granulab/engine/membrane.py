@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SpecError
-from .kernels.membrane import candidate_pairs
+from .kernels.membrane import candidate_pairs, index_candidates
 
 
 def _csr(owner: np.ndarray, count: int, *columns: np.ndarray):
@@ -340,25 +340,13 @@ class MembraneContacts:
         # 1 + NODE_TRAVEL skins
         first, second = candidate_pairs(spheres.pos, spheres.radius, (1.0 + NODE_TRAVEL) * skin, membrane.node_pos,
                                         membrane.tri)
-        c = first.size
-        self._allocate(c)
+        self._allocate(first.size)
         self.tri[:] = second
-        self.start = np.zeros(n + 1, dtype=np.int64)
-        np.add.at(self.start, first + 1, 1)
-        self.start = np.cumsum(self.start)
         self.sphere_id = spheres.ids[first].astype(np.int64)
-        if old_keys.size and c:  # carry the history of the candidates that stay, by (sphere id, triangle)
-            sort = np.argsort(old_keys)
-            old_keys = old_keys[sort]
-            keys = self.sphere_id * t + second
-            idx = np.minimum(np.searchsorted(old_keys, keys), old_keys.size - 1)
-            hit = old_keys[idx] == keys
-            for name in self.HISTORY:
-                getattr(self, name)[hit] = old[name][sort[idx[hit]]]
-        corner_node = membrane.tri[second].reshape(-1)
-        slots = np.repeat(np.arange(c, dtype=np.int64), 3)
-        corners = np.tile(np.arange(3, dtype=np.int64), c)
-        self.node_start, self.node_slot, self.node_corner = _csr(corner_node, m, slots, corners)
+        # the history of the candidates that stay, by (sphere id, triangle); the CSR lists
+        self.start, self.node_start, self.node_slot, self.node_corner = index_candidates(
+            first, second, self.sphere_id, membrane.tri, n, m, old_keys, old["shear"], old["normal"], old["active"],
+            self.shear, self.normal, self.active)
         self.node_pos_at_build = membrane.node_pos.copy()
 
     def contact_count(self) -> int:

@@ -571,9 +571,10 @@ def _triangle_cells(node_pos, a, b, c, margin, lo, cell, dims, g0, g1):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count, out, fill):
-    """Spheres within radius + reach of triangle t: counted, and written to out[fill:] when out is
-    not empty (box test first, then the exact closest point). Returns the count."""
+def _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count, out, fill,
+                         room):
+    """Spheres within radius + reach of triangle t (box test first, then the exact closest point):
+    the first ``room`` of them written to out[fill:]. Returns how many there are."""
     a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
     g0 = np.empty(3, dtype=np.int64)
     g1 = np.empty(3, dtype=np.int64)
@@ -598,10 +599,13 @@ def _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell,
                         node_pos[b, 0], node_pos[b, 1], node_pos[b, 2], node_pos[c, 0], node_pos[c, 1], node_pos[c, 2])
                     d2 = (pos[i, 0] - qx) ** 2 + (pos[i, 1] - qy) ** 2 + (pos[i, 2] - qz) ** 2
                     if d2 <= lim * lim:
-                        if out.shape[0] > 0:
+                        if found < room:
                             out[fill + found] = i
                         found += 1
     return found
+
+
+CAPACITY = 32  # candidate spheres per triangle held in the single pass of candidate_pairs
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -622,20 +626,72 @@ def candidate_pairs(pos, radius, reach, node_pos, tri):
         lo[d] = pos[:, d].min() - margin
         dims[d] = int((pos[:, d].max() + margin - lo[d]) / cell) + 1
     members, count = cell_sort(pos, lo, cell, dims)
+    # one pass into CAPACITY places per triangle; only if a triangle has more, a counting pass
+    # and a second one at exact offsets
+    found = np.zeros(nt, dtype=np.int64)
+    buffer = np.empty(nt * CAPACITY, dtype=np.int64)
+    for t in prange(nt):
+        found[t] = _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count,
+                                        buffer, t * CAPACITY, CAPACITY)
     per_triangle = np.zeros(nt + 1, dtype=np.int64)
-    nothing = np.empty(0, dtype=np.int64)
-    for t in prange(nt):
-        per_triangle[t + 1] = _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims,
-                                                   members, count, nothing, 0)
     for t in range(nt):
-        per_triangle[t + 1] += per_triangle[t]
-    spheres = np.empty(per_triangle[nt], dtype=np.int64)
-    for t in prange(nt):
-        _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count, spheres,
-                             per_triangle[t])
-    keys = np.empty(spheres.shape[0], dtype=np.int64)
-    for t in range(nt):
-        for k in range(per_triangle[t], per_triangle[t + 1]):
-            keys[k] = spheres[k] * nt + t
+        per_triangle[t + 1] = per_triangle[t] + found[t]
+    keys = np.empty(per_triangle[nt], dtype=np.int64)
+    if found.max() <= CAPACITY:
+        for t in range(nt):
+            for k in range(found[t]):
+                keys[per_triangle[t] + k] = buffer[t * CAPACITY + k] * nt + t
+    else:
+        spheres = np.empty(per_triangle[nt], dtype=np.int64)
+        for t in prange(nt):
+            _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count,
+                                 spheres, per_triangle[t], found[t])
+        for t in range(nt):
+            for k in range(per_triangle[t], per_triangle[t + 1]):
+                keys[k] = spheres[k] * nt + t
     keys = np.sort(keys)
     return keys // nt, keys % nt
+
+
+@njit(cache=True, error_model="numpy")
+def index_candidates(first, second, sphere_id, tri, n, m, old_keys, old_shear, old_normal, old_active,
+                     shear, normal, active):
+    """Lists of new candidates (sphere slot first[k], triangle second[k], sorted by slot): the
+    history (shear, normal, active) of the old candidates with the same key sphere id × T +
+    triangle carried over; returns (start: CSR rows by sphere slot, node_start, node_slot,
+    node_corner: the (candidate, corner) entries of every node, in candidate order)."""
+    c = first.shape[0]
+    t = max(tri.shape[0], 1)
+    start = np.zeros(n + 1, dtype=np.int64)
+    for k in range(c):
+        start[first[k] + 1] += 1
+    for i in range(n):
+        start[i + 1] += start[i]
+    if old_keys.shape[0] > 0 and c > 0:
+        order = np.argsort(old_keys)
+        sorted_keys = old_keys[order]
+        for k in range(c):
+            key = sphere_id[k] * t + second[k]
+            j = np.searchsorted(sorted_keys, key)
+            if j < sorted_keys.shape[0] and sorted_keys[j] == key:
+                o = order[j]
+                for d in range(3):
+                    shear[k, d] = old_shear[o, d]
+                    normal[k, d] = old_normal[o, d]
+                active[k] = old_active[o]
+    node_start = np.zeros(m + 1, dtype=np.int64)
+    for k in range(c):
+        for j in range(3):
+            node_start[tri[second[k], j] + 1] += 1
+    for i in range(m):
+        node_start[i + 1] += node_start[i]
+    fill = node_start[:-1].copy()
+    node_slot = np.empty(3 * c, dtype=np.int64)
+    node_corner = np.empty(3 * c, dtype=np.int64)
+    for k in range(c):
+        for j in range(3):
+            v = tri[second[k], j]
+            node_slot[fill[v]] = k
+            node_corner[fill[v]] = j
+            fill[v] += 1
+    return start, node_start, node_slot, node_corner
