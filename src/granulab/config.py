@@ -236,8 +236,9 @@ class TestSpec(_Spec):
     boundary: Literal["rigid", "membrane", "sleeve", "equivalent_force"] = Field(
         "rigid", description="lateral boundary: rigid servo walls; membrane: membranes on the x faces and rigid "
                              "frictionless y walls (the reference design); sleeve: one membrane around the four "
-                             "lateral faces; equivalent_force: σ3 on the outermost particles of the x faces (and "
-                             "of the y faces unless they are fixed walls)")
+                             "lateral faces (follower pressure); equivalent_force: σ3 × area on the grains near the "
+                             "outer surface of the x faces (and of the y faces unless they are fixed walls), cell "
+                             "by cell ([test.equivalent_force])")
     membrane: MembraneSpec = MembraneSpec()
     equivalent_force: EquivalentForceSpec = EquivalentForceSpec()
 

@@ -1,5 +1,6 @@
-"""Flexible boundaries in compression tests: no sphere escapes a soft membrane to 15 % strain,
-the membrane and the equivalent-force boundary apply σ3, the enclosed volume starts at the box's."""
+"""Membranes in compression tests: no sphere escapes a soft membrane (x faces or sleeve) to 15 %
+strain, the membrane applies σ3, the enclosed volume starts at the box's; checkpoints and
+ParaView output with a membrane. (The equivalent-force boundary: test_equivalent_force.py.)"""
 
 import json
 

@@ -9,8 +9,8 @@
 A boundary installs itself on the prepared sample (walls it replaces are parked out of reach),
 says which walls the servo drives, and measures the sample's lateral state for the recorders:
 
-    V (enclosed volume: walls' box, membrane's enclosed volume, or the box of the outermost
-    particles), the sizes (w, d, h) with w·d·h = V, and the lateral stresses (walls: force / area;
+    V (enclosed volume: walls' box, membrane's enclosed volume, or the equivalent-force boundary's
+    column estimate), the sizes (w, d, h) with w·d·h = V, and the lateral stresses (walls: force / area;
     membrane: the applied pressure's resultant per unit projected area; equivalent force: σ3).
 
 The platens' stress uses the current mean cross-section V/h (for rigid walls w·d; for a flexible
