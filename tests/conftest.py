@@ -100,3 +100,30 @@ def restore_threads():
     n = numba.get_num_threads()
     yield
     numba.set_num_threads(n)
+
+
+# A small sample (966 spheres in 3.5 × 3.5 × 7 cm, 200 kPa) for the tests of lateral boundaries.
+SMALL_SAMPLE = {"material": {"young": 2e8, "poisson": 0.3, "density": 2800.0, "friction_deg": 30.0},
+                "cloud": {"box": [0.035, 0.035, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8,
+                          "seed": 1},
+                "compaction": {"stress": 200e3, "friction_deg": 30.0}}
+
+
+@pytest.fixture(scope="session")
+def sample(tmp_path_factory):
+    """The file of the small sample, prepared once for the whole test run."""
+    from granulab.config import PreparationSpec
+    from granulab.io.samples import save_sample
+    from granulab.lab.preparation import prepare
+
+    sim, meta = prepare(PreparationSpec.model_validate(SMALL_SAMPLE))
+    path = tmp_path_factory.mktemp("small_sample") / "small.h5"
+    save_sample(path, sim, meta)
+    return path
+
+
+def load_sim(path) -> Simulation:
+    """The simulation of a sample file."""
+    from granulab.io.samples import load_sample
+
+    return load_sample(path)[0]

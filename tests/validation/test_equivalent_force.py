@@ -9,36 +9,15 @@ import numba
 import numpy as np
 import pytest
 
-from conftest import lattice_packing, make_sim
-from granulab.config import PreparationSpec, TestSpec, run_spec
+from conftest import lattice_packing, load_sim as load, make_sim
+from granulab.config import TestSpec, run_spec
 from granulab.engine.bodies import solid_volume
 from granulab.engine.kernels.equivalent_force import cell_reach, tapered_loads
 from granulab.errors import SpecError
 from granulab.lab.compression import attach_recorders, setup_test
 from granulab.lab.equivalent_force import EquivalentForceBoundary
-from granulab.lab.preparation import prepare
-
-SMALL = {"material": {"young": 2e8, "poisson": 0.3, "density": 2800.0, "friction_deg": 30.0},
-         "cloud": {"box": [0.035, 0.035, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8, "seed": 1},
-         "compaction": {"stress": 200e3, "friction_deg": 30.0}}
 
 BOX = np.array([0.06, 0.05, 0.1])
-
-
-@pytest.fixture(scope="module")
-def sample(tmp_path_factory):
-    from granulab.io.samples import save_sample
-
-    sim, meta = prepare(PreparationSpec.model_validate(SMALL))
-    path = tmp_path_factory.mktemp("ef") / "small.h5"
-    save_sample(path, sim, meta)
-    return path
-
-
-def load(path):
-    from granulab.io.samples import load_sample
-
-    return load_sample(path)[0]
 
 
 def cloud(seed=3, n=1500):

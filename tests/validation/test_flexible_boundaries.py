@@ -7,31 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from granulab.config import PreparationSpec, TestSpec
+from conftest import load_sim as load
+from granulab.config import TestSpec
 from granulab.lab.boundaries import outside_membrane
 from granulab.lab.compression import attach_recorders, run_test, setup_test
-from granulab.lab.preparation import prepare
-
-SMALL = {"material": {"young": 2e8, "poisson": 0.3, "density": 2800.0, "friction_deg": 30.0},
-         "cloud": {"box": [0.035, 0.035, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8, "seed": 1},
-         "compaction": {"stress": 200e3, "friction_deg": 30.0}}
-
-
-@pytest.fixture(scope="module")
-def sample(tmp_path_factory):
-    from granulab.io.samples import save_sample
-
-    sim, meta = prepare(PreparationSpec.model_validate(SMALL))
-    path = tmp_path_factory.mktemp("flex") / "small.h5"
-    save_sample(path, sim, meta)
-    return path
-
-
-def load(path):
-    from granulab.io.samples import load_sample
-
-    return load_sample(path)[0]
-
 
 @pytest.mark.slow
 @pytest.mark.parametrize("boundary", ["membrane", "sleeve"])
