@@ -127,3 +127,24 @@ def load_sim(path) -> Simulation:
     from granulab.io.samples import load_sample
 
     return load_sample(path)[0]
+
+
+def run_and_resume(sim, spec, before: int, after: int, checkpoint):
+    """Set up the test ``spec`` on ``sim`` (rows every 100 steps), run ``before`` steps, write a
+    checkpoint, run ``after`` more; then load the checkpoint, resume the test from the state a
+    checkpoint stores and run the same ``after`` steps. Returns ((sim, test), (resumed sim, test))."""
+    import json
+
+    from granulab.io.samples import load_state, save_state
+    from granulab.lab.compression import attach_recorders, resume_test, setup_test, test_state
+
+    test = setup_test(sim, spec)
+    attach_recorders(test, 100, 0.0025)
+    sim.run(before)
+    save_state(checkpoint, sim)
+    state = json.loads(json.dumps(test_state(test)))  # as a checkpoint stores it
+    sim.run(after)
+    again, _ = load_state(checkpoint)
+    resumed = resume_test(again, spec, state, 100, 0.0025)
+    again.run(after)
+    return (sim, test), (again, resumed)

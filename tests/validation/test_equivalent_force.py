@@ -3,13 +3,11 @@ of their cell's outermost surface with tapered weights (checked against a brute-
 loads that change continuously with the positions, the column volume (exact on a cubic
 lattice), thread-count independence and a checkpointed test that continues bit for bit."""
 
-import json
-
 import numba
 import numpy as np
 import pytest
 
-from conftest import lattice_packing, load_sim as load, make_sim
+from conftest import lattice_packing, load_sim as load, make_sim, run_and_resume
 from granulab.config import TestSpec, run_spec
 from granulab.engine.bodies import solid_volume
 from granulab.engine.kernels.equivalent_force import cell_reach, tapered_loads
@@ -157,7 +155,7 @@ def test_a_grain_of_the_other_face_is_not_pushed_along_this_face_at_a_notched_co
     s = sim.spheres
     keep = ~((s.pos[:, 0] < d) & (s.pos[:, 1] < d))
     notched = make_sim(s.pos[keep], s.radius[keep], box=((0.0, 0.0, 0.0), tuple(np.array(n) * d)))
-    boundary = installed(notched)  # loads the faces with the walls as their positions
+    installed(notched)  # loads the faces with the walls as their positions
     s = notched.spheres
     on_y_face, on_x_face = s.pos[:, 1] < d, s.pos[:, 0] < d
     assert np.all(s.external[on_y_face, 0] <= 0) and np.all(s.external[on_x_face, 1] <= 0)  # x+, y+ only
@@ -324,20 +322,8 @@ def test_one_and_two_threads_identical(sample, restore_threads):
 
 
 def test_an_equivalent_force_test_continues_bit_for_bit_from_a_checkpoint(sample, tmp_path):
-    from granulab.io.samples import load_state, save_state
-    from granulab.lab.compression import resume_test, test_state
-
-    sim = load(sample)
     spec = TestSpec(boundary="equivalent_force", equivalent_force={"seating_steps": 200, "every_steps": 7})
-    test = setup_test(sim, spec)
-    attach_recorders(test, 100, 0.0025)
-    sim.run(503)
-    save_state(tmp_path / "check.h5", sim)
-    state = json.loads(json.dumps(test_state(test)))  # as a checkpoint stores it
-    sim.run(600)
-    again, _ = load_state(tmp_path / "check.h5")
-    resumed = resume_test(again, spec, state, 100, 0.0025)
-    again.run(600)
+    (sim, test), (again, resumed) = run_and_resume(load(sample), spec, 503, 600, tmp_path / "check.h5")
     for name in ("pos", "vel", "angvel", "external"):
         assert np.array_equal(sim.spheres.by_id(name), again.spheres.by_id(name))
     assert resumed.history["volumetric_strain"] == test.history["volumetric_strain"]

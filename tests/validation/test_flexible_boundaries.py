@@ -2,12 +2,10 @@
 strain, the membrane applies σ3, the enclosed volume starts at the box's; checkpoints and
 ParaView output with a membrane. (The equivalent-force boundary: test_equivalent_force.py.)"""
 
-import json
-
 import numpy as np
 import pytest
 
-from conftest import load_sim as load
+from conftest import load_sim as load, run_and_resume
 from granulab.config import TestSpec
 from granulab.lab.boundaries import outside_membrane
 from granulab.lab.compression import attach_recorders, run_test, setup_test
@@ -49,20 +47,8 @@ def test_membrane_starts_on_the_walls_box_and_applies_sigma3(sample, boundary):
 
 
 def test_a_membrane_test_continues_bit_for_bit_from_a_checkpoint(sample, tmp_path):
-    from granulab.io.samples import load_state, save_state
-    from granulab.lab.compression import resume_test, test_state
-
-    sim = load(sample)
     spec = TestSpec(boundary="membrane", membrane={"seating_steps": 500, "pressure": "follower"})
-    test = setup_test(sim, spec)
-    attach_recorders(test, 100, 0.0025)
-    sim.run(700)
-    save_state(tmp_path / "check.h5", sim)
-    state = json.loads(json.dumps(test_state(test)))  # as a checkpoint stores it
-    sim.run(900)
-    again, _ = load_state(tmp_path / "check.h5")
-    resumed = resume_test(again, spec, state, 100, 0.0025)
-    again.run(900)
+    (sim, test), (again, resumed) = run_and_resume(load(sample), spec, 700, 900, tmp_path / "check.h5")
     for name in ("pos", "vel", "angvel"):
         assert np.array_equal(sim.spheres.by_id(name), again.spheres.by_id(name))
     assert np.array_equal(sim.membrane.node_pos, again.membrane.node_pos)
