@@ -177,10 +177,9 @@ class MembraneSpec(_Spec):
     margin: Optional[Positive] = Field(None, description="how far the sheets extend beyond the sample on every side "
                                                          "[m] (default: 10 % of the sample height)")
     node_mass: Union[Literal["auto"], Positive] = Field(
-        "auto", description="mass of a node [kg]; auto: ten times the least mass whose contact oscillation with "
-                            "three grains keeps the test's time step, m = 10·(3·kn_max + 6·k)·(dt/0.5)² (the "
-                            "factor 10 slows the nodes' fall into the voids between the grains, so their contact "
-                            "lists are rebuilt less often)")
+        "auto", description="mass of a node [kg]; auto: twice the least mass whose contact oscillation with "
+                            "three grains keeps the test's time step, m = 2·(3·kn_max + 6·k)·(dt/0.5)² (heavier "
+                            "nodes hit the surface grains harder as they fall into the voids between them)")
     friction_deg: Angle = Field(0.0, description="sphere–membrane friction angle [degree] (frictionless by default)")
     seating_steps: Annotated[int, Field(ge=0)] = Field(
         5000, description="steps with the platens at rest before the test, for the membrane to settle on the "

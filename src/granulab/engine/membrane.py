@@ -296,8 +296,8 @@ NODE_TRAVEL = 1.0  # skins a node may move before its candidates are rebuilt (th
 
 class MembraneContacts:
     """The (sphere, triangle) pairs that may touch before the next rebuild (closest distance
-    below r + 2 skins at the build; rebuilt with the neighbour lists, or alone when a node has
-    moved a skin), in sphere-slot order, with their contact history, and the
+    below r + 1.5 skins at the build, from the spheres' positions at their list build; rebuilt
+    with the neighbour lists, or alone when a node has moved a skin), in sphere-slot order, with their contact history, and the
     transposed list node → (candidate, corner) through which each node gathers its reactions."""
 
     def __init__(self):
@@ -326,27 +326,32 @@ class MembraneContacts:
 
     HISTORY = ("shear", "normal", "active")
 
-    def build(self, spheres, membrane: MembraneState, skin: float) -> None:
-        n, m, t = spheres.count, membrane.node_count, membrane.triangle_count
+    def build(self, spheres, membrane: MembraneState, skin: float, sphere_pos_at_build: np.ndarray) -> None:
+        """Find the candidates around the spheres' positions at their last list build
+        (``sphere_pos_at_build``, the neighbour list's), carrying the history of those that stay.
+
+        A sphere stays within half a skin of its position at its list build (or the lists are
+        rebuilt, and these candidates with them), a node within NODE_TRAVEL skins of its position
+        at this build; every point of a triangle moves no more than its farthest node. So a pair
+        that touches before the next build is closer than r + (1/2 + NODE_TRAVEL) skins now.
+        """
+        n, m = spheres.count, membrane.node_count
         self.builds += 1
-        old_keys = self.sphere_id * max(t, 1) + self.tri
+        old_id, old_tri = self.sphere_id, self.tri
         old = {name: getattr(self, name) for name in self.HISTORY}
         if m == 0:
             self._empty(n, 0)
             self.sphere_id = np.zeros(0, dtype=np.int64)
             return
-        # a sphere may move up to a skin since this build (half a skin before it, while its own
-        # list stayed valid, and half after), a node up to NODE_TRAVEL skins: candidates within
-        # 1 + NODE_TRAVEL skins
-        first, second = candidate_pairs(spheres.pos, spheres.radius, (1.0 + NODE_TRAVEL) * skin, membrane.node_pos,
-                                        membrane.tri)
+        first, second = candidate_pairs(sphere_pos_at_build, spheres.radius, (0.5 + NODE_TRAVEL) * skin,
+                                        membrane.node_pos, membrane.tri)
         self._allocate(first.size)
         self.tri[:] = second
         self.sphere_id = spheres.ids[first].astype(np.int64)
         # the history of the candidates that stay, by (sphere id, triangle); the CSR lists
         self.start, self.node_start, self.node_slot, self.node_corner = index_candidates(
-            first, second, self.sphere_id, membrane.tri, n, m, old_keys, old["shear"], old["normal"], old["active"],
-            self.shear, self.normal, self.active)
+            first, second, self.sphere_id, membrane.tri, n, m, old_id, old_tri, old["shear"], old["normal"],
+            old["active"], self.shear, self.normal, self.active)
         self.node_pos_at_build = membrane.node_pos.copy()
 
     def contact_count(self) -> int:

@@ -102,7 +102,7 @@ class Simulation:
         else:
             self.neighbors = neighbors
             self.clumps.refresh_members(spheres)
-            self.membrane_contacts.build(spheres, self.membrane, self.neighbors.skin)
+            self.membrane_contacts.build(spheres, self.membrane, self.neighbors.skin, self.neighbors.pos_at_build)
         self.step = 0
         self.time = 0.0
         self.updaters: list[Updater] = []
@@ -147,7 +147,7 @@ class Simulation:
         """Rebuild the neighbour lists now (run() does it whenever the skin is used up)."""
         self.neighbors.build(self.spheres, self.walls, self.wall_history)
         self.clumps.refresh_members(self.spheres)
-        self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin)
+        self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin, self.neighbors.pos_at_build)
 
     def attach_membrane(self, membrane: MembraneState) -> None:
         """Put ``membrane`` into the simulation (replacing any other) and rebuild the lists."""
@@ -218,13 +218,13 @@ class Simulation:
                 self.rebuild()
                 limit = self.neighbors.travel_limit(self.spheres)
             elif self._membrane_moved_beyond(limit):
-                self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin)
+                self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin, self.neighbors.pos_at_build)
             done, must_rebuild = self._advance(chunk, limit * limit)
             self.step += done
             self.time += done * self.dt
             self._loads_step = self.step
             if must_rebuild == 2:  # only membrane nodes moved far: its candidates, not the spheres' lists
-                self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin)
+                self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin, self.neighbors.pos_at_build)
             elif must_rebuild:
                 try:
                     self.rebuild()

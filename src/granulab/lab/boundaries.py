@@ -52,6 +52,13 @@ def park_walls(sim: Simulation, names) -> None:
         w.vel[k] = 0.0
 
 
+# The automatic node mass in units of the least mass m0 = (3·kn_max + 6·k)·(dt/0.5)² whose
+# oscillation against three grain contacts and six springs keeps the time step (at m0 the step is
+# a quarter of that oscillation's critical step). Heavier nodes fall into the surface voids more
+# slowly, but hit the grains there harder: at 10·m0 a node weighs ten grains, and the surface
+# grains it kicks double the neighbour-list rebuilds.
+NODE_MASS_FACTOR = 2.0
+
 class RigidBoundary:
     """Four servo-controlled rigid lateral walls (y walls fixed in plane strain)."""
 
@@ -125,8 +132,8 @@ class MembraneBoundary(RigidBoundary):
         r_max = float(sim.spheres.radius.max())
         kn_max = pair_stiffness(m_table.young[material], r_max, m_table.poisson[material],
                                 m_table.young[0], r_max, m_table.poisson[0])[0]
-        self.node_mass = (10 * (3 * kn_max + 6 * ms.stiffness) * (sim.dt / 0.5) ** 2 if ms.node_mass == "auto"
-                          else ms.node_mass)
+        self.node_mass = (NODE_MASS_FACTOR * (3 * kn_max + 6 * ms.stiffness) * (sim.dt / 0.5) ** 2
+                          if ms.node_mass == "auto" else ms.node_mass)
         follower = ms.pressure_mode(self.closed) == "follower"
         region = [-1, -1] if self.closed else [w.index("y-"), w.index("y+")]
         region += [w.index("z-"), w.index("z+")]

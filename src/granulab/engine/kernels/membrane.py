@@ -146,10 +146,13 @@ def _covered(c, start, end, tri, cand_tri, cand_region):
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def _drop(c, cand_active, cand_react):
-    cand_active[c] = 0
-    for k in range(3):
-        for d in range(3):
-            cand_react[c, k, d] = 0.0
+    """Candidate c is not a counted contact: no history, no reaction (the reactions of an
+    inactive candidate are zero already: zeroed when it stopped touching, or at allocation)."""
+    if cand_active[c]:
+        cand_active[c] = 0
+        for k in range(3):
+            for d in range(3):
+                cand_react[c, k, d] = 0.0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -613,13 +616,14 @@ def candidate_pairs(pos, radius, reach, node_pos, tri):
     """(sphere, triangle) pairs whose closest distance is at most radius + reach [m]; returns
     (spheres, triangles), sorted by sphere then triangle.
 
-    The spheres are binned on a grid of cell 2·(r_max + reach); each triangle visits the cells
+    The spheres are binned on a grid of cell r_max + reach; each triangle visits the cells
     its bounding box, widened by r_max + reach, overlaps, and tests their spheres (box first, then
     the exact closest point): in parallel over the triangles, counted, then written at each
-    triangle's offset, so the result does not depend on the thread count."""
+    triangle's offset, so the result does not depend on the thread count. (Cells of twice that
+    size hold the same pairs but make each triangle test 2.4 times as many spheres.)"""
     nt = tri.shape[0]
     margin = radius.max() + reach
-    cell = 2.0 * margin
+    cell = margin
     lo = np.empty(3)
     dims = np.empty(3, dtype=np.int64)
     for d in range(3):
@@ -654,31 +658,38 @@ def candidate_pairs(pos, radius, reach, node_pos, tri):
 
 
 @njit(cache=True, error_model="numpy")
-def index_candidates(first, second, sphere_id, tri, n, m, old_keys, old_shear, old_normal, old_active,
+def index_candidates(first, second, sphere_id, tri, n, m, old_id, old_tri, old_shear, old_normal, old_active,
                      shear, normal, active):
     """Lists of new candidates (sphere slot first[k], triangle second[k], sorted by slot): the
-    history (shear, normal, active) of the old candidates with the same key sphere id × T +
-    triangle carried over; returns (start: CSR rows by sphere slot, node_start, node_slot,
-    node_corner: the (candidate, corner) entries of every node, in candidate order)."""
+    history (shear, normal, active) of the old candidate with the same sphere id and triangle
+    carried over (the old list is sorted by slot too, so each sphere's old candidates are one run:
+    found through the first old candidate of each id); returns (start: CSR rows by sphere slot,
+    node_start, node_slot, node_corner: the (candidate, corner) entries of every node, in
+    candidate order)."""
     c = first.shape[0]
-    t = max(tri.shape[0], 1)
     start = np.zeros(n + 1, dtype=np.int64)
     for k in range(c):
         start[first[k] + 1] += 1
     for i in range(n):
         start[i + 1] += start[i]
-    if old_keys.shape[0] > 0 and c > 0:
-        order = np.argsort(old_keys)
-        sorted_keys = old_keys[order]
+    nold = old_id.shape[0]
+    if nold > 0 and c > 0:
+        ids = max(old_id.max(), sphere_id.max()) + 1
+        first_old = np.full(ids, -1, dtype=np.int64)
+        for o in range(nold - 1, -1, -1):
+            first_old[old_id[o]] = o
         for k in range(c):
-            key = sphere_id[k] * t + second[k]
-            j = np.searchsorted(sorted_keys, key)
-            if j < sorted_keys.shape[0] and sorted_keys[j] == key:
-                o = order[j]
-                for d in range(3):
-                    shear[k, d] = old_shear[o, d]
-                    normal[k, d] = old_normal[o, d]
-                active[k] = old_active[o]
+            o = first_old[sphere_id[k]]
+            if o < 0:
+                continue
+            while o < nold and old_id[o] == sphere_id[k]:
+                if old_tri[o] == second[k]:
+                    for d in range(3):
+                        shear[k, d] = old_shear[o, d]
+                        normal[k, d] = old_normal[o, d]
+                    active[k] = old_active[o]
+                    break
+                o += 1
     node_start = np.zeros(m + 1, dtype=np.int64)
     for k in range(c):
         for j in range(3):
