@@ -184,6 +184,10 @@ class MembraneSpec(_Spec):
     seating_steps: Annotated[int, Field(ge=0)] = Field(
         5000, description="steps with the platens at rest before the test, for the membrane to settle on the "
                           "sample under the pressure (V0 is taken after them) [-]")
+    update_every: Annotated[int, Field(ge=1)] = Field(
+        10, description="refresh the nodes' spring and pressure forces every this many steps [-] (the sphere "
+                        "contacts on the nodes are computed every step): the springs are soft and the pressure's "
+                        "magnitude is constant, so they change little in a few steps; 1: every step")
     damping: Annotated[float, Field(ge=0, lt=1)] = Field(
         0.95, description="Cundall damping ratio of the membrane nodes [-]: high, because the membrane's inertia is "
                          "not physics; it damps accelerations only, so it does not drag a membrane that follows the "

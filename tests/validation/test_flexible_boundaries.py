@@ -48,7 +48,8 @@ def test_membrane_starts_on_the_walls_box_and_applies_sigma3(sample, boundary):
 
 def test_a_membrane_test_continues_bit_for_bit_from_a_checkpoint(sample, tmp_path):
     spec = TestSpec(boundary="membrane", membrane={"seating_steps": 500, "pressure": "follower"})
-    (sim, test), (again, resumed) = run_and_resume(load(sample), spec, 700, 900, tmp_path / "check.h5")
+    # the checkpoint falls between two refreshes of the nodes' slow forces (every 10 steps)
+    (sim, test), (again, resumed) = run_and_resume(load(sample), spec, 705, 900, tmp_path / "check.h5")
     for name in ("pos", "vel", "angvel"):
         assert np.array_equal(sim.spheres.by_id(name), again.spheres.by_id(name))
     assert np.array_equal(sim.membrane.node_pos, again.membrane.node_pos)
@@ -83,3 +84,36 @@ def test_a_membrane_run_writes_the_deformed_membrane_for_paraview(sample, tmp_pa
     reader.Update()
     box = vtk_to_numpy(reader.GetOutput().GetPoints().GetData())
     assert np.ptp(box[:, 0]) < 0.05
+
+
+def test_the_nodes_spring_and_pressure_forces_are_refreshed_every_update_every_steps(sample):
+    """The slow force of the nodes is computed at the start of every step whose number is a
+    multiple of update_every, from the positions then; between refreshes only the contacts change.
+    A membrane refreshed every 10 steps encloses the volume of one refreshed every step to 5e-4."""
+    from granulab.engine.kernels.membrane import pressure_loads, region_bounds, slow_forces
+
+    def setup(every):
+        sim = load(sample)
+        setup_test(sim, TestSpec(boundary="membrane", membrane={"seating_steps": 1000, "update_every": every}))
+        return sim
+
+    sim = setup(10)
+    sim.run((-sim.step) % 10)
+    m, start = sim.membrane, sim.step
+    lo, hi, use_y = region_bounds(sim.walls.pos, m.region)
+    tri_force, expected = np.zeros_like(m.tri_force), np.zeros_like(m.node_slow)
+    pressure_loads(m.node_pos, m.tri, m.tri_dir, m.pressure, m.follower, lo, hi, use_y, tri_force,
+                   np.zeros(m.triangle_count), np.empty_like(m.clip_scratch))
+    slow_forces(m.node_pos, m.stiffness, m.tension_only, m.edge_start, m.edge_other, m.edge_rest_of, m.tri_start,
+                m.tri_list, tri_force, m.node_normal, m.inward_only, expected)
+    sim.run(10)  # the steps numbered start .. start + 9 (their number: the steps done before them)
+    assert m.slow_at[0] == start and np.array_equal(m.node_slow, expected)
+    sim.run(1)
+    assert m.slow_at[0] == start + 10 and not np.array_equal(m.node_slow, expected)
+    # the granular motion is chaotic (no two runs stay alike grain by grain), so the comparison is
+    # of what the membrane measures: the volume it encloses, over 300 steps after seating
+    every_step = setup(1)
+    sim.run(300 - 11)
+    every_step.run(sim.step - every_step.step)
+    v10, v1 = sim.membrane_volume(), every_step.membrane_volume()
+    assert v10 != v1 and v10 == pytest.approx(v1, rel=5e-4)  # (−2.0e-4 on this sample)

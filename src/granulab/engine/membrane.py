@@ -69,12 +69,18 @@ class MembraneState:
     damping: float = 0.95
     chamfer: float = 0.0  # of the cover plates along the region's border [m] (kernels.membrane.move_nodes)
     inward_only: bool = False  # the pressure never pushes a node outward (kernels.membrane.node_forces)
+    # refresh the nodes' spring and pressure forces every this many steps (kernels.step.advance)
+    update_every: int = 1
 
     # rim nodes held along an axis (-1: free) at a coordinate [m]
     node_hold_axis: np.ndarray = None
     node_hold_at: np.ndarray = None
     # rest length of every edge spring [m], in the order of ``edges`` (default: the lengths now)
     edge_rest: np.ndarray = None
+    # the nodes' spring and pressure forces at the last refresh [N] (M, 3), and the step of that
+    # refresh (slow_at[0]; -1: not computed yet)
+    node_slow: np.ndarray = None
+    slow_at: np.ndarray = None
 
     PER_NODE = ("node_pos", "node_vel", "node_mass", "node_normal", "node_plane", "node_hold_axis", "node_hold_at")
     PER_TRIANGLE = ("tri", "tri_dir", "tri_sheet")
@@ -89,6 +95,11 @@ class MembraneState:
             self.node_hold_axis = np.full(m, -1, dtype=np.int64)
             self.node_hold_at = np.zeros(m)
         self.node_force = np.zeros((m, 3))
+        self.node_slow = np.zeros((m, 3)) if self.node_slow is None else np.ascontiguousarray(self.node_slow, dtype=np.float64)
+        self.slow_at = np.array([-1], dtype=np.int64) if self.slow_at is None else np.asarray(self.slow_at, dtype=np.int64).reshape(1)
+        if not (isinstance(self.update_every, (int, np.integer)) and self.update_every >= 1):
+            raise SpecError("membrane update_every", self.update_every, "a whole number of steps >= 1")
+        self.update_every = int(self.update_every)
         self.tri_force = np.zeros((t, 3))  # pressure load of each triangle at the current positions [N]
         self.tri_volume = np.zeros(t)  # each triangle's part of the enclosed volume [m³]
         self.node_scratch = np.zeros((m, 3))  # the nodes' new positions within a step [m]

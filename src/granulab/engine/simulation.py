@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import SimulationError, SpecError
 from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
+from .kernels.membrane import enclosed_volume, region_bounds
 from .kernels.step import advance
 from .membrane import NODE_TRAVEL, MembraneContacts, MembraneState
 from .model import MaterialTable, pair_stiffness
@@ -106,7 +107,6 @@ class Simulation:
         self.step = 0
         self.time = 0.0
         self.updaters: list[Updater] = []
-        self._loads_step = -1  # the step at which the membrane's pressure loads were last computed
 
     # --- wall-contact history arrays (per sphere slot and wall), reordered with the spheres
     @property
@@ -153,22 +153,14 @@ class Simulation:
         """Put ``membrane`` into the simulation (replacing any other) and rebuild the lists."""
         self.membrane = membrane
         self.membrane_contacts = MembraneContacts()
-        self._loads_step = -1
         self.rebuild()
 
     def membrane_volume(self) -> float:
         """Volume enclosed by the membrane and the walls bounding its region [m³] at the current
-        positions: the sum of the triangles' parts that the step loop computes with the pressure
-        loads (kernels.membrane.pressure_loads; computed here if no step has run since)."""
-        from .kernels.membrane import pressure_loads, region_bounds
-
+        positions (kernels.membrane.enclosed_volume)."""
         m = self.membrane
-        if self._loads_step != self.step:
-            lo, hi, use_y = region_bounds(self.walls.pos, m.region)
-            pressure_loads(m.node_pos, m.tri, m.tri_dir, float(m.pressure), bool(m.follower), lo, hi, use_y,
-                           m.tri_force, m.tri_volume, m.clip_scratch)
-            self._loads_step = self.step
-        return float(np.sum(m.tri_volume))
+        lo, hi, use_y = region_bounds(self.walls.pos, m.region)
+        return float(enclosed_volume(m.node_pos, m.tri, lo, hi, use_y, m.clip_scratch))
 
     def _membrane_moved_beyond(self, limit: float) -> bool:
         m = self.membrane
@@ -222,7 +214,6 @@ class Simulation:
             done, must_rebuild = self._advance(chunk, limit * limit)
             self.step += done
             self.time += done * self.dt
-            self._loads_step = self.step
             if must_rebuild == 2:  # only membrane nodes moved far: its candidates, not the spheres' lists
                 self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin, self.neighbors.pos_at_build)
             elif must_rebuild:
@@ -258,7 +249,8 @@ class Simulation:
                        1.0 / c.mass, c.inertia, c.fixed, c.force, c.torque, s.external, self._membrane_args(),
                        float(self.membrane.stiffness), bool(self.membrane.tension_only), float(self.membrane.pressure),
                        bool(self.membrane.follower), int(self.membrane.material), float(self.membrane.damping),
-                       float(self.membrane.chamfer), bool(self.membrane.inward_only), node_limit_sq)
+                       float(self.membrane.chamfer), bool(self.membrane.inward_only), node_limit_sq, int(self.step),
+                       int(self.membrane.update_every))
 
     def _membrane_args(self) -> tuple:
         m, k = self.membrane, self.membrane_contacts
@@ -266,7 +258,7 @@ class Simulation:
                 m.node_plane, m.node_hold_axis, m.node_hold_at, k.node_pos_at_build, m.tri, m.tri_dir, m.tri_force, m.edge_start, m.edge_other,
                 m.edge_rest_of, m.tri_start, m.tri_list, m.region, k.start, k.tri, k.region, k.geom, k.shear, k.normal,
                 k.active, k.react, k.node_start, k.node_slot, k.node_corner, m.clip_scratch, m.tri_volume,
-                m.node_scratch)
+                m.node_scratch, m.node_slow, m.slow_at)
 
     # --- measures
     def unbalanced_force(self) -> float:

@@ -36,7 +36,9 @@ WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
 
 
-MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "chamfer", "inward_only")
+MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "chamfer", "inward_only",
+                    "update_every")
+MEMBRANE_ARRAYS = ("region", "edge_rest", "node_slow", "slow_at")  # besides the per-node and per-triangle ones
 NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "wall_start", "wall_list", "wall_owner", "wall_pos_at_build")
 
 
@@ -74,7 +76,7 @@ def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> Non
     m = sim.membrane
     if m.node_count:
         g = f.create_group("membrane")
-        for name in MembraneState.PER_NODE + MembraneState.PER_TRIANGLE + ("region", "edge_rest"):
+        for name in MembraneState.PER_NODE + MembraneState.PER_TRIANGLE + MEMBRANE_ARRAYS:
             g[name] = getattr(m, name)
         for name in MEMBRANE_SCALARS:
             g.attrs[name] = getattr(m, name)
@@ -168,7 +170,8 @@ load_state = load_sample  # a checkpoint is read like a sample; its exact lists 
 
 
 def _read_membrane(g) -> MembraneState:
-    fields = {name: g[name][()] for name in MembraneState.PER_NODE + MembraneState.PER_TRIANGLE + ("region", "edge_rest")}
+    fields = {name: g[name][()] for name in MembraneState.PER_NODE + MembraneState.PER_TRIANGLE + MEMBRANE_ARRAYS
+              if name in g}  # (files written before an array existed keep its default)
     scalars = {name: g.attrs[name].item() if hasattr(g.attrs[name], "item") else g.attrs[name] for name in MEMBRANE_SCALARS
                if name in g.attrs}  # (files written before a scalar existed keep its default)
     return MembraneState(**fields, **scalars, sheets=tuple(json.loads(g.attrs["sheets"])))

@@ -140,7 +140,7 @@ class MembraneBoundary(RigidBoundary):
         membrane = assemble(sheets, self.node_mass, stiffness=ms.stiffness, tension_only=ms.tension_only,
                             pressure=spec.confining_stress, follower=follower, material=material,
                             damping=ms.damping, chamfer=0.5 * edge,
-                            inward_only=follower,
+                            inward_only=follower, update_every=ms.update_every,
                             region=np.array(region, dtype=np.int64))
         membrane.hold_rims((2,) if self.closed else (1, 2))
         sim.attach_membrane(membrane)

@@ -361,11 +361,12 @@ def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tr
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _node_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start, tri_list,
-                tri_force, cand_start, cand_slot, cand_corner, cand_react, node_normal, inward_only):
-    """Force on node n [N]: its edge springs, a third of the pressure load of each of its
-    triangles (cut to its inward part along node_normal when inward_only), and the reactions of
-    the sphere contacts on it (in that order)."""
+def _slow_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start, tri_list,
+                tri_force, node_normal, inward_only):
+    """The force on node n [N] from its edge springs and a third of the pressure load of each of
+    its triangles (cut to its inward part along node_normal when inward_only), in that order:
+    the part of a node's force that changes slowly (the springs are soft, the pressure's
+    magnitude is constant), which the step loop may refresh only every few steps."""
     fx = fy = fz = 0.0
     for k in range(edge_start[n], edge_start[n + 1]):
         m = edge_other[k]
@@ -394,9 +395,12 @@ def _node_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, ed
             px -= out * nx
             py -= out * ny
             pz -= out * nz
-    fx += px
-    fy += py
-    fz += pz
+    return fx + px, fy + py, fz + pz
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _add_reactions(n, fx, fy, fz, cand_start, cand_slot, cand_corner, cand_react):
+    """(fx, fy, fz) plus the reactions of the sphere contacts on node n [N]."""
     for k in range(cand_start[n], cand_start[n + 1]):
         c = cand_slot[k]
         j = cand_corner[k]
@@ -410,14 +414,25 @@ THIRD = 1.0 / 3.0
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def slow_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start, tri_list, tri_force,
+                node_normal, inward_only, node_slow):
+    """Spring and pressure force on every node [N] into node_slow (_slow_force)."""
+    for n in prange(node_pos.shape[0]):
+        fx, fy, fz = _slow_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start,
+                                 tri_list, tri_force, node_normal, inward_only)
+        node_slow[n, 0], node_slow[n, 1], node_slow[n, 2] = fx, fy, fz
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest,
                 tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force,
                 node_normal, inward_only):
-    """Force on every node [N] into node_force (_node_force)."""
+    """Force on every node [N] into node_force: springs, pressure, then the sphere contacts'
+    reactions (the sum step_nodes makes with the slow part refreshed every step)."""
     for n in prange(node_pos.shape[0]):
-        fx, fy, fz = _node_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start,
-                                 tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_normal,
-                                 inward_only)
+        fx, fy, fz = _slow_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start,
+                                 tri_list, tri_force, node_normal, inward_only)
+        fx, fy, fz = _add_reactions(n, fx, fy, fz, cand_start, cand_slot, cand_corner, cand_react)
         node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
 
 
@@ -480,17 +495,16 @@ def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def step_nodes(dt, damping, node_pos, new_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
                chamfer, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_limit_sq,
-               stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start, tri_list, tri_force,
-               cand_start, cand_slot, cand_corner, cand_react, inward_only):
-    """node_forces and move_nodes in one parallel loop (the forces read the neighbours' positions
-    of the step, so the new positions go to new_pos and are copied back after the loop). Returns
-    how many nodes moved beyond the travel limit."""
+               node_slow, cand_start, cand_slot, cand_corner, cand_react):
+    """Move every node under its slow force (node_slow: springs and pressure, slow_forces) plus the
+    reactions of its sphere contacts, in one parallel loop (the new positions go to new_pos and
+    are copied back after it, so that no node moves before all have their forces). Returns how
+    many nodes moved beyond the travel limit."""
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for n in prange(node_pos.shape[0]):
-        fx, fy, fz = _node_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start,
-                                 tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_normal,
-                                 inward_only)
+        fx, fy, fz = _add_reactions(n, node_slow[n, 0], node_slow[n, 1], node_slow[n, 2], cand_start, cand_slot,
+                                    cand_corner, cand_react)
         node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
         far += _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv_mass, node_normal,
                           node_plane, chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build,

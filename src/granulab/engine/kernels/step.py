@@ -13,7 +13,7 @@ from numba import njit, prange
 from . import FASTMATH
 from .contacts import CHUNK, sphere_pair_forces, wall_contact
 from .integrate import leapfrog_clump, leapfrog_sphere
-from .membrane import pressure_loads, region_bounds, sphere_membrane, step_nodes
+from .membrane import pressure_loads, region_bounds, slow_forces, sphere_membrane, step_nodes
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
@@ -27,7 +27,7 @@ def advance(nsteps, dt, damping, gravity,
             wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build,
             clump, offset, member_start, members, cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed,
             cforce, ctorque, external, membrane, mem_stiffness, mem_tension_only, mem_pressure, mem_follower,
-            mem_material, mem_damping, mem_chamfer, mem_inward_only, node_travel_limit_sq):
+            mem_material, mem_damping, mem_chamfer, mem_inward_only, node_travel_limit_sq, step0, mem_update_every):
     """Run up to ``nsteps`` steps. Returns (steps done, what must be rebuilt: 0 nothing, 1 the
     neighbour lists, 2 only the membrane's contact candidates: a node moved far).
 
@@ -41,22 +41,29 @@ def advance(nsteps, dt, damping, gravity,
     external (N, 3) is a constant force on each sphere [N] (the equivalent-force boundary).
     membrane is the tuple of MembraneState and MembraneContacts arrays (Simulation._membrane_args;
     no nodes: no membrane); its contacts are computed with the walls', its nodes are moved after
-    the bodies (kernels.membrane).
+    the bodies (kernels.membrane). The nodes' slow force (springs and pressure: pressure_loads,
+    slow_forces) is refreshed at the start of every step whose number (step0 + the steps done) is
+    a multiple of mem_update_every, and whenever slow_at[0] < 0 (not computed yet); slow_at[0]
+    holds the step of the last refresh.
     """
     (node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_hold_axis,
      node_hold_at, node_pos_at_build, tri, tri_dir,
      tri_force, edge_start, edge_other, edge_rest, tri_start, tri_list, region, cand_start, cand_tri, cand_region,
      cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner,
-     clip_scratch, tri_volume, node_scratch) = membrane
+     clip_scratch, tri_volume, node_scratch, node_slow, slow_at) = membrane
     has_membrane = node_pos.shape[0] > 0
-    if has_membrane:  # the pressure loads of the positions now (then at the end of every step)
-        lo, hi, use_y = region_bounds(wall_pos, region)
-        pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force, tri_volume,
-                       clip_scratch)
     n = pos.shape[0]
     nw = wall_axis.shape[0]
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for step in range(nsteps):
+        if has_membrane:
+            lo, hi, use_y = region_bounds(wall_pos, region)  # the active region at the step's start
+            if (step0 + step) % mem_update_every == 0 or slow_at[0] < 0:
+                pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force,
+                               tri_volume, clip_scratch)
+                slow_forces(node_pos, mem_stiffness, mem_tension_only, edge_start, edge_other, edge_rest, tri_start,
+                            tri_list, tri_force, node_normal, mem_inward_only, node_slow)
+                slow_at[0] = step0 + step
         # the pairs' row owners set force and torque; then each sphere adds what it gets as the
         # second sphere of a pair and its wall contacts, always in the same order
         sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
@@ -117,21 +124,16 @@ def advance(nsteps, dt, damping, gravity,
                 for k in range(member_start[c], member_start[c + 1]):
                     far += _is_far(members[k], pos, pos_at_build, travel_limit_sq)
                 moved_far += far
-        if has_membrane:  # loads from the positions of the step, then the nodes move
+        if has_membrane:  # the slow force and this step's contact reactions, then the nodes move
             nodes_far = step_nodes(dt, mem_damping, node_pos, node_scratch, node_vel, node_force, node_inv_mass,
                                    node_normal, node_plane, mem_chamfer, node_hold_axis, node_hold_at, lo, hi, use_y,
-                                   node_pos_at_build, node_travel_limit_sq, mem_stiffness, mem_tension_only,
-                                   edge_start, edge_other, edge_rest, tri_start, tri_list, tri_force, ncand_start,
-                                   ncand_slot, ncand_corner, cand_react, mem_inward_only)
+                                   node_pos_at_build, node_travel_limit_sq, node_slow, ncand_start, ncand_slot,
+                                   ncand_corner, cand_react)
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
             if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > travel_limit_sq:
                 moved_far += 1
-        if has_membrane:  # the next step's pressure loads, from the positions the nodes and walls moved to
-            lo, hi, use_y = region_bounds(wall_pos, region)
-            pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force, tri_volume,
-                           clip_scratch)
         if moved_far > 0:
             return step + 1, 1
         if has_membrane and nodes_far > 0:
