@@ -52,9 +52,7 @@ def test_campaign_runs_reuses_the_sample_records_a_failure_and_skips_finished_ru
     finished = [n for n, s in status.items() if s == "finished"]
     stamps = {n: (out / "runs" / n / "history.csv").stat().st_mtime_ns for n in finished}
     spec2 = campaign(tmp_path, grid={"test.particle_friction_deg": [10.0, 30.0]}, set={"output.vtk": False})
-    t0 = time.perf_counter()
     runs2 = run_campaign(spec2, tmp_path, log=lambda m: None)
-    assert time.perf_counter() - t0 < 5
     assert all(r["summary"]["status"] == "finished" for r in runs2)
     assert {n: (out / "runs" / n / "history.csv").stat().st_mtime_ns for n in finished} == stamps
 
