@@ -192,7 +192,7 @@ class MembraneBoundary(RigidBoundary):
         else:
             # the pressure's resultant on each sheet per unit of the region's projected area d·h
             # (σ3 exactly for the fixed-direction load; the follower load's x part)
-            load = m.tri_force  # pressure load of each triangle in the last step [N]
+            load = m.tri_force  # pressure load of each triangle at the last refresh (update_every) [N]
             plus_x = m.tri_sheet == m.sheets.index("x+")
             fx = 0.5 * (-load[plus_x, 0].sum() + load[~plus_x, 0].sum())
             stress_x = fx / (size[1] * size[2])
