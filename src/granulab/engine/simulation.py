@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import SimulationError, SpecError
 from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
-from .kernels.membrane import enclosed_volume, region_bounds
+from .kernels.membrane import region_bounds
 from .kernels.step import advance
 from .membrane import NODE_TRAVEL, MembraneContacts, MembraneState
 from .model import MaterialTable, pair_stiffness
@@ -157,10 +157,9 @@ class Simulation:
 
     def membrane_volume(self) -> float:
         """Volume enclosed by the membrane and the walls bounding its region [m³] at the current
-        positions (kernels.membrane.enclosed_volume)."""
+        positions (MembraneState.enclosed_volume)."""
         m = self.membrane
-        lo, hi, use_y = region_bounds(self.walls.pos, m.region)
-        return float(enclosed_volume(m.node_pos, m.tri, lo, hi, use_y, m.clip_scratch))
+        return m.enclosed_volume(*region_bounds(self.walls.pos, m.region))
 
     def _membrane_moved_beyond(self, limit: float) -> bool:
         m = self.membrane
