@@ -308,8 +308,9 @@ NODE_TRAVEL = 1.0  # skins a node may move before its candidates are rebuilt (th
 class MembraneContacts:
     """The (sphere, triangle) pairs that may touch before the next rebuild (closest distance
     below r + 1.5 skins at the build, from the spheres' positions at their list build; rebuilt
-    with the neighbour lists, or alone when a node has moved a skin), in sphere-slot order, with their contact history, and the
-    transposed list node → (candidate, corner) through which each node gathers its reactions."""
+    with the neighbour lists, or alone when a node has moved a skin), in sphere-slot order, with
+    their contact history, and the transposed list node → (candidate, corner) through which each
+    node gathers its reactions."""
 
     def __init__(self):
         self.count = 0
