@@ -181,7 +181,7 @@ def test_cover_plates_hold_the_nodes_outside_the_region_on_a_chamfered_face_plan
     u = np.maximum.reduce([-0.08 - z, z - 0.08, -0.04 - y, y - 0.04])
     zero = np.zeros_like(m.node_pos)
     move_nodes(1e-9, 0.0, m.node_pos, m.node_vel, zero, m.node_inv_mass, m.node_normal, m.node_plane, chamfer,
-               m.node_hold_axis, m.node_hold_at, lo, hi, True, m.node_pos.copy(), 1.0)
+               m.node_hold_axis, m.node_hold_at, lo, hi, True, m.node_pos.copy(), np.ones(m.node_count))
     depth = 0.05 - m.node_pos[:, 0]
     assert np.all(depth[u <= 0] == pytest.approx(0.01, abs=1e-12))
     outside = u > 0
@@ -207,7 +207,7 @@ def test_enclosed_volume_of_sheets_and_sleeve():
 
 
 def test_candidate_search_finds_exactly_the_pairs_within_reach():
-    """The grid search returns the (sphere, triangle) pairs closer than r + reach, as all pairs do."""
+    """The grid search returns the (sphere, triangle) pairs closer than r + the triangle's reach, as all pairs do."""
     from granulab.engine.kernels.membrane import candidate_pairs
 
     rng = np.random.default_rng(5)
@@ -215,13 +215,13 @@ def test_candidate_search_finds_exactly_the_pairs_within_reach():
     m.node_pos += rng.normal(scale=5e-4, size=m.node_pos.shape)
     pos = rng.uniform([-0.035, -0.025, -0.06], [0.035, 0.025, 0.06], size=(400, 3))
     radius = rng.uniform(0.001, 0.003, size=400)
-    reach = 0.0008
+    reach = rng.uniform(0.0004, 0.0012, m.triangle_count)  # each triangle's own
     first, second = candidate_pairs(pos, radius, reach, m.node_pos, m.tri)
     expected = []
     for i in range(len(pos)):
         for t in range(m.triangle_count):
             q = closest_on_triangle(*pos[i], *m.node_pos[m.tri[t, 0]], *m.node_pos[m.tri[t, 1]], *m.node_pos[m.tri[t, 2]])
-            if np.linalg.norm(pos[i] - np.array(q[:3])) <= radius[i] + reach:
+            if np.linalg.norm(pos[i] - np.array(q[:3])) <= radius[i] + reach[t]:
                 expected.append((i, t))
     assert len(expected) > 100
     assert list(zip(first.tolist(), second.tolist())) == expected
@@ -235,7 +235,7 @@ def test_candidate_search_holds_triangles_with_more_spheres_than_its_single_pass
     tri = np.array([[0, 1, 2], [1, 3, 2]])
     pos = np.column_stack([rng.uniform(0.0, 0.05, 300), rng.uniform(0.0, 0.04, 300), rng.uniform(-0.002, 0.002, 300)])
     radius = np.full(300, 0.001)
-    first, second = candidate_pairs(pos, radius, 0.0005, node_pos, tri)
+    first, second = candidate_pairs(pos, radius, np.full(2, 0.0005), node_pos, tri)
     hits = np.abs(pos[:, 2]) <= 0.0015  # all of them lie over the first triangle
     assert np.count_nonzero(hits) > 3 * CAPACITY
     assert list(zip(first.tolist(), second.tolist())) == [(i, 0) for i in np.flatnonzero(hits)]

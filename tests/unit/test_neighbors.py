@@ -17,10 +17,14 @@ def random_packing(n, seed, box=0.1):
 
 
 def candidate_pairs_reference(sim):
-    """Brute force on the positions of the last build: |xi − xj| < ri + rj + skin."""
-    pos = np.empty_like(sim.neighbors.pos_at_build)
-    pos[sim.spheres.ids] = sim.neighbors.pos_at_build
-    return brute_force_pairs(pos, sim.spheres.by_id("radius"), cut=sim.neighbors.skin)
+    """Brute force on the positions of the last build: |xi − xj| < ri + hi + rj + hj, h the
+    travel allowances (skin/2, more for fast spheres)."""
+    nb = sim.neighbors
+    pos = np.empty_like(nb.pos_at_build)
+    pos[sim.spheres.ids] = nb.pos_at_build
+    reach = np.empty_like(nb.reach)
+    reach[sim.spheres.ids] = nb.reach
+    return brute_force_pairs(pos, sim.spheres.by_id("radius") + reach)
 
 
 @pytest.mark.parametrize("seed, n, reorder", [(1, 150, True), (2, 300, True), (3, 200, False)])
@@ -175,7 +179,7 @@ def test_shear_force_kept_when_pair_order_flips():
 
 
 def test_wall_history_cleared_when_wall_leaves_candidates():
-    """A sphere that leaves a wall by more than the skin within one step keeps no wall contact.
+    """A sphere that leaves a wall beyond its candidates' reach within one step keeps no wall contact.
 
     With a skin smaller than a step's displacement the (sphere, wall) pair drops out of the wall
     candidate list at the rebuild while its history still says 'in contact': the contact is then
@@ -186,10 +190,11 @@ def test_wall_history_cleared_when_wall_leaves_candidates():
         sim.run(1)
         nb, s, w = sim.neighbors, sim.spheres, sim.walls
         gap = w.side[None, :] * (s.pos[:, w.axis] - w.pos[None, :]) - s.radius[:, None]
-        stale = sim.wall_active.astype(bool) & (gap > nb.skin)
+        # beyond the wall candidates' reach (travel allowance h_i + the walls' skin/2)
+        stale = sim.wall_active.astype(bool) & (gap > nb.reach[:, None] + 0.5 * nb.skin)
         if stale.any():
             break
-    assert not stale.any(), (f"step {sim.step}: {int(stale.sum())} wall contacts still active with a gap > skin, "
+    assert not stale.any(), (f"step {sim.step}: {int(stale.sum())} wall contacts still active beyond the candidates' reach, "
                              f"shear {sim.wall_shear[stale][0]}")
 
 

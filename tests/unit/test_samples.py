@@ -38,6 +38,26 @@ def test_reloaded_sample_continues_bit_for_bit(tmp_path):
     assert np.array_equal(sim.walls.pos, loaded.walls.pos)
 
 
+def test_a_sample_written_before_travel_allowances_loads_with_its_history(tmp_path):
+    """Files of format 2 hold lists built with skin/2 for every sphere: they are read that way."""
+    import h5py
+
+    sim = sheared_sim()
+    sim.run(150)
+    sim.neighbors.adaptive = False  # build the lists as format-2 versions did
+    path = tmp_path / "old.h5"
+    save_sample(path, sim)
+    with h5py.File(path, "r+") as f:
+        f.attrs["format_version"] = 2
+    sim.neighbors.adaptive = True
+    assert np.any(sim.neighbors.reaches(sim.spheres, 1.0) > 0.5 * sim.neighbors.skin)  # (the lists would differ)
+    loaded, _ = load_sample(path)
+    assert loaded.neighbors.adaptive
+    assert np.array_equal(loaded.neighbors.pairs.neighbor, sim.neighbors.pairs.neighbor)
+    assert np.array_equal(loaded.neighbors.pairs.shear, sim.neighbors.pairs.shear)
+    assert np.count_nonzero(loaded.neighbors.pairs.shear) > 0
+
+
 def test_not_a_sample_file(tmp_path):
     bad = tmp_path / "x.h5"
     bad.write_text("not hdf5")

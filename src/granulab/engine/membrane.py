@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import SpecError
 from .kernels.membrane import candidate_pairs, index_candidates
+from .neighbors import REACH_QUANTILE, REACH_SAFETY
 
 
 def _csr(owner: np.ndarray, count: int, *columns: np.ndarray):
@@ -303,12 +304,29 @@ def assemble(sheets: list[Sheet], node_mass: float, **options) -> MembraneState:
 # --- contact candidates -------------------------------------------------------------------------
 
 NODE_TRAVEL = 1.0  # skins a node may move before its candidates are rebuilt (the nodes jiggle more than grains)
+# A fast node may move farther (MembraneContacts.node_reaches): up to this many skins.
+NODE_MAX_TRAVEL = 4.0
+
+
+def node_reaches(node_vel: np.ndarray, skin: float) -> np.ndarray:
+    """Travel allowance g_n [m] of each node until the next candidate build:
+    g_n = clip(REACH_SAFETY · |v_n| · T, NODE_TRAVEL · skin, NODE_MAX_TRAVEL · skin),
+    T = NODE_TRAVEL · skin / v_q the time the nodes at the REACH_QUANTILE of speed v_q take to
+    move NODE_TRAVEL skins (as NeighborList.reaches does for the spheres): the few fast nodes, those
+    falling into a surface void, get room for T too."""
+    base = NODE_TRAVEL * skin
+    speed = np.sqrt(np.sum(node_vel ** 2, axis=1))
+    v_q = float(np.quantile(speed, REACH_QUANTILE)) if speed.size else 0.0
+    if not (math.isfinite(v_q) and v_q > 0.0):
+        return np.full(speed.size, base)
+    return np.clip(REACH_SAFETY * speed * (base / v_q), base, NODE_MAX_TRAVEL * skin)
 
 
 class MembraneContacts:
     """The (sphere, triangle) pairs that may touch before the next rebuild (closest distance
-    below r + 1.5 skins at the build, from the spheres' positions at their list build; rebuilt
-    with the neighbour lists, or alone when a node has moved a skin), in sphere-slot order, with
+    below r + the sphere's and the triangle's travel allowances at the build, from the spheres'
+    positions at their list build; rebuilt with the neighbour lists, or alone when a node has
+    moved beyond its allowance), in sphere-slot order, with
     their contact history, and the transposed list node → (candidate, corner) through which each
     node gathers its reactions."""
 
@@ -325,6 +343,7 @@ class MembraneContacts:
         self.node_slot = np.zeros(0, dtype=np.int64)
         self.node_corner = np.zeros(0, dtype=np.int64)
         self.node_pos_at_build = np.zeros((m, 3))
+        self.node_reach = np.zeros(m)  # travel allowance g_n of each node until the next build [m]
 
     def _allocate(self, c: int):
         self.tri = np.zeros(c, dtype=np.int64)
@@ -338,14 +357,16 @@ class MembraneContacts:
 
     HISTORY = ("shear", "normal", "active")
 
-    def build(self, spheres, membrane: MembraneState, skin: float, sphere_pos_at_build: np.ndarray) -> None:
+    def build(self, spheres, membrane: MembraneState, skin: float, sphere_pos_at_build: np.ndarray,
+              sphere_reach: np.ndarray) -> None:
         """Find the candidates around the spheres' positions at their last list build
         (``sphere_pos_at_build``, the neighbour list's), carrying the history of those that stay.
 
-        A sphere stays within half a skin of its position at its list build (or the lists are
-        rebuilt, and these candidates with them), a node within NODE_TRAVEL skins of its position
-        at this build; every point of a triangle moves no more than its farthest node. So a pair
-        that touches before the next build is closer than r + (1/2 + NODE_TRAVEL) skins now.
+        Sphere i stays within sphere_reach[i] (h_i, NeighborList.reaches) of its position at its
+        list build (or the lists are rebuilt, and these candidates with them), node n within
+        node_reach[n] (g_n, node_reaches) of its position at this build; every point of a triangle
+        moves no more than its farthest node. So a pair that touches before the next build is
+        closer than r_i + h_i + max(g_a, g_b, g_c) now.
         """
         n, m = spheres.count, membrane.node_count
         self.builds += 1
@@ -355,8 +376,9 @@ class MembraneContacts:
             self._empty(n, 0)
             self.sphere_id = np.zeros(0, dtype=np.int64)
             return
-        first, second = candidate_pairs(sphere_pos_at_build, spheres.radius, (0.5 + NODE_TRAVEL) * skin,
-                                        membrane.node_pos, membrane.tri)
+        self.node_reach = node_reaches(membrane.node_vel, skin)
+        first, second = candidate_pairs(sphere_pos_at_build, spheres.radius + sphere_reach,
+                                        self.node_reach[membrane.tri].max(axis=1), membrane.node_pos, membrane.tri)
         self._allocate(first.size)
         self.tri[:] = second
         self.sphere_id = spheres.ids[first].astype(np.int64)

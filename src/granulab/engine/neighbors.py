@@ -1,12 +1,17 @@
 """Verlet half list with skin over a counting-sort cell list, and the contact history it carries.
 
-Rebuild rule: when any sphere or wall has moved more than skin/2 since the last build, less the
-largest growth of a radius since then (growing spheres close gaps as moving ones do).
+Rebuild rule: when any sphere has moved farther than its travel allowance h_i since the last
+build, or a wall more than skin/2, less the largest growth of a radius since then (growing
+spheres close gaps as moving ones do). h_i is skin/2 for most spheres and larger for the few fast
+ones (NeighborList.reaches): one rattler flying through a surface void would otherwise end every
+list after a few dozen steps.
 At each rebuild the spheres are reordered into cell order (``SphereState.permute``), the pair list
 is rebuilt, and every active contact's shear force and normal move to the new pair slots.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -17,6 +22,13 @@ from .state import SphereState, WallState, first_non_finite
 # A grid of more cells than this many per sphere means the spheres are spread out (a sample
 # that exploded); the cells are then made larger so that memory stays bounded.
 MAX_CELLS_PER_SPHERE = 8
+
+# Travel allowances (NeighborList.reaches): the list is meant to last as long as the spheres at
+# this quantile of speed take to move skin/2; a sphere gets REACH_SAFETY times what its speed
+# needs for that, at most MAX_REACH half skins.
+REACH_QUANTILE = 0.99
+REACH_SAFETY = 2.0
+MAX_REACH = 8.0
 
 
 class PairList:
@@ -66,6 +78,8 @@ class NeighborList:
         self.pairs: PairList | None = None
         self.pos_at_build: np.ndarray | None = None
         self.radius_at_build: np.ndarray | None = None
+        self.reach: np.ndarray | None = None  # travel allowance h_i of each sphere slot [m]
+        self.adaptive = True  # False: h_i = skin/2 for every sphere (as lists were built before)
         self.builds = 0
         self.wall_start: np.ndarray | None = None
         self.wall_list: np.ndarray | None = None
@@ -98,9 +112,12 @@ class NeighborList:
             spheres.permute(order)
             for k, arr in enumerate(wall_history):
                 wall_history[k] = np.take(arr, order, axis=0)
-            row_start, neighbor = build_half_list(spheres.pos, spheres.radius, spheres.clump, self.skin, lo, cell, dims, cell_start)
+            self.reach = self.reaches(spheres, cell)
+            row_start, neighbor = build_half_list(spheres.pos, spheres.radius + self.reach, spheres.clump, lo, cell,
+                                                  dims, cell_start)
         else:
             order = np.arange(spheres.count)
+            self.reach = self.reaches(spheres, cell)
             row_start, neighbor = self._build_unordered(spheres, lo, cell, dims)
         new = PairList(spheres.count, row_start, neighbor)
         if old is not None:
@@ -117,33 +134,53 @@ class NeighborList:
         self.builds += 1
         return order
 
+    def reaches(self, spheres: SphereState, cell: float) -> np.ndarray:
+        """Travel allowance h_i [m] of each sphere until the next build:
+        h_i = clip(REACH_SAFETY · |v_i| · T, skin/2, min(MAX_REACH · skin/2, cell/2 − r_i)),
+        T = (skin/2) / v_q the time the spheres at the REACH_QUANTILE of speed v_q take to move
+        skin/2. Most spheres keep skin/2; a fast one (a rattler, a grain kicked at a free surface)
+        gets room for T too, so that it alone does not end the list early. The bound cell/2 − r_i
+        keeps every pair's cut-off r_i + h_i + r_j + h_j within one cell (the 27-cell scan)."""
+        half = 0.5 * self.skin
+        n = spheres.count
+        speed = np.sqrt(np.sum(spheres.vel ** 2, axis=1))
+        v_q = float(np.quantile(speed, REACH_QUANTILE)) if n else 0.0
+        if not (self.adaptive and math.isfinite(v_q) and v_q > 0.0):  # at rest (or NaN: the build reports it)
+            return np.full(n, half)
+        cap = np.maximum(np.minimum(MAX_REACH * half, 0.5 * cell - spheres.radius), half)
+        return np.clip(REACH_SAFETY * speed * (half / v_q), half, cap)
+
     def _build_wall_candidates(self, spheres: SphereState, walls: WallState, wall_history) -> None:
-        """CSR list of the walls each sphere may touch before the next build (surface gap < skin)."""
+        """CSR list of the walls each sphere may touch before the next build (surface gap < h_i + skin/2)."""
         shear, active, buffer = wall_history
-        self.wall_start, self.wall_list = wall_candidates(spheres.pos, spheres.radius, walls.axis, walls.side,
-                                                          walls.pos, self.skin, shear, active, buffer)
+        self.wall_start, self.wall_list = wall_candidates(spheres.pos, spheres.radius + self.reach, walls.axis,
+                                                          walls.side, walls.pos, 0.5 * self.skin, shear, active, buffer)
         self.wall_owner = np.repeat(np.arange(spheres.count), np.diff(self.wall_start))
         self.wall_pos_at_build = walls.pos.copy()
 
-    def travel_limit(self, spheres: SphereState) -> float:
-        """How far [m] a sphere or a wall may move from its place at the last build before the lists
-        must be rebuilt: skin/2 less the largest radius growth since then (growing spheres close
-        gaps too). Negative when growth alone has used up the skin."""
-        growth = float(np.max(spheres.radius - self.radius_at_build))
-        return 0.5 * self.skin - max(growth, 0.0)
+    def travel_limits(self, spheres: SphereState) -> tuple[np.ndarray, float]:
+        """How far [m] each sphere (h_i) and each wall (skin/2) may move from its place at the last
+        build before the lists must be rebuilt, less the largest radius growth since then (growing
+        spheres close gaps too): (per sphere slot (N,), walls). The walls' limit is the smallest;
+        it is ≤ 0 when growth alone has used up the skin."""
+        growth = max(float(np.max(spheres.radius - self.radius_at_build)), 0.0)
+        return self.reach - growth, 0.5 * self.skin - growth
 
-    def moved_beyond(self, spheres: SphereState, walls: WallState, limit: float) -> bool:
-        """True if a sphere or a wall is farther than ``limit`` from its place at the last build."""
-        if limit <= 0.0:
+    def moved_beyond(self, spheres: SphereState, walls: WallState, limits: tuple[np.ndarray, float]) -> bool:
+        """True if a sphere or a wall is farther than its limit (travel_limits) from its place at the last build."""
+        sphere_limit, wall_limit = limits
+        if wall_limit <= 0.0:
             return True
-        if np.any((walls.pos - self.wall_pos_at_build) ** 2 > limit * limit):
+        if np.any((walls.pos - self.wall_pos_at_build) ** 2 > wall_limit * wall_limit):
             return True
-        return bool(np.max(np.sum((spheres.pos - self.pos_at_build) ** 2, axis=1)) > limit * limit)
+        return bool(np.any(np.sum((spheres.pos - self.pos_at_build) ** 2, axis=1) > sphere_limit * sphere_limit))
 
     def _build_unordered(self, spheres: SphereState, lo, cell, dims):
         """The half list in the current slot order (used when reordering is switched off)."""
         order, cell_start = cell_sort(spheres.pos, lo, cell, dims)
-        rows, nbrs = build_half_list(spheres.pos[order], spheres.radius[order], spheres.clump[order], self.skin, lo, cell, dims, cell_start)
+        reach_radius = spheres.radius + self.reach
+        rows, nbrs = build_half_list(spheres.pos[order], reach_radius[order], spheres.clump[order], lo, cell, dims,
+                                     cell_start)
         # map the list of the sorted copy back to original slots, keeping i < j and sorted rows
         first = order[np.repeat(np.arange(order.shape[0]), np.diff(rows))]
         second = order[nbrs]

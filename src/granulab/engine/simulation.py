@@ -18,7 +18,7 @@ from ..errors import SimulationError, SpecError
 from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
 from .kernels.membrane import region_bounds
 from .kernels.step import advance
-from .membrane import NODE_TRAVEL, MembraneContacts, MembraneState
+from .membrane import MembraneContacts, MembraneState
 from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
 from .state import ClumpState, SphereState, WallState, check_inside_walls, first_non_finite
@@ -103,7 +103,7 @@ class Simulation:
         else:
             self.neighbors = neighbors
             self.clumps.refresh_members(spheres)
-            self.membrane_contacts.build(spheres, self.membrane, self.neighbors.skin, self.neighbors.pos_at_build)
+            self._build_membrane_candidates()
         self.step = 0
         self.time = 0.0
         self.updaters: list[Updater] = []
@@ -147,7 +147,11 @@ class Simulation:
         """Rebuild the neighbour lists now (run() does it whenever the skin is used up)."""
         self.neighbors.build(self.spheres, self.walls, self.wall_history)
         self.clumps.refresh_members(self.spheres)
-        self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin, self.neighbors.pos_at_build)
+        self._build_membrane_candidates()
+
+    def _build_membrane_candidates(self) -> None:
+        nb = self.neighbors
+        self.membrane_contacts.build(self.spheres, self.membrane, nb.skin, nb.pos_at_build, nb.reach)
 
     def attach_membrane(self, membrane: MembraneState) -> None:
         """Put ``membrane`` into the simulation (replacing any other) and rebuild the lists."""
@@ -161,12 +165,12 @@ class Simulation:
         m = self.membrane
         return m.enclosed_volume(*region_bounds(self.walls.pos, m.region))
 
-    def _membrane_moved_beyond(self, limit: float) -> bool:
+    def _membrane_moved_beyond(self) -> bool:
         m = self.membrane
         if m.node_count == 0:
             return False
-        at_build = self.membrane_contacts.node_pos_at_build
-        return bool(np.max(np.sum((m.node_pos - at_build) ** 2, axis=1)) > (NODE_TRAVEL * self.neighbors.skin) ** 2)
+        k = self.membrane_contacts
+        return bool(np.any(np.sum((m.node_pos - k.node_pos_at_build) ** 2, axis=1) > k.node_reach ** 2))
 
     def scale_radii(self, factor: float) -> None:
         """Grow (factor m > 1) or shrink every sphere about its centre, as internal compaction does:
@@ -204,17 +208,17 @@ class Simulation:
             for u in self.updaters:
                 chunk = min(chunk, u.next_due - self.step)
             # an updater may have moved a wall by position, or grown the spheres
-            limit = self.neighbors.travel_limit(self.spheres)
-            if self.neighbors.moved_beyond(self.spheres, self.walls, limit):
+            limits = self.neighbors.travel_limits(self.spheres)
+            if self.neighbors.moved_beyond(self.spheres, self.walls, limits):
                 self.rebuild()
-                limit = self.neighbors.travel_limit(self.spheres)
-            elif self._membrane_moved_beyond(limit):
-                self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin, self.neighbors.pos_at_build)
-            done, must_rebuild = self._advance(chunk, limit * limit)
+                limits = self.neighbors.travel_limits(self.spheres)
+            elif self._membrane_moved_beyond():
+                self._build_membrane_candidates()
+            done, must_rebuild = self._advance(chunk, limits)
             self.step += done
             self.time += done * self.dt
             if must_rebuild == 2:  # only membrane nodes moved far: its candidates, not the spheres' lists
-                self.membrane_contacts.build(self.spheres, self.membrane, self.neighbors.skin, self.neighbors.pos_at_build)
+                self._build_membrane_candidates()
             elif must_rebuild:
                 try:
                     self.rebuild()
@@ -225,18 +229,17 @@ class Simulation:
                     u.fn(self)
                     u.next_due += u.every
 
-    def _advance(self, nsteps: int, travel_limit_sq: float | None = None) -> tuple[int, bool]:
-        """Run the compiled loop; it stops early when a sphere or wall travelled beyond the limit."""
-        if travel_limit_sq is None:
-            travel_limit_sq = (0.5 * self.neighbors.skin) ** 2
+    def _advance(self, nsteps: int, limits: tuple[np.ndarray, float] | None = None) -> tuple[int, bool]:
+        """Run the compiled loop; it stops early when a sphere or wall travelled beyond its limit
+        (NeighborList.travel_limits, by default those without radius growth)."""
+        sphere_limit, wall_limit = self.neighbors.travel_limits(self.spheres) if limits is None else limits
         s, w, p, (wshear, wactive, wbuf) = self.spheres, self.walls, self.neighbors.pairs, self.wall_history
         nb = self.neighbors
         m = self.materials
         c = self.clumps
-        node_limit_sq = (NODE_TRAVEL * self.neighbors.skin) ** 2
         return advance(nsteps, self.dt, self.damping, self.gravity,
                        s.pos, s.vel, s.angvel, s.ori, s.radius, 1.0 / s.mass, 1.0 / s.inertia, s.material, s.fixed,
-                       s.force, s.torque, nb.pos_at_build, travel_limit_sq,
+                       s.force, s.torque, nb.pos_at_build, np.square(np.maximum(sphere_limit, 0.0)), max(wall_limit, 0.0) ** 2,
                        m.young, m.poisson, m.tan_friction,
                        p.row_start, p.neighbor, p.first, p.col_start, p.col_slot, p.col_owner, p.shear, p.normal,
                        p.active,
@@ -248,7 +251,7 @@ class Simulation:
                        1.0 / c.mass, c.inertia, c.fixed, c.force, c.torque, s.external, self._membrane_args(),
                        float(self.membrane.stiffness), bool(self.membrane.tension_only), float(self.membrane.pressure),
                        bool(self.membrane.follower), int(self.membrane.material), float(self.membrane.damping),
-                       float(self.membrane.chamfer), bool(self.membrane.inward_only), node_limit_sq, int(self.step),
+                       float(self.membrane.chamfer), bool(self.membrane.inward_only), self.membrane_contacts.node_reach ** 2, int(self.step),
                        int(self.membrane.update_every))
 
     def _membrane_args(self) -> tuple:

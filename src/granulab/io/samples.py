@@ -31,7 +31,7 @@ from ..errors import SpecError
 from .packing import write_packing
 
 FORMAT = "granulab-sample"
-FORMAT_VERSION = 2  # 2: clumps
+FORMAT_VERSION = 3  # 2: clumps; 3: per-sphere travel allowances in the neighbour lists
 WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
 
@@ -39,7 +39,8 @@ PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness"
 MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "chamfer", "inward_only",
                     "update_every")
 MEMBRANE_ARRAYS = ("region", "edge_rest", "node_slow", "slow_at")  # besides the per-node and per-triangle ones
-NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "wall_start", "wall_list", "wall_owner", "wall_pos_at_build")
+NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "reach", "wall_start", "wall_list", "wall_owner",
+                   "wall_pos_at_build")
 
 
 def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> None:
@@ -146,6 +147,11 @@ def load_sample(path: str | Path) -> tuple[Simulation, dict]:
         sim = Simulation(spheres, walls, materials, dt=float(f.attrs["dt"]), damping=float(f.attrs["damping"]),
                          gravity=f.attrs["gravity"], skin=float(f.attrs["skin"]), reorder=bool(f.attrs["reorder"]),
                          clumps=clumps, neighbors=neighbors, membrane=membrane)
+        if not exact and int(f.attrs.get("format_version", 1)) < 3:
+            # written when every sphere's travel allowance was skin/2: its lists are rebuilt that way
+            sim.neighbors.adaptive = False
+            sim.rebuild()
+            sim.neighbors.adaptive = True
         if membrane is not None:
             _restore_membrane_history(f["membrane"], sim)
         pairs = sim.neighbors.pairs
@@ -199,6 +205,9 @@ def _restore_neighbors(f: h5py.File, n: int) -> NeighborList:
     nb = NeighborList(float(f.attrs["skin"]), reorder=bool(f.attrs["reorder"]))
     nb.pairs = PairList(n, f["pairs"]["row_start"][()], f["pairs"]["neighbor"][()])
     for name in NEIGHBOR_FIELDS:
+        if name == "reach" and name not in g:  # written before travel allowances: skin/2 for every sphere
+            nb.reach = np.full(n, 0.5 * nb.skin)
+            continue
         setattr(nb, name, g[name][()])
     nb.builds = int(g.attrs["builds"])
     return nb

@@ -1,8 +1,9 @@
 """Broad phase (numba only): counting-sort cell list, CSR half pair list, history carry-over.
 
-A pair (i, j), i < j (slots), is a candidate when |xi − xj| < ri + rj + skin at build time. The
-list stays valid until some sphere has moved more than skin/2 since then (two spheres can close
-the gap by at most the sum of their displacements).
+A pair (i, j), i < j (slots), is a candidate when |xi − xj| < ri + hi + rj + hj at build time,
+hi the travel sphere i may make before the next build (neighbors.NeighborList: skin/2, more for
+fast spheres). The list stays valid until some sphere i has moved more than hi since then (two
+spheres can close the gap by at most the sum of their displacements).
 """
 
 import math
@@ -24,10 +25,13 @@ def bounds(pos):
 
 
 @njit(cache=True, error_model="numpy")
-def wall_candidates(pos, radius, wall_axis, wall_side, wall_pos, skin, wall_shear, wall_active, wall_buffer):
-    """CSR (start, wall) of the walls each sphere may touch: surface gap s·(x − p) − r < skin.
+def wall_candidates(pos, reach_radius, wall_axis, wall_side, wall_pos, wall_travel, wall_shear, wall_active,
+                    wall_buffer):
+    """CSR (start, wall) of the walls each sphere may touch before the next build: surface gap
+    s·(x − p) − r_i < h_i + h_w, reach_radius[i] = r_i + h_i the sphere's radius plus the travel it
+    may make, wall_travel = h_w the walls' [m].
 
-    A (sphere, wall) pair that is no candidate is apart by more than the skin, so it is not in
+    A (sphere, wall) pair that is no candidate cannot touch before the next build, so it is not in
     contact: its history and force entry are cleared (it may have been in contact a step ago).
     """
     n, nw = pos.shape[0], wall_axis.shape[0]
@@ -36,7 +40,7 @@ def wall_candidates(pos, radius, wall_axis, wall_side, wall_pos, skin, wall_shea
     m = 0
     for i in range(n):
         for w in range(nw):
-            if wall_side[w] * (pos[i, wall_axis[w]] - wall_pos[w]) - radius[i] < skin:
+            if wall_side[w] * (pos[i, wall_axis[w]] - wall_pos[w]) - reach_radius[i] < wall_travel:
                 walls[m] = w
                 m += 1
             elif wall_active[i, w]:
@@ -82,9 +86,10 @@ def _cell_coordinate(x, lo, cell_size, dim):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _scan_cells(i, pos, radius, clump, skin, lo, cell_size, dims, cell_start, out, base, room):
-    """Count the candidates j > i of sphere i and write the first ``room`` of them from out[base].
-    Members of one clump (clump[i] == clump[j] >= 0) are never candidates.
+def _scan_cells(i, pos, reach_radius, clump, lo, cell_size, dims, cell_start, out, base, room):
+    """Count the candidates j > i of sphere i, |xi − xj| < e_i + e_j with e = reach_radius (radius
+    plus the travel each may make before the next build), and write the first ``room`` of them
+    from out[base]. Members of one clump (clump[i] == clump[j] >= 0) are never candidates.
 
     out[base + room] is a slack slot that takes the writes past ``room``: the loop stores every
     visited j and advances only on a hit, without a branch. The spheres are in cell order and
@@ -93,7 +98,7 @@ def _scan_cells(i, pos, radius, clump, skin, lo, cell_size, dims, cell_start, ou
     cx = _cell_coordinate(pos[i, 0], lo[0], cell_size, dims[0])
     cy = _cell_coordinate(pos[i, 1], lo[1], cell_size, dims[1])
     cz = _cell_coordinate(pos[i, 2], lo[2], cell_size, dims[2])
-    xi, yi, zi, ri = pos[i, 0], pos[i, 1], pos[i, 2], radius[i] + skin
+    xi, yi, zi, ei = pos[i, 0], pos[i, 1], pos[i, 2], reach_radius[i]
     ci = clump[i]
     found = 0
     for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
@@ -106,15 +111,16 @@ def _scan_cells(i, pos, radius, clump, skin, lo, cell_size, dims, cell_start, ou
                 dx = pos[j, 0] - xi
                 dy = pos[j, 1] - yi
                 dz = pos[j, 2] - zi
-                cut = ri + radius[j]
+                cut = ei + reach_radius[j]
                 out[base + min(found, room)] = j
                 found += 1 if dx * dx + dy * dy + dz * dz < cut * cut and (ci < 0 or clump[j] != ci) else 0
     return found
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def build_half_list(pos, radius, clump, skin, lo, cell_size, dims, cell_start):
-    """CSR half list of a cell-ordered packing: (row_start, neighbor), neighbours sorted per row.
+def build_half_list(pos, reach_radius, clump, lo, cell_size, dims, cell_start):
+    """CSR half list of a cell-ordered packing: (row_start, neighbor), neighbours sorted per row;
+    pairs closer than the sum of their reach radii (_scan_cells), each at most half a cell.
 
     One scan per sphere into rows of a fixed capacity, then a compaction; a row that overflows
     the capacity (rare: very unequal radii) is scanned again with the exact count.
@@ -125,7 +131,7 @@ def build_half_list(pos, radius, clump, skin, lo, cell_size, dims, cell_start):
     scratch = np.empty(n * stride, dtype=np.uint32)
     counts = np.zeros(n + 1, dtype=np.int64)
     for i in prange(n):
-        counts[i + 1] = _scan_cells(i, pos, radius, clump, skin, lo, cell_size, dims, cell_start, scratch, i * stride,
+        counts[i + 1] = _scan_cells(i, pos, reach_radius, clump, lo, cell_size, dims, cell_start, scratch, i * stride,
                                     capacity)
     for i in range(n):
         counts[i + 1] += counts[i]
@@ -138,7 +144,7 @@ def build_half_list(pos, radius, clump, skin, lo, cell_size, dims, cell_start):
                 neighbor[first + c] = scratch[i * stride + c]
         else:
             row = np.empty(count + 1, dtype=np.uint32)
-            _scan_cells(i, pos, radius, clump, skin, lo, cell_size, dims, cell_start, row, 0, count)
+            _scan_cells(i, pos, reach_radius, clump, lo, cell_size, dims, cell_start, row, 0, count)
             neighbor[first:first + count] = row[:count]
     return counts, neighbor
 

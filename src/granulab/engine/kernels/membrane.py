@@ -438,7 +438,7 @@ def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv_mass, node_normal, node_plane,
-               chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build, travel_limit_sq):
+               chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build, travel_sq):
     """Leapfrog with Cundall damping of node n from node_pos[n] to new_pos[n] under the force F;
     a node outside the active region is held by the cover plates, which move with the walls
     bounding the region: n·x ≥ plane − c·max(0, 1 − u/c) (position projected back, inward velocity
@@ -446,7 +446,7 @@ def _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv
     plane, chamfered at 45° over c along the region's border: a node sunk into the sample's surface
     voids by up to c is pushed out gradually as a platen sweeps past it, not in one jump, and the
     border nodes rest on the sample whichever side of the border round-off puts them. Returns 1 if
-    the node moved beyond the travel limit since the last candidate build."""
+    the node moved beyond its travel limit sqrt(travel_sq[n]) since the last candidate build."""
     im = node_inv_mass[n]
     node_vel[n, 0] += dt * damp(fx * im, node_vel[n, 0], dt, damping)
     node_vel[n, 1] += dt * damp(fy * im, node_vel[n, 1], dt, damping)
@@ -475,31 +475,31 @@ def _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv
     ex = new_pos[n, 0] - node_pos_at_build[n, 0]
     ey = new_pos[n, 1] - node_pos_at_build[n, 1]
     ez = new_pos[n, 2] - node_pos_at_build[n, 2]
-    return 0 if ex * ex + ey * ey + ez * ez <= travel_limit_sq else 1
+    return 0 if ex * ex + ey * ey + ez * ez <= travel_sq[n] else 1
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, chamfer,
-               node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_limit_sq):
+               node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_sq):
     """Move every node under node_force (_move_node, in place). Returns how many nodes moved
-    beyond the travel limit."""
+    beyond their travel limits (travel_sq (M,) [m²])."""
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for n in prange(node_pos.shape[0]):
         far += _move_node(n, dt, damping, node_force[n, 0], node_force[n, 1], node_force[n, 2], node_pos, node_pos,
                           node_vel, node_inv_mass, node_normal, node_plane, chamfer, node_hold_axis, node_hold_at,
-                          ylo, yhi, zlo, zhi, node_pos_at_build, travel_limit_sq)
+                          ylo, yhi, zlo, zhi, node_pos_at_build, travel_sq)
     return far
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def step_nodes(dt, damping, node_pos, new_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
-               chamfer, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_limit_sq,
+               chamfer, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_sq,
                node_slow, cand_start, cand_slot, cand_corner, cand_react):
     """Move every node under its slow force (node_slow: springs and pressure, slow_forces) plus the
     reactions of its sphere contacts, in one parallel loop (the new positions go to new_pos and
     are copied back after it, so that no node moves before all have their forces). Returns how
-    many nodes moved beyond the travel limit."""
+    many nodes moved beyond their travel limits (travel_sq (M,) [m²])."""
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for n in prange(node_pos.shape[0]):
@@ -508,7 +508,7 @@ def step_nodes(dt, damping, node_pos, new_pos, node_vel, node_force, node_inv_ma
         node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
         far += _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv_mass, node_normal,
                           node_plane, chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build,
-                          travel_limit_sq)
+                          travel_sq)
     for n in range(node_pos.shape[0]):
         node_pos[n, 0], node_pos[n, 1], node_pos[n, 2] = new_pos[n, 0], new_pos[n, 1], new_pos[n, 2]
     return far
@@ -626,31 +626,31 @@ CAPACITY = 32  # candidate spheres per triangle held in the single pass of candi
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def candidate_pairs(pos, radius, reach, node_pos, tri):
-    """(sphere, triangle) pairs whose closest distance is at most radius + reach [m]; returns
-    (spheres, triangles), sorted by sphere then triangle.
+def candidate_pairs(pos, radius, tri_reach, node_pos, tri):
+    """(sphere, triangle) pairs whose closest distance is at most radius[i] + tri_reach[t] [m];
+    returns (spheres, triangles), sorted by sphere then triangle.
 
-    The spheres are binned on a grid of cell r_max + reach; each triangle visits the cells
-    its bounding box, widened by r_max + reach, overlaps, and tests their spheres (box first, then
-    the exact closest point): in parallel over the triangles, counted, then written at each
-    triangle's offset, so the result does not depend on the thread count. (Cells of twice that
-    size hold the same pairs but make each triangle test 2.4 times as many spheres.)"""
+    The spheres are binned on a grid of cell r_max + the largest reach; each triangle visits the
+    cells its bounding box, widened by r_max + its reach, overlaps, and tests their spheres (box
+    first, then the exact closest point): in parallel over the triangles, counted, then written at
+    each triangle's offset, so the result does not depend on the thread count. (Cells of twice
+    that size hold the same pairs but make each triangle test 2.4 times as many spheres.)"""
     nt = tri.shape[0]
-    margin = radius.max() + reach
-    cell = margin
+    r_max = radius.max()
+    cell = r_max + (tri_reach.max() if nt > 0 else 0.0)
     lo = np.empty(3)
     dims = np.empty(3, dtype=np.int64)
     for d in range(3):
-        lo[d] = pos[:, d].min() - margin
-        dims[d] = int((pos[:, d].max() + margin - lo[d]) / cell) + 1
+        lo[d] = pos[:, d].min() - cell
+        dims[d] = int((pos[:, d].max() + cell - lo[d]) / cell) + 1
     members, count = cell_sort(pos, lo, cell, dims)
     # one pass into CAPACITY places per triangle; only if a triangle has more, a counting pass
     # and a second one at exact offsets
     found = np.zeros(nt, dtype=np.int64)
     buffer = np.empty(nt * CAPACITY, dtype=np.int64)
     for t in prange(nt):
-        found[t] = _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count,
-                                        buffer, t * CAPACITY, CAPACITY)
+        found[t] = _triangle_candidates(t, pos, radius, tri_reach[t], node_pos, tri, r_max + tri_reach[t], lo, cell,
+                                        dims, members, count, buffer, t * CAPACITY, CAPACITY)
     per_triangle = np.zeros(nt + 1, dtype=np.int64)
     for t in range(nt):
         per_triangle[t + 1] = per_triangle[t] + found[t]
@@ -662,8 +662,8 @@ def candidate_pairs(pos, radius, reach, node_pos, tri):
     else:
         spheres = np.empty(per_triangle[nt], dtype=np.int64)
         for t in prange(nt):
-            _triangle_candidates(t, pos, radius, reach, node_pos, tri, margin, lo, cell, dims, members, count,
-                                 spheres, per_triangle[t], found[t])
+            _triangle_candidates(t, pos, radius, tri_reach[t], node_pos, tri, r_max + tri_reach[t], lo, cell, dims,
+                                 members, count, spheres, per_triangle[t], found[t])
         for t in range(nt):
             for k in range(per_triangle[t], per_triangle[t + 1]):
                 keys[k] = spheres[k] * nt + t

@@ -19,7 +19,7 @@ from .membrane import pressure_loads, region_bounds, slow_forces, sphere_membran
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def advance(nsteps, dt, damping, gravity,
             pos, vel, angvel, ori, radius, inv_mass, inv_inertia, material, fixed, force, torque,
-            pos_at_build, travel_limit_sq,
+            pos_at_build, sphere_travel_sq, wall_travel_sq,
             young, poisson, tan_friction,
             row_start, neighbor, pair_first, col_start, col_slot, col_owner, shear, normal, active, stiffness,
             pair_force, pair_overlap, col_force, col_torque, touching,
@@ -27,7 +27,7 @@ def advance(nsteps, dt, damping, gravity,
             wall_shear, wall_active, wall_buffer, wall_start, wall_list, wall_owner, wall_pos_at_build,
             clump, offset, member_start, members, cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed,
             cforce, ctorque, external, membrane, mem_stiffness, mem_tension_only, mem_pressure, mem_follower,
-            mem_material, mem_damping, mem_chamfer, mem_inward_only, node_travel_limit_sq, step0, mem_update_every):
+            mem_material, mem_damping, mem_chamfer, mem_inward_only, node_travel_sq, step0, mem_update_every):
     """Run up to ``nsteps`` steps. Returns (steps done, what must be rebuilt: 0 nothing, 1 the
     neighbour lists, 2 only the membrane's contact candidates: a node moved far).
 
@@ -35,8 +35,9 @@ def advance(nsteps, dt, damping, gravity,
     sums their forces, moves and puts them in place (integrate.leapfrog_clump).
 
     Sphere i is checked only against its candidate walls wall_list[wall_start[i]:wall_start[i+1]]
-    (those within a skin at the last build). A sphere or a wall farther than sqrt(travel_limit_sq)
-    from its place at the last build ends the call so that the lists are rebuilt.
+    (those it may reach before the next build). A sphere i farther than sqrt(sphere_travel_sq[i]),
+    or a wall farther than sqrt(wall_travel_sq), from its place at the last build ends the call so
+    that the lists are rebuilt.
 
     external (N, 3) is a constant force on each sphere [N] (the equivalent-force boundary).
     membrane is the tuple of MembraneState and MembraneContacts arrays (Simulation._membrane_args;
@@ -113,7 +114,7 @@ def advance(nsteps, dt, damping, gravity,
                 leapfrog_sphere(i, dt, damping, gx, gy, gz, force[i, 0], force[i, 1], force[i, 2],
                                 torque[i, 0], torque[i, 1], torque[i, 2],
                                 pos, vel, angvel, ori, inv_mass, inv_inertia, fixed)
-                far += _is_far(i, pos, pos_at_build, travel_limit_sq)
+                far += _is_far(i, pos, pos_at_build, sphere_travel_sq)
             moved_far += far
         if cpos.shape[0] > 0:  # no parallel region to open for a sample of spheres
             for c in prange(cpos.shape[0]):
@@ -122,17 +123,17 @@ def advance(nsteps, dt, damping, gravity,
                                pos, vel, angvel, force, torque, offset)
                 far = 0
                 for k in range(member_start[c], member_start[c + 1]):
-                    far += _is_far(members[k], pos, pos_at_build, travel_limit_sq)
+                    far += _is_far(members[k], pos, pos_at_build, sphere_travel_sq)
                 moved_far += far
         if has_membrane:  # the slow force and this step's contact reactions, then the nodes move
             nodes_far = step_nodes(dt, mem_damping, node_pos, node_scratch, node_vel, node_force, node_inv_mass,
                                    node_normal, node_plane, mem_chamfer, node_hold_axis, node_hold_at, lo, hi, use_y,
-                                   node_pos_at_build, node_travel_limit_sq, node_slow, ncand_start, ncand_slot,
+                                   node_pos_at_build, node_travel_sq, node_slow, ncand_start, ncand_slot,
                                    ncand_corner, cand_react)
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
             wall_pos[w] += wall_vel[w] * dt
-            if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > travel_limit_sq:
+            if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > wall_travel_sq:
                 moved_far += 1
         if moved_far > 0:
             return step + 1, 1
@@ -142,12 +143,12 @@ def advance(nsteps, dt, damping, gravity,
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _is_far(i, pos, pos_at_build, travel_limit_sq):
-    """1 if sphere i is farther than the travel limit from its place at the last build (or NaN)."""
+def _is_far(i, pos, pos_at_build, travel_sq):
+    """1 if sphere i is farther than its travel limit sqrt(travel_sq[i]) from its place at the last build (or NaN)."""
     ex = pos[i, 0] - pos_at_build[i, 0]
     ey = pos[i, 1] - pos_at_build[i, 1]
     ez = pos[i, 2] - pos_at_build[i, 2]
-    return 0 if ex * ex + ey * ey + ez * ez <= travel_limit_sq else 1  # NaN is far: the rebuild reports it
+    return 0 if ex * ex + ey * ey + ez * ez <= travel_sq[i] else 1  # NaN is far: the rebuild reports it
 
 
 @njit(cache=True)
