@@ -169,3 +169,42 @@ def test_membrane_on_a_rigid_block_transmits_the_applied_pressure(layout, follow
         assert f[pos[:, axis] > 0, axis].sum() == pytest.approx(-sigma * area, rel=tolerance)
         assert f[pos[:, axis] < 0, axis].sum() == pytest.approx(sigma * area, rel=tolerance)
     assert np.abs(f[:, 2].sum()) < 1e-3 * sigma * 4 * half[1] * half[2]
+
+
+def test_a_rough_sheet_held_flat_acts_as_a_rigid_wall():
+    """With friction, a sphere sliding and spinning on a held flat sheet feels what it feels on a
+    rigid wall in the sheet's plane (the same FrictPhys law: shear increment, twist, Coulomb cap,
+    torque lever), step by step."""
+    rough = Material(young=1e8, poisson=0.3, friction_deg=20.0, density=0.0, name="membrane")
+    materials = MaterialTable([GRAIN, rough])
+    r = 0.004
+    start = np.array([r - 2e-5, 0.001, -0.002])
+
+    def sphere():
+        s = SphereState.create([start], [r], materials, 0)
+        s.vel[0] = (-0.02, 0.3, -0.1)
+        s.angvel[0] = (30.0, -20.0, 50.0)
+        return s
+
+    dt = 0.1 * r / math.sqrt(GRAIN.young / GRAIN.density)
+    walls = WallState.box((0.0, -1, -1), (1, 1, 1), material_index=1)  # the x- wall at x = 0
+    on_wall = Simulation(sphere(), walls, materials, dt=dt, skin=0.2 * r)
+    box = WallState.box((-1, -1, -1), (1, 1, 1), material_index=1)
+    on_sheet = Simulation(sphere(), box, materials, dt=dt, skin=0.2 * r)
+    m = assemble([planar_sheet("x+", 0.0, (-0.05, 0.05), (-0.05, 0.05), 0.01)], HEAVY)
+    m.material = 1
+    m.region = np.array([box.index("y-"), box.index("y+"), box.index("z-"), box.index("z+")])
+    on_sheet.attach_membrane(m)
+    sliding = 0
+    for _ in range(60):
+        on_wall.run(1)
+        on_sheet.run(1)
+        f_wall, f_sheet = on_wall.spheres.force[0], on_sheet.spheres.force[0]
+        scale = np.linalg.norm(f_wall) + 1e-30
+        assert np.allclose(f_sheet, f_wall, rtol=0, atol=1e-9 * scale)
+        assert np.allclose(on_sheet.spheres.torque[0], on_wall.spheres.torque[0], rtol=0, atol=1e-9 * scale * r)
+        fn, ft = abs(f_wall[0]), math.hypot(f_wall[1], f_wall[2])
+        sliding += fn > 0 and ft == pytest.approx(math.tan(math.radians(20.0)) * fn, rel=1e-9)
+    assert on_wall.contact_count()[1] == 0 < sliding  # it slid, then left the wall
+    assert on_sheet.spheres.pos[0] == pytest.approx(on_wall.spheres.pos[0], abs=1e-9 * r)
+    assert on_sheet.spheres.angvel[0] == pytest.approx(on_wall.spheres.angvel[0], rel=1e-9)

@@ -169,6 +169,14 @@ def _far_from_box(px, py, pz, r, node_pos, a, b, e):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _lump(c, wa, wb, wc, gx, gy, gz, cand_react):
+    """The force G on the membrane of candidate c to the triangle's nodes by barycentric weights."""
+    cand_react[c, 0, 0], cand_react[c, 0, 1], cand_react[c, 0, 2] = wa * gx, wa * gy, wa * gz
+    cand_react[c, 1, 0], cand_react[c, 1, 1], cand_react[c, 1, 2] = wb * gx, wb * gy, wb * gz
+    cand_react[c, 2, 0], cand_react[c, 2, 1], cand_react[c, 2, 2] = wc * gx, wc * gy, wc * gz
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                     node_pos, node_vel, tri, mem_material, cand_start, cand_tri, cand_region, cand_geom,
                     cand_shear, cand_normal, cand_active, cand_react):
@@ -221,6 +229,16 @@ def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, t
             norm = math.sqrt(nx * nx + ny * ny + nz * nz)
             nx, ny, nz = -nx / norm, -ny / norm, -nz / norm
         un = r - dist
+        if tan_phi == 0.0:  # frictionless (the default): the normal force alone, no shear, no torque
+            fn = kn * un
+            gx, gy, gz = -fn * nx, -fn * ny, -fn * nz
+            cand_normal[c, 0], cand_normal[c, 1], cand_normal[c, 2] = nx, ny, nz
+            cand_active[c] = 1
+            _lump(c, wa, wb, wc, gx, gy, gz, cand_react)
+            fx -= gx
+            fy -= gy
+            fz -= gz
+            continue
         if cand_active[c]:
             ox0, oy0, oz0 = cand_normal[c, 0], cand_normal[c, 1], cand_normal[c, 2]
             ax_, ay_, az_ = cross(ox0, oy0, oz0, nx, ny, nz)
@@ -242,9 +260,7 @@ def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, t
         cand_shear[c, 0], cand_shear[c, 1], cand_shear[c, 2] = fsx, fsy, fsz
         cand_active[c] = 1
         # (gx, gy, gz) is the force on the membrane (body 1); the sphere gets the opposite
-        cand_react[c, 0, 0], cand_react[c, 0, 1], cand_react[c, 0, 2] = wa * gx, wa * gy, wa * gz
-        cand_react[c, 1, 0], cand_react[c, 1, 1], cand_react[c, 1, 2] = wb * gx, wb * gy, wb * gz
-        cand_react[c, 2, 0], cand_react[c, 2, 1], cand_react[c, 2, 2] = wc * gx, wc * gy, wc * gz
+        _lump(c, wa, wb, wc, gx, gy, gz, cand_react)
         fx -= gx
         fy -= gy
         fz -= gz
