@@ -102,7 +102,8 @@ def test_servo_brings_each_axis_to_its_own_stress():
     assert np.all(np.abs(stresses / target - 1) < 0.01)
     assert result["unbalanced_force"] < 0.03 and np.all(sim.walls.vel == 0.0)
     assert not sim.updaters  # the servo is removed when done
-    # the walls moved: z, the most loaded axis, shortened relative to the others
+    # the walls moved: the more loaded an axis, the more it shortened (z most, y least: it lengthens)
     size = np.array([sim.walls.pos[1] - sim.walls.pos[0], sim.walls.pos[3] - sim.walls.pos[2],
                      sim.walls.pos[5] - sim.walls.pos[4]])
-    assert size[2] / size[0] < (HI - LO)[2] / (HI - LO)[0] - 0.05
+    strain = size / (HI - LO) - 1.0
+    assert strain[2] < strain[0] - 0.01 and strain[0] < strain[1] - 0.01 and strain[1] > 0.0
