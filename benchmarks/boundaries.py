@@ -12,7 +12,8 @@ shearing, then timed for --steps steps. The runs are interleaved (each repeat ru
 once) so that machine noise hits them alike. Prints, per boundary: the time step, the median
 steps/s, the cost per step relative to rigid walls (median time per step / rigid's), the
 sphere-list rebuilds and the membrane candidate rebuilds in the timed steps. Per repeat: the
-lowest and highest cost against the rigid run of the same repeat. --clock cpu times the process's
+lowest and highest cost against the rigid run of the same repeat; best/best: the fastest rigid
+run against the boundary's fastest (other jobs on the machine only ever slow a run down). --clock cpu times the process's
 CPU time instead of the elapsed time (for 1 thread on a shared machine).
 """
 import argparse
@@ -72,17 +73,19 @@ def main(argv=None) -> None:
             runs[b].append(r)
             print(f"repeat {repeat + 1} {b:17s} {r['steps_per_s']:8.1f} steps/s", flush=True)
     rigid = statistics.median(r["steps_per_s"] for r in runs["rigid"])
+    rigid_best = max(r["steps_per_s"] for r in runs["rigid"])
     print(f"\n{numba.get_num_threads()} threads, {args.steps} timed steps after {args.warmup} (membrane seated "
           f"{args.seating} steps)")
-    print(f"{'boundary':17s} {'dt [s]':>9s} {'steps/s':>9s} {'cost/rigid':>10s} {'per repeat':>18s} {'rebuilds':>9s} "
-          f"{'membrane':>9s}")
+    print(f"{'boundary':17s} {'dt [s]':>9s} {'steps/s':>9s} {'cost/rigid':>10s} {'per repeat':>18s} {'best/best':>9s} "
+          f"{'rebuilds':>9s} {'membrane':>9s}")
     for b, rs in runs.items():
         speed = statistics.median(r["steps_per_s"] for r in rs)
         # the cost against the rigid run of the same repeat (slow drifts of a shared machine cancel)
         each = sorted(r0["steps_per_s"] / r["steps_per_s"] for r, r0 in zip(rs, runs["rigid"]))
         spread = f"{each[0]:.2f}-{each[-1]:.2f}"
-        print(f"{b:17s} {rs[0]['dt']:9.3g} {speed:9.1f} {rigid / speed:10.2f} {spread:>18s} {rs[0]['rebuilds']:9d} "
-              f"{rs[0]['candidate_rebuilds']:9d}")
+        best = rigid_best / max(r["steps_per_s"] for r in rs)
+        print(f"{b:17s} {rs[0]['dt']:9.3g} {speed:9.1f} {rigid / speed:10.2f} {spread:>18s} {best:9.2f} "
+              f"{rs[0]['rebuilds']:9d} {rs[0]['candidate_rebuilds']:9d}")
 
 
 if __name__ == "__main__":
