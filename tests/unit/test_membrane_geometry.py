@@ -239,3 +239,38 @@ def test_candidate_search_holds_triangles_with_more_spheres_than_its_single_pass
     hits = np.abs(pos[:, 2]) <= 0.0015  # all of them lie over the first triangle
     assert np.count_nonzero(hits) > 3 * CAPACITY
     assert list(zip(first.tolist(), second.tolist())) == [(i, 0) for i in np.flatnonzero(hits)]
+
+
+def _crossings_brute_force(points, direction, node_pos, tri):
+    """The ray-crossing count of every point against every triangle (the half-open rule of
+    kernels.membrane.ray_crossings, without its grid)."""
+    counts = np.zeros(len(points), dtype=np.int64)
+    a, b, e = node_pos[tri[:, 0]], node_pos[tri[:, 1]], node_pos[tri[:, 2]]
+    d = (b[:, 1] - a[:, 1]) * (e[:, 2] - a[:, 2]) - (b[:, 2] - a[:, 2]) * (e[:, 1] - a[:, 1])
+    for i, (px, py, pz) in enumerate(points):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            wb = ((py - a[:, 1]) * (e[:, 2] - a[:, 2]) - (pz - a[:, 2]) * (e[:, 1] - a[:, 1])) / d
+            we = ((b[:, 1] - a[:, 1]) * (pz - a[:, 2]) - (b[:, 2] - a[:, 2]) * (py - a[:, 1])) / d
+        wa = 1.0 - wb - we
+        inside = (d != 0) & ~((wa < 0) | (wb < 0) | (we <= 0) | ((wa == 0) & (wb == 0)))
+        x = wa * a[:, 0] + wb * b[:, 0] + we * e[:, 0]
+        counts[i] = np.count_nonzero(inside & ((x - px) * direction > 0))
+    return counts
+
+
+def test_ray_crossings_of_a_crumpled_sleeve_equal_brute_force_and_tell_inside_from_outside():
+    from granulab.engine.kernels.membrane import ray_crossings
+
+    rng = np.random.default_rng(11)
+    m = assemble([sleeve(np.array([-0.03, -0.02]), np.array([0.03, 0.02]), (-0.06, -0.05, 0.05, 0.06), 0.006)], 1e-4)
+    points = rng.uniform([-0.04, -0.03, -0.05], [0.04, 0.03, 0.05], size=(3000, 3))
+    inside = (np.abs(points[:, 0]) < 0.03) & (np.abs(points[:, 1]) < 0.02)
+    counts = np.zeros(len(points), dtype=np.int64)
+    ray_crossings(points, 1.0, m.node_pos, m.tri, np.ones(m.triangle_count, dtype=bool), counts)
+    assert np.array_equal(counts % 2 == 1, inside)  # the flat sleeve: odd exactly inside
+    m.node_pos += rng.normal(scale=1.5e-3, size=m.node_pos.shape)  # crumpled: folds, overhangs
+    mask = rng.random(m.triangle_count) < 0.9
+    for direction in (1.0, -1.0):
+        ray_crossings(points, direction, m.node_pos, m.tri, mask, counts)
+        assert np.array_equal(counts, _crossings_brute_force(points, direction, m.node_pos, m.tri[mask]))
+    assert counts.max() >= 3  # the folds are crossed too

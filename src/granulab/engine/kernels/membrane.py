@@ -556,37 +556,87 @@ def pressure_resultant(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y
     out[:] = f.sum(axis=0)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _grid_index(x, lo, cell, dim):
+    return min(max(int(math.floor((x - lo) / cell)), 0), dim - 1)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def ray_crossings(points, direction, node_pos, tri, tri_mask, counts):
     """counts[i] = how many triangles t (tri_mask[t]) the ray from points[i] along +x (direction
     = 1) or −x (−1) crosses. A point is enclosed by a sheet that extends beyond it when the count
     is odd, however the sheet folds. The crossing test is the point-in-triangle test of the
     projection on the y–z plane, half-open (an edge belongs to one side only, so that a ray
-    through a shared edge counts once)."""
+    through a shared edge counts once).
+
+    Only the triangles whose y–z box holds the point can be crossed: the triangles are binned on
+    a y–z grid of cells as large as the largest box (each box in at most 2 × 2 cells), and each
+    point tests those of its cell."""
+    nt = tri.shape[0]
+    box = np.empty((nt, 4))
+    ylo = zlo = np.inf
+    yhi = zhi = -np.inf
+    size = 0.0
+    for t in range(nt):
+        if not tri_mask[t]:
+            continue
+        a, b, e = tri[t, 0], tri[t, 1], tri[t, 2]
+        box[t, 0] = min(node_pos[a, 1], node_pos[b, 1], node_pos[e, 1])
+        box[t, 1] = max(node_pos[a, 1], node_pos[b, 1], node_pos[e, 1])
+        box[t, 2] = min(node_pos[a, 2], node_pos[b, 2], node_pos[e, 2])
+        box[t, 3] = max(node_pos[a, 2], node_pos[b, 2], node_pos[e, 2])
+        ylo, yhi = min(ylo, box[t, 0]), max(yhi, box[t, 1])
+        zlo, zhi = min(zlo, box[t, 2]), max(zhi, box[t, 3])
+        size = max(size, box[t, 1] - box[t, 0], box[t, 3] - box[t, 2])
+    if not ylo <= yhi:  # no triangle
+        counts[:] = 0
+        return
+    cell = max(size, 1e-300)
+    while ((yhi - ylo) / cell + 1.0) * ((zhi - zlo) / cell + 1.0) > 4.0 * nt + 16.0:  # a few huge triangles
+        cell *= 2.0
+    ny = int((yhi - ylo) / cell) + 1
+    nz = int((zhi - zlo) / cell) + 1
+    start = np.zeros(ny * nz + 1, dtype=np.int64)
+    for t in range(nt):
+        if tri_mask[t]:
+            for gy in range(_grid_index(box[t, 0], ylo, cell, ny), _grid_index(box[t, 1], ylo, cell, ny) + 1):
+                for gz in range(_grid_index(box[t, 2], zlo, cell, nz), _grid_index(box[t, 3], zlo, cell, nz) + 1):
+                    start[gy * nz + gz + 1] += 1
+    for k in range(ny * nz):
+        start[k + 1] += start[k]
+    fill = start[:-1].copy()
+    members = np.empty(start[ny * nz], dtype=np.int64)
+    for t in range(nt):
+        if tri_mask[t]:
+            for gy in range(_grid_index(box[t, 0], ylo, cell, ny), _grid_index(box[t, 1], ylo, cell, ny) + 1):
+                for gz in range(_grid_index(box[t, 2], zlo, cell, nz), _grid_index(box[t, 3], zlo, cell, nz) + 1):
+                    members[fill[gy * nz + gz]] = t
+                    fill[gy * nz + gz] += 1
     for i in prange(points.shape[0]):
         py, pz, px = points[i, 1], points[i, 2], points[i, 0]
         c = 0
-        for t in range(tri.shape[0]):
-            if not tri_mask[t]:
-                continue
-            a, b, e = tri[t, 0], tri[t, 1], tri[t, 2]
-            ay, az = node_pos[a, 1], node_pos[a, 2]
-            by, bz = node_pos[b, 1], node_pos[b, 2]
-            ey, ez = node_pos[e, 1], node_pos[e, 2]
-            if py < min(ay, by, ey) or py > max(ay, by, ey) or pz < min(az, bz, ez) or pz > max(az, bz, ez):
-                continue
-            d = (by - ay) * (ez - az) - (bz - az) * (ey - ay)
-            if d == 0.0:
-                continue
-            # barycentric weights of the projected point
-            wb = ((py - ay) * (ez - az) - (pz - az) * (ey - ay)) / d
-            we = ((by - ay) * (pz - az) - (bz - az) * (py - ay)) / d
-            wa = 1.0 - wb - we
-            if wa < 0.0 or wb < 0.0 or we <= 0.0 or (wa == 0.0 and wb == 0.0):
-                continue
-            x = wa * node_pos[a, 0] + wb * node_pos[b, 0] + we * node_pos[e, 0]
-            if (x - px) * direction > 0.0:
-                c += 1
+        if ylo <= py <= yhi and zlo <= pz <= zhi:
+            k = _grid_index(py, ylo, cell, ny) * nz + _grid_index(pz, zlo, cell, nz)
+            for q in range(start[k], start[k + 1]):
+                t = members[q]
+                if py < box[t, 0] or py > box[t, 1] or pz < box[t, 2] or pz > box[t, 3]:
+                    continue
+                a, b, e = tri[t, 0], tri[t, 1], tri[t, 2]
+                ay, az = node_pos[a, 1], node_pos[a, 2]
+                by, bz = node_pos[b, 1], node_pos[b, 2]
+                ey, ez = node_pos[e, 1], node_pos[e, 2]
+                d = (by - ay) * (ez - az) - (bz - az) * (ey - ay)
+                if d == 0.0:
+                    continue
+                # barycentric weights of the projected point
+                wb = ((py - ay) * (ez - az) - (pz - az) * (ey - ay)) / d
+                we = ((by - ay) * (pz - az) - (bz - az) * (py - ay)) / d
+                wa = 1.0 - wb - we
+                if wa < 0.0 or wb < 0.0 or we <= 0.0 or (wa == 0.0 and wb == 0.0):
+                    continue
+                x = wa * node_pos[a, 0] + wb * node_pos[b, 0] + we * node_pos[e, 0]
+                if (x - px) * direction > 0.0:
+                    c += 1
         counts[i] = c
 
 
