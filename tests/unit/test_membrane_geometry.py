@@ -136,8 +136,7 @@ def _pressure_on_nodes(m, inward_only, lo, hi):
     from granulab.engine.kernels.membrane import node_forces, pressure_loads
 
     tri_force, out = np.zeros((m.triangle_count, 3)), np.zeros((m.node_count, 3))
-    pressure_loads(m.node_pos, m.tri, m.tri_dir, m.pressure, m.follower, lo, hi, False, tri_force, m.tri_volume,
-                   m.clip_scratch)
+    pressure_loads(m.node_pos, m.tri, m.tri_dir, m.pressure, m.follower, lo, hi, False, tri_force, m.clip_scratch)
     none = np.zeros(0, dtype=np.int64)
     node_forces(m.node_pos, 0.0, False, m.edge_start, m.edge_other, m.edge_rest_of, m.tri_start, m.tri_list, tri_force,
                 np.zeros(m.node_count + 1, dtype=np.int64), none, none, np.zeros((0, 3, 3)), out, m.node_normal,

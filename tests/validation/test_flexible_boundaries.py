@@ -103,7 +103,7 @@ def test_the_nodes_spring_and_pressure_forces_are_refreshed_every_update_every_s
     lo, hi, use_y = region_bounds(sim.walls.pos, m.region)
     tri_force, expected = np.zeros_like(m.tri_force), np.zeros_like(m.node_slow)
     pressure_loads(m.node_pos, m.tri, m.tri_dir, m.pressure, m.follower, lo, hi, use_y, tri_force,
-                   np.zeros(m.triangle_count), np.empty_like(m.clip_scratch))
+                   np.empty_like(m.clip_scratch))
     slow_forces(m.node_pos, m.stiffness, m.tension_only, m.edge_start, m.edge_other, m.edge_rest_of, m.tri_start,
                 m.tri_list, tri_force, m.node_normal, m.inward_only, expected)
     sim.run(10)  # the steps numbered start .. start + 9 (their number: the steps done before them)

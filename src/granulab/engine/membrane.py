@@ -102,7 +102,6 @@ class MembraneState:
             raise SpecError("membrane update_every", self.update_every, "a whole number of steps >= 1")
         self.update_every = int(self.update_every)
         self.tri_force = np.zeros((t, 3))  # pressure load of each triangle at the last refresh [N]
-        self.tri_volume = np.zeros(t)  # each triangle's part of the enclosed volume then [m³]
         self.node_scratch = np.zeros((m, 3))  # the nodes' new positions within a step [m]
         self.clip_scratch = np.empty((t, 16, 3))  # work space of the clipping kernels
         pairs = np.concatenate([self.tri[:, [0, 1]], self.tri[:, [1, 2]], self.tri[:, [2, 0]]])

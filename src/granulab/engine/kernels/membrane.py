@@ -357,13 +357,11 @@ def region_bounds(wall_pos, region):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tri_force, tri_volume, scratch):
-    """Total pressure load on each triangle [N] into tri_force (see the module doc), and each
-    triangle's part ∫x·nx dA of the enclosed volume [m³] into tri_volume (enclosed_volume)."""
+def pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, tri_force, scratch):
+    """Total pressure load on each triangle [N] into tri_force (see the module doc)."""
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for t in prange(tri.shape[0]):
-        ax, ay, az, ix = clipped_area(node_pos, tri, t, ylo, yhi, zlo, zhi, scratch)
-        tri_volume[t] = ix
+        ax, ay, az, _ = clipped_area(node_pos, tri, t, ylo, yhi, zlo, zhi, scratch)
         if follower:
             # an inverted triangle (turned inside out, A·d < 0) gets no load: pressed outward it
             # would run away, the mesh having no bending stiffness to turn it back
@@ -551,8 +549,7 @@ def pressure_resultant(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y
     """Sum of the pressure loads of all triangles [N] into out (3,) (a Python launcher: a parallel
     kernel is not called from a serial compiled one)."""
     f = np.zeros((tri.shape[0], 3))
-    pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, f, np.empty(tri.shape[0]),
-                   np.empty((tri.shape[0], 16, 3)))
+    pressure_loads(node_pos, tri, tri_dir, pressure, follower, lo, hi, use_y, f, np.empty((tri.shape[0], 16, 3)))
     out[:] = f.sum(axis=0)
 
 

@@ -51,7 +51,7 @@ def advance(nsteps, dt, damping, gravity,
      node_hold_at, node_pos_at_build, tri, tri_dir,
      tri_force, edge_start, edge_other, edge_rest, tri_start, tri_list, region, cand_start, cand_tri, cand_region,
      cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner,
-     clip_scratch, tri_volume, node_scratch, node_slow, slow_at) = membrane
+     clip_scratch, node_scratch, node_slow, slow_at) = membrane
     has_membrane = node_pos.shape[0] > 0
     n = pos.shape[0]
     nw = wall_axis.shape[0]
@@ -61,7 +61,7 @@ def advance(nsteps, dt, damping, gravity,
             lo, hi, use_y = region_bounds(wall_pos, region)  # the active region at the step's start
             if (step0 + step) % mem_update_every == 0 or slow_at[0] < 0:
                 pressure_loads(node_pos, tri, tri_dir, mem_pressure, mem_follower, lo, hi, use_y, tri_force,
-                               tri_volume, clip_scratch)
+                               clip_scratch)
                 slow_forces(node_pos, mem_stiffness, mem_tension_only, edge_start, edge_other, edge_rest, tri_start,
                             tri_list, tri_force, node_normal, mem_inward_only, node_slow)
                 slow_at[0] = step0 + step
