@@ -229,45 +229,40 @@ def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, t
             norm = math.sqrt(nx * nx + ny * ny + nz * nz)
             nx, ny, nz = -nx / norm, -ny / norm, -nz / norm
         un = r - dist
-        if tan_phi == 0.0:  # frictionless (the default): the normal force alone, no shear, no torque
+        frictional = tan_phi != 0.0  # frictionless (the default): the normal force alone, no shear, no torque
+        if frictional:
+            if cand_active[c]:
+                ox0, oy0, oz0 = cand_normal[c, 0], cand_normal[c, 1], cand_normal[c, 2]
+                ax_, ay_, az_ = cross(ox0, oy0, oz0, nx, ny, nz)
+                theta = 0.5 * dt * (ox0 * angvel[i, 0] + oy0 * angvel[i, 1] + oz0 * angvel[i, 2])
+                fsx, fsy, fsz = rotate_shear(cand_shear[c, 0], cand_shear[c, 1], cand_shear[c, 2], ax_, ay_, az_,
+                                             theta * ox0, theta * oy0, theta * oz0)
+            else:
+                fsx, fsy, fsz = 0.0, 0.0, 0.0
+            lever = r - 0.5 * un
+            bx_, by_, bz_ = cross(angvel[i, 0], angvel[i, 1], angvel[i, 2], -lever * nx, -lever * ny, -lever * nz)
+            vmx = wa * node_vel[a, 0] + wb * node_vel[b, 0] + wc * node_vel[e, 0]
+            vmy = wa * node_vel[a, 1] + wb * node_vel[b, 1] + wc * node_vel[e, 1]
+            vmz = wa * node_vel[a, 2] + wb * node_vel[b, 2] + wc * node_vel[e, 2]
+            vx = vel[i, 0] + bx_ - vmx
+            vy = vel[i, 1] + by_ - vmy
+            vz = vel[i, 2] + bz_ - vmz
+            fsx, fsy, fsz, gx, gy, gz = contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks, tan_phi, dt)
+            cand_shear[c, 0], cand_shear[c, 1], cand_shear[c, 2] = fsx, fsy, fsz
+            mx, my, mz = cross(nx, ny, nz, gx, gy, gz)
+            tx += lever * mx
+            ty += lever * my
+            tz += lever * mz
+        else:
             fn = kn * un
             gx, gy, gz = -fn * nx, -fn * ny, -fn * nz
-            cand_normal[c, 0], cand_normal[c, 1], cand_normal[c, 2] = nx, ny, nz
-            cand_active[c] = 1
-            _lump(c, wa, wb, wc, gx, gy, gz, cand_react)
-            fx -= gx
-            fy -= gy
-            fz -= gz
-            continue
-        if cand_active[c]:
-            ox0, oy0, oz0 = cand_normal[c, 0], cand_normal[c, 1], cand_normal[c, 2]
-            ax_, ay_, az_ = cross(ox0, oy0, oz0, nx, ny, nz)
-            theta = 0.5 * dt * (ox0 * angvel[i, 0] + oy0 * angvel[i, 1] + oz0 * angvel[i, 2])
-            fsx, fsy, fsz = rotate_shear(cand_shear[c, 0], cand_shear[c, 1], cand_shear[c, 2], ax_, ay_, az_,
-                                         theta * ox0, theta * oy0, theta * oz0)
-        else:
-            fsx, fsy, fsz = 0.0, 0.0, 0.0
         cand_normal[c, 0], cand_normal[c, 1], cand_normal[c, 2] = nx, ny, nz
-        lever = r - 0.5 * un
-        bx_, by_, bz_ = cross(angvel[i, 0], angvel[i, 1], angvel[i, 2], -lever * nx, -lever * ny, -lever * nz)
-        vmx = wa * node_vel[a, 0] + wb * node_vel[b, 0] + wc * node_vel[e, 0]
-        vmy = wa * node_vel[a, 1] + wb * node_vel[b, 1] + wc * node_vel[e, 1]
-        vmz = wa * node_vel[a, 2] + wb * node_vel[b, 2] + wc * node_vel[e, 2]
-        vx = vel[i, 0] + bx_ - vmx
-        vy = vel[i, 1] + by_ - vmy
-        vz = vel[i, 2] + bz_ - vmz
-        fsx, fsy, fsz, gx, gy, gz = contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks, tan_phi, dt)
-        cand_shear[c, 0], cand_shear[c, 1], cand_shear[c, 2] = fsx, fsy, fsz
         cand_active[c] = 1
         # (gx, gy, gz) is the force on the membrane (body 1); the sphere gets the opposite
         _lump(c, wa, wb, wc, gx, gy, gz, cand_react)
         fx -= gx
         fy -= gy
         fz -= gz
-        mx, my, mz = cross(nx, ny, nz, gx, gy, gz)
-        tx += lever * mx
-        ty += lever * my
-        tz += lever * mz
     return fx, fy, fz, tx, ty, tz
 
 
