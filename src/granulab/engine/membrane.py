@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import SpecError
 from .kernels.membrane import candidate_pairs, index_candidates
-from .neighbors import REACH_QUANTILE, REACH_SAFETY
+from .neighbors import travel_allowances
 
 
 def _csr(owner: np.ndarray, count: int, *columns: np.ndarray):
@@ -313,12 +313,7 @@ def node_reaches(node_vel: np.ndarray, skin: float) -> np.ndarray:
     T = NODE_TRAVEL · skin / v_q the time the nodes at the REACH_QUANTILE of speed v_q take to
     move NODE_TRAVEL skins (as NeighborList.reaches does for the spheres): the few fast nodes, those
     falling into a surface void, get room for T too."""
-    base = NODE_TRAVEL * skin
-    speed = np.sqrt(np.sum(node_vel ** 2, axis=1))
-    v_q = float(np.quantile(speed, REACH_QUANTILE)) if speed.size else 0.0
-    if not (math.isfinite(v_q) and v_q > 0.0):
-        return np.full(speed.size, base)
-    return np.clip(REACH_SAFETY * speed * (base / v_q), base, NODE_MAX_TRAVEL * skin)
+    return travel_allowances(node_vel, NODE_TRAVEL * skin, NODE_MAX_TRAVEL * skin)
 
 
 class MembraneContacts:

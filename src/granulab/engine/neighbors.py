@@ -31,6 +31,17 @@ REACH_SAFETY = 2.0
 MAX_REACH = 8.0
 
 
+def travel_allowances(vel: np.ndarray, base: float, cap) -> np.ndarray:
+    """clip(REACH_SAFETY · |v| · T, base, cap) for each body of velocity v [m/s], T = base / v_q
+    the time the bodies at the REACH_QUANTILE of speed v_q take to move ``base`` [m]; ``base``
+    for all when they are at rest (or a speed is NaN: the build reports it)."""
+    speed = np.sqrt(np.sum(vel ** 2, axis=1))
+    v_q = float(np.quantile(speed, REACH_QUANTILE)) if speed.size else 0.0
+    if not (math.isfinite(v_q) and v_q > 0.0):
+        return np.full(speed.size, base)
+    return np.clip(REACH_SAFETY * speed * (base / v_q), base, cap)
+
+
 class PairList:
     """Candidate sphere pairs (i < j) in CSR form, with per-pair contact history and force buffer."""
 
@@ -142,13 +153,10 @@ class NeighborList:
         gets room for T too, so that it alone does not end the list early. The bound cell/2 − r_i
         keeps every pair's cut-off r_i + h_i + r_j + h_j within one cell (the 27-cell scan)."""
         half = 0.5 * self.skin
-        n = spheres.count
-        speed = np.sqrt(np.sum(spheres.vel ** 2, axis=1))
-        v_q = float(np.quantile(speed, REACH_QUANTILE)) if n else 0.0
-        if not (self.adaptive and math.isfinite(v_q) and v_q > 0.0):  # at rest (or NaN: the build reports it)
-            return np.full(n, half)
+        if not self.adaptive:
+            return np.full(spheres.count, half)
         cap = np.maximum(np.minimum(MAX_REACH * half, 0.5 * cell - spheres.radius), half)
-        return np.clip(REACH_SAFETY * speed * (half / v_q), half, cap)
+        return travel_allowances(spheres.vel, half, cap)
 
     def _build_wall_candidates(self, spheres: SphereState, walls: WallState, wall_history) -> None:
         """CSR list of the walls each sphere may touch before the next build (surface gap < h_i + skin/2)."""

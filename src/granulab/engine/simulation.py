@@ -231,7 +231,7 @@ class Simulation:
 
     def _advance(self, nsteps: int, limits: tuple[np.ndarray, float] | None = None) -> tuple[int, bool]:
         """Run the compiled loop; it stops early when a sphere or wall travelled beyond its limit
-        (NeighborList.travel_limits, by default those without radius growth)."""
+        (by default NeighborList.travel_limits)."""
         sphere_limit, wall_limit = self.neighbors.travel_limits(self.spheres) if limits is None else limits
         s, w, p, (wshear, wactive, wbuf) = self.spheres, self.walls, self.neighbors.pairs, self.wall_history
         nb = self.neighbors
