@@ -208,3 +208,44 @@ def test_a_rough_sheet_held_flat_acts_as_a_rigid_wall():
     assert on_wall.contact_count()[1] == 0 < sliding  # it slid, then left the wall
     assert on_sheet.spheres.pos[0] == pytest.approx(on_wall.spheres.pos[0], abs=1e-9 * r)
     assert on_sheet.spheres.angvel[0] == pytest.approx(on_wall.spheres.angvel[0], rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_candidates_built_before_the_grains_and_nodes_moved_give_the_forces_of_fresh_ones(seed):
+    """The contact loop skips the closest point of a candidate when the distance at the candidates'
+    build, less how far the sphere and the triangle's nodes have moved since, still exceeds r.
+    Move the spheres and the nodes of a wavy sheet by up to their travel allowances after the
+    build: the forces on every sphere and node equal those from candidates built at the new
+    positions, so no touching pair was skipped."""
+    rng = np.random.default_rng(seed)
+    s = planar_sheet("x+", 0.0, (-0.05, 0.05), (-0.05, 0.05), 0.006)
+    s.pos[:, 0] = 0.002 * np.sin(60 * s.pos[:, 1]) * np.cos(45 * s.pos[:, 2])  # a wavy sheet
+    m = assemble([s], HEAVY)
+    count, r = 300, 0.003
+    spots = np.column_stack([np.zeros(count), rng.uniform(-0.035, 0.035, (count, 2))])
+    spots[:, 0] = 0.002 * np.sin(60 * spots[:, 1]) * np.cos(45 * spots[:, 2])
+    # centres from just touching to beyond the candidates' reach, on the sheet's inner side (x < 0)
+    centres = spots - [r, 0, 0] - np.column_stack([rng.uniform(-0.3 * r, 0.6 * r, count), np.zeros((count, 2))])
+    stale = simulation(centres, np.full(count, r), m)
+    k = stale.membrane_contacts
+    reach = stale.neighbors.reach
+    for array, allowance in ((stale.spheres.pos, reach), (stale.membrane.node_pos, k.node_reach)):
+        step = rng.normal(size=array.shape)
+        step *= (allowance * rng.uniform(0.0, 0.99, len(array)) / np.linalg.norm(step, axis=1))[:, None]
+        array += step
+    fresh = simulation(stale.spheres.by_id("pos"), np.full(count, r), assemble([s], HEAVY))
+    fresh.membrane.node_pos[:] = stale.membrane.node_pos
+    fresh.rebuild()
+    for sim in (stale, fresh):
+        sim._advance(1)
+    touching = fresh.membrane_contacts.contact_count()
+    assert touching > 30 and stale.membrane_contacts.contact_count() == touching
+    force_stale = stale.membrane_contacts.forces_on_spheres()[np.argsort(stale.spheres.ids)]
+    force_fresh = fresh.membrane_contacts.forces_on_spheres()[np.argsort(fresh.spheres.ids)]
+    assert np.array_equal(force_stale, force_fresh)
+    # (summed over the spheres in slot order, which the builds at other positions set differently)
+    node_stale = stale.membrane_contacts.sphere_forces(stale.membrane)
+    node_fresh = fresh.membrane_contacts.sphere_forces(fresh.membrane)
+    assert np.allclose(node_stale, node_fresh, rtol=1e-12, atol=1e-12 * np.abs(node_fresh).max())
+    # the skip test was used: many candidates within reach at the build were apart after the move
+    assert np.count_nonzero((k.region < 0) & (k.dist < r + reach.max() + k.node_reach.max())) > 20

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SpecError
-from .kernels.membrane import candidate_pairs, index_candidates
+from .kernels.membrane import candidate_distances, candidate_pairs, index_candidates
 from .neighbors import travel_allowances
 
 
@@ -102,7 +102,6 @@ class MembraneState:
             raise SpecError("membrane update_every", self.update_every, "a whole number of steps >= 1")
         self.update_every = int(self.update_every)
         self.tri_force = np.zeros((t, 3))  # pressure load of each triangle at the last refresh [N]
-        self.node_scratch = np.zeros((m, 3))  # the nodes' new positions within a step [m]
         self.clip_scratch = np.empty((t, 16, 3))  # work space of the clipping kernels
         pairs = np.concatenate([self.tri[:, [0, 1]], self.tri[:, [1, 2]], self.tri[:, [2, 0]]])
         pairs = np.unique(np.sort(pairs, axis=1), axis=0) if t else np.zeros((0, 2), dtype=np.int64)
@@ -338,9 +337,11 @@ class MembraneContacts:
         self.node_corner = np.zeros(0, dtype=np.int64)
         self.node_pos_at_build = np.zeros((m, 3))
         self.node_reach = np.zeros(m)  # travel allowance g_n of each node until the next build [m]
+        self.node_moved = np.zeros(m)  # distance of each node from node_pos_at_build [m], kept by the step loop
 
     def _allocate(self, c: int):
         self.tri = np.zeros(c, dtype=np.int64)
+        self.dist = np.zeros(c)  # centre-to-triangle distance at the build [m] (sphere_membrane's skip test)
         self.region = np.full(c, -1, dtype=np.int64)
         self.geom = np.zeros((c, 6))
         self.shear = np.zeros((c, 3))
@@ -381,6 +382,8 @@ class MembraneContacts:
             first, second, self.sphere_id, membrane.tri, n, m, old_id, old_tri, old["shear"], old["normal"],
             old["active"], self.shear, self.normal, self.active)
         self.node_pos_at_build = membrane.node_pos.copy()
+        self.node_moved = np.zeros(m)
+        self.dist[:] = candidate_distances(sphere_pos_at_build, membrane.node_pos, membrane.tri, first, second)
 
     def contact_count(self) -> int:
         return int(np.count_nonzero(self.active))

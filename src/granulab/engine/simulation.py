@@ -258,9 +258,9 @@ class Simulation:
         m, k = self.membrane, self.membrane_contacts
         return (m.node_pos, m.node_vel, m.node_force, m.node_inv_mass, m.node_normal,
                 m.node_plane, m.node_hold_axis, m.node_hold_at, k.node_pos_at_build, m.tri, m.tri_dir, m.tri_force, m.edge_start, m.edge_other,
-                m.edge_rest_of, m.tri_start, m.tri_list, m.region, k.start, k.tri, k.region, k.geom, k.shear, k.normal,
-                k.active, k.react, k.node_start, k.node_slot, k.node_corner, m.clip_scratch,
-                m.node_scratch, m.node_slow, m.slow_at)
+                m.edge_rest_of, m.tri_start, m.tri_list, m.region, k.start, k.tri, k.dist, k.region, k.geom, k.shear,
+                k.normal, k.active, k.react, k.node_start, k.node_slot, k.node_corner, k.node_moved, m.clip_scratch,
+                m.node_slow, m.slow_at)
 
     # --- measures
     def unbalanced_force(self) -> float:

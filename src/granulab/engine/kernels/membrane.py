@@ -155,19 +155,6 @@ def _drop(c, cand_active, cand_react):
                 cand_react[c, k, d] = 0.0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _far_from_box(px, py, pz, r, node_pos, a, b, e):
-    """True if the point is farther than r from the box of nodes a, b, e along an axis (no contact)."""
-    xa, xb, xe = node_pos[a, 0], node_pos[b, 0], node_pos[e, 0]
-    if px + r < min(xa, xb, xe) or px - r > max(xa, xb, xe):
-        return True
-    ya, yb, ye = node_pos[a, 1], node_pos[b, 1], node_pos[e, 1]
-    if py + r < min(ya, yb, ye) or py - r > max(ya, yb, ye):
-        return True
-    za, zb, ze = node_pos[a, 2], node_pos[b, 2], node_pos[e, 2]
-    return pz + r < min(za, zb, ze) or pz - r > max(za, zb, ze)
-
-
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def _lump(c, wa, wb, wc, gx, gy, gz, cand_react):
     """The force G on the membrane of candidate c to the triangle's nodes by barycentric weights."""
@@ -177,14 +164,36 @@ def _lump(c, wa, wb, wc, gx, gy, gz, cand_react):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                    node_pos, node_vel, tri, mem_material, cand_start, cand_tri, cand_region, cand_geom,
-                    cand_shear, cand_normal, cand_active, cand_react):
+def _off_plane(px, py, pz, r, node_pos, a, b, e):
+    """True if the point is farther than r from the plane of triangle (a, b, e) (no contact):
+    (p − a)·m squared against r²·|m|², m = (b − a) × (e − a); a degenerate triangle (m = 0) is
+    never rejected here."""
+    ax, ay, az = node_pos[a, 0], node_pos[a, 1], node_pos[a, 2]
+    mx, my, mz = cross(node_pos[b, 0] - ax, node_pos[b, 1] - ay, node_pos[b, 2] - az,
+                       node_pos[e, 0] - ax, node_pos[e, 1] - ay, node_pos[e, 2] - az)
+    h = (px - ax) * mx + (py - ay) * my + (pz - az) * mz
+    return h * h > PLANE_MARGIN * r * r * (mx * mx + my * my + mz * mz)
+
+
+PLANE_MARGIN = 1.0 + 1e-9  # the cheap rejections keep this relative margin over r, far above round-off
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def sphere_membrane(i, dt, pos, pos_at_build, vel, angvel, radius, material, young, poisson, tan_friction,
+                    node_pos, node_moved, node_vel, tri, mem_material, cand_start, cand_tri, cand_dist, cand_region,
+                    cand_geom, cand_shear, cand_normal, cand_active, cand_react):
     """Membrane contacts of sphere i with its candidate triangles; returns (F, T) on the sphere.
 
     cand_geom[c] = (qx, qy, qz, wa, wb, wc) is scratch; cand_react[c, k] is the force on node k of
     the triangle [N] (0 when the candidate is not a counted contact); cand_shear, cand_normal,
     cand_active are the contact history of the candidate (sphere, triangle).
+
+    Most candidates are not touching, and two cheap tests skip their closest point. (1) The
+    distance d from a sphere centre to a triangle changes by at most the centre's displacement
+    plus the largest displacement of the triangle's nodes (every point of the triangle is a convex
+    combination of its nodes), so with d0 = cand_dist[c] at the candidates' build,
+    d ≥ d0 − |p − pos_at_build[i]| − max node_moved > r means no contact. (2) The distance to the
+    triangle's plane exceeds r (_off_plane). Both only skip pairs the exact test finds apart.
     """
     fx = fy = fz = tx = ty = tz = 0.0
     start = cand_start[i]
@@ -193,10 +202,13 @@ def sphere_membrane(i, dt, pos, vel, angvel, radius, material, young, poisson, t
         return fx, fy, fz, tx, ty, tz
     px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
     r = radius[i]
+    ex, ey, ez = px - pos_at_build[i, 0], py - pos_at_build[i, 1], pz - pos_at_build[i, 2]
+    apart = PLANE_MARGIN * r + math.sqrt(ex * ex + ey * ey + ez * ez)
     for c in range(start, end):
         t = cand_tri[c]
         a, b, e = tri[t, 0], tri[t, 1], tri[t, 2]
-        if _far_from_box(px, py, pz, r, node_pos, a, b, e):
+        if (cand_dist[c] - max(node_moved[a], node_moved[b], node_moved[e]) > apart
+                or _off_plane(px, py, pz, r, node_pos, a, b, e)):
             cand_region[c] = -1
             continue
         qx, qy, qz, wa, wb, wc, region = closest_on_triangle(
@@ -446,32 +458,32 @@ def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv_mass, node_normal, node_plane,
-               chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build, travel_sq):
-    """Leapfrog with Cundall damping of node n from node_pos[n] to new_pos[n] under the force F;
+def _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, node_normal, node_plane,
+               chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build):
+    """Leapfrog with Cundall damping of node n (node_pos[n], in place) under the force F;
     a node outside the active region is held by the cover plates, which move with the walls
     bounding the region: n·x ≥ plane − c·max(0, 1 − u/c) (position projected back, inward velocity
     removed), u the node's distance outside the region, c the chamfer [m]. The plates are the face
     plane, chamfered at 45° over c along the region's border: a node sunk into the sample's surface
     voids by up to c is pushed out gradually as a platen sweeps past it, not in one jump, and the
-    border nodes rest on the sample whichever side of the border round-off puts them. Returns 1 if
-    the node moved beyond its travel limit sqrt(travel_sq[n]) since the last candidate build."""
+    border nodes rest on the sample whichever side of the border round-off puts them. Returns
+    the squared distance of the node from its place at the last candidate build [m²]."""
     im = node_inv_mass[n]
     node_vel[n, 0] += dt * damp(fx * im, node_vel[n, 0], dt, damping)
     node_vel[n, 1] += dt * damp(fy * im, node_vel[n, 1], dt, damping)
     node_vel[n, 2] += dt * damp(fz * im, node_vel[n, 2], dt, damping)
-    new_pos[n, 0] = node_pos[n, 0] + dt * node_vel[n, 0]
-    new_pos[n, 1] = node_pos[n, 1] + dt * node_vel[n, 1]
-    new_pos[n, 2] = node_pos[n, 2] + dt * node_vel[n, 2]
-    u = _outside(new_pos[n, 1], new_pos[n, 2], ylo, yhi, zlo, zhi)
+    node_pos[n, 0] += dt * node_vel[n, 0]
+    node_pos[n, 1] += dt * node_vel[n, 1]
+    node_pos[n, 2] += dt * node_vel[n, 2]
+    u = _outside(node_pos[n, 1], node_pos[n, 2], ylo, yhi, zlo, zhi)
     if u > 0.0:
         nx, ny, nz = node_normal[n, 0], node_normal[n, 1], node_normal[n, 2]
         depth = chamfer - u if u < chamfer else 0.0
-        s = nx * new_pos[n, 0] + ny * new_pos[n, 1] + nz * new_pos[n, 2] - node_plane[n] + depth
+        s = nx * node_pos[n, 0] + ny * node_pos[n, 1] + nz * node_pos[n, 2] - node_plane[n] + depth
         if s < 0.0:
-            new_pos[n, 0] -= s * nx
-            new_pos[n, 1] -= s * ny
-            new_pos[n, 2] -= s * nz
+            node_pos[n, 0] -= s * nx
+            node_pos[n, 1] -= s * ny
+            node_pos[n, 2] -= s * nz
             vn = nx * node_vel[n, 0] + ny * node_vel[n, 1] + nz * node_vel[n, 2]
             if vn < 0.0:
                 node_vel[n, 0] -= vn * nx
@@ -479,12 +491,12 @@ def _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv
                 node_vel[n, 2] -= vn * nz
     a = node_hold_axis[n]
     if a >= 0:
-        new_pos[n, a] = node_hold_at[n]
+        node_pos[n, a] = node_hold_at[n]
         node_vel[n, a] = 0.0
-    ex = new_pos[n, 0] - node_pos_at_build[n, 0]
-    ey = new_pos[n, 1] - node_pos_at_build[n, 1]
-    ez = new_pos[n, 2] - node_pos_at_build[n, 2]
-    return 0 if ex * ex + ey * ey + ez * ez <= travel_sq[n] else 1
+    ex = node_pos[n, 0] - node_pos_at_build[n, 0]
+    ey = node_pos[n, 1] - node_pos_at_build[n, 1]
+    ez = node_pos[n, 2] - node_pos_at_build[n, 2]
+    return ex * ex + ey * ey + ez * ez
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
@@ -495,32 +507,43 @@ def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for n in prange(node_pos.shape[0]):
-        far += _move_node(n, dt, damping, node_force[n, 0], node_force[n, 1], node_force[n, 2], node_pos, node_pos,
-                          node_vel, node_inv_mass, node_normal, node_plane, chamfer, node_hold_axis, node_hold_at,
-                          ylo, yhi, zlo, zhi, node_pos_at_build, travel_sq)
+        moved_sq = _move_node(n, dt, damping, node_force[n, 0], node_force[n, 1], node_force[n, 2], node_pos,
+                              node_vel, node_inv_mass, node_normal, node_plane, chamfer, node_hold_axis, node_hold_at,
+                              ylo, yhi, zlo, zhi, node_pos_at_build)
+        far += 0 if moved_sq <= travel_sq[n] else 1
     return far
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def step_nodes(dt, damping, node_pos, new_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
-               chamfer, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_sq,
+def step_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
+               chamfer, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_sq, node_moved,
                node_slow, cand_start, cand_slot, cand_corner, cand_react):
     """Move every node under its slow force (node_slow: springs and pressure, slow_forces) plus the
-    reactions of its sphere contacts, in one parallel loop (the new positions go to new_pos and
-    are copied back after it, so that no node moves before all have their forces). Returns how
-    many nodes moved beyond their travel limits (travel_sq (M,) [m²])."""
+    reactions of its sphere contacts, in one parallel loop, in place (every force of the step is
+    known before the loop: a node's move reads only its own state). node_moved[n] is set to the
+    node's distance from its place at the last candidate build [m]. Returns how many nodes moved
+    beyond their travel limits (travel_sq (M,) [m²])."""
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     for n in prange(node_pos.shape[0]):
         fx, fy, fz = _add_reactions(n, node_slow[n, 0], node_slow[n, 1], node_slow[n, 2], cand_start, cand_slot,
                                     cand_corner, cand_react)
         node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
-        far += _move_node(n, dt, damping, fx, fy, fz, node_pos, new_pos, node_vel, node_inv_mass, node_normal,
-                          node_plane, chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build,
-                          travel_sq)
-    for n in range(node_pos.shape[0]):
-        node_pos[n, 0], node_pos[n, 1], node_pos[n, 2] = new_pos[n, 0], new_pos[n, 1], new_pos[n, 2]
+        moved_sq = _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, node_normal,
+                              node_plane, chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build)
+        node_moved[n] = math.sqrt(moved_sq)
+        far += 0 if moved_sq <= travel_sq[n] else 1
     return far
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def node_displacements(node_pos, node_pos_at_build, node_moved):
+    """node_moved[n] = |node_pos[n] − node_pos_at_build[n]| [m] (what step_nodes keeps up to date)."""
+    for n in prange(node_pos.shape[0]):
+        ex = node_pos[n, 0] - node_pos_at_build[n, 0]
+        ey = node_pos[n, 1] - node_pos_at_build[n, 1]
+        ez = node_pos[n, 2] - node_pos_at_build[n, 2]
+        node_moved[n] = math.sqrt(ex * ex + ey * ey + ez * ez)
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
@@ -727,6 +750,20 @@ def candidate_pairs(pos, radius, tri_reach, node_pos, tri):
                 keys[k] = spheres[k] * nt + t
     keys = np.sort(keys)
     return keys // nt, keys % nt
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def candidate_distances(pos, node_pos, tri, spheres, triangles):
+    """Distance from the centre of sphere spheres[k] to triangle triangles[k] [m], (C,)."""
+    out = np.empty(spheres.shape[0])
+    for k in prange(spheres.shape[0]):
+        i, t = spheres[k], triangles[k]
+        a, b, c = tri[t, 0], tri[t, 1], tri[t, 2]
+        qx, qy, qz, _, _, _, _ = closest_on_triangle(
+            pos[i, 0], pos[i, 1], pos[i, 2], node_pos[a, 0], node_pos[a, 1], node_pos[a, 2],
+            node_pos[b, 0], node_pos[b, 1], node_pos[b, 2], node_pos[c, 0], node_pos[c, 1], node_pos[c, 2])
+        out[k] = math.sqrt((pos[i, 0] - qx) ** 2 + (pos[i, 1] - qy) ** 2 + (pos[i, 2] - qz) ** 2)
+    return out
 
 
 @njit(cache=True, error_model="numpy")

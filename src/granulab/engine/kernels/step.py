@@ -4,8 +4,8 @@ Per step, in Yade's order: the contact forces from the positions of the step (th
 pair row sets its sphere's force and torque to the row's sum; then each sphere adds what it gets as
 the second sphere of a pair and its wall contacts, always in the same order, so the result does
 not depend on the thread count), the leapfrog update of every sphere, the wall totals, and
-the walls moved by their velocities. The loop returns early when a sphere or a wall has moved more
-than half the skin since the last list build.
+the walls moved by their velocities, and the membrane nodes (if any) moved. The loop returns early
+when a sphere, a wall or a node has moved beyond its travel allowance since the last list build.
 """
 
 from numba import njit, prange
@@ -13,7 +13,7 @@ from numba import njit, prange
 from . import FASTMATH
 from .contacts import CHUNK, sphere_pair_forces, wall_contact
 from .integrate import leapfrog_clump, leapfrog_sphere
-from .membrane import pressure_loads, region_bounds, slow_forces, sphere_membrane, step_nodes
+from .membrane import node_displacements, pressure_loads, region_bounds, slow_forces, sphere_membrane, step_nodes
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
@@ -45,14 +45,18 @@ def advance(nsteps, dt, damping, gravity,
     the bodies (kernels.membrane). The nodes' slow force (springs and pressure: pressure_loads,
     slow_forces) is refreshed at the start of every step whose number (step0 + the steps done) is
     a multiple of mem_update_every, and whenever slow_at[0] < 0 (not computed yet); slow_at[0]
-    holds the step of the last refresh.
+    holds the step of the last refresh. The nodes' distances from their places at the candidates'
+    build (node_moved, for the contacts' skip test) are computed at the start of the call and kept
+    up to date by step_nodes.
     """
     (node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_hold_axis,
      node_hold_at, node_pos_at_build, tri, tri_dir,
-     tri_force, edge_start, edge_other, edge_rest, tri_start, tri_list, region, cand_start, cand_tri, cand_region,
-     cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner,
-     clip_scratch, node_scratch, node_slow, slow_at) = membrane
+     tri_force, edge_start, edge_other, edge_rest, tri_start, tri_list, region, cand_start, cand_tri, cand_dist,
+     cand_region, cand_geom, cand_shear, cand_normal, cand_active, cand_react, ncand_start, ncand_slot, ncand_corner,
+     node_moved, clip_scratch, node_slow, slow_at) = membrane
     has_membrane = node_pos.shape[0] > 0
+    if has_membrane:  # (the nodes may have been moved since the last call)
+        node_displacements(node_pos, node_pos_at_build, node_moved)
     n = pos.shape[0]
     nw = wall_axis.shape[0]
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
@@ -98,9 +102,9 @@ def advance(nsteps, dt, damping, gravity,
                     force[i, d] += external[i, d]
                 if has_membrane and cand_start[i] != cand_start[i + 1]:  # most spheres have no candidate
                     mfx, mfy, mfz, mtx, mty, mtz = sphere_membrane(
-                        i, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction, node_pos, node_vel,
-                        tri, mem_material, cand_start, cand_tri, cand_region, cand_geom, cand_shear, cand_normal,
-                        cand_active, cand_react)
+                        i, dt, pos, pos_at_build, vel, angvel, radius, material, young, poisson, tan_friction,
+                        node_pos, node_moved, node_vel, tri, mem_material, cand_start, cand_tri, cand_dist,
+                        cand_region, cand_geom, cand_shear, cand_normal, cand_active, cand_react)
                     force[i, 0] += mfx
                     force[i, 1] += mfy
                     force[i, 2] += mfz
@@ -126,9 +130,9 @@ def advance(nsteps, dt, damping, gravity,
                     far += _is_far(members[k], pos, pos_at_build, sphere_travel_sq)
                 moved_far += far
         if has_membrane:  # the slow force and this step's contact reactions, then the nodes move
-            nodes_far = step_nodes(dt, mem_damping, node_pos, node_scratch, node_vel, node_force, node_inv_mass,
-                                   node_normal, node_plane, mem_chamfer, node_hold_axis, node_hold_at, lo, hi, use_y,
-                                   node_pos_at_build, node_travel_sq, node_slow, ncand_start, ncand_slot,
+            nodes_far = step_nodes(dt, mem_damping, node_pos, node_vel, node_force, node_inv_mass, node_normal,
+                                   node_plane, mem_chamfer, node_hold_axis, node_hold_at, lo, hi, use_y,
+                                   node_pos_at_build, node_travel_sq, node_moved, node_slow, ncand_start, ncand_slot,
                                    ncand_corner, cand_react)
         sum_wall_forces(wall_owner, wall_list, wall_active, wall_buffer, wall_force, wall_contacts)
         for w in range(nw):
