@@ -42,7 +42,10 @@ class WallStressServo:
 
     def __call__(self, sim: Simulation) -> None:
         size = self.extent(sim)
-        stresses = wall_stresses(sim, size)
+        self.apply(sim, size, wall_stresses(sim, size))
+
+    def apply(self, sim: Simulation, size: np.ndarray, stresses: np.ndarray) -> None:
+        """Set the controlled walls' speeds from the sample's sizes [m] and the wall stresses [Pa]."""
         share = size / np.nansum(size)
         for w, target in self.targets.items():
             a = sim.walls.axis[w]
@@ -84,9 +87,9 @@ class StiffnessServo:
 
         period = sim.dt if self.last_time is None else max(sim.time - self.last_time, sim.dt)
         self.last_time = sim.time
-        self.spec_law(sim)  # the speeds of walls without contacts
-        size = self.extent(sim)
+        size = self.extent(sim)  # (a membrane's extent comes from its enclosed volume: computed once)
         stresses = wall_stresses(sim, size)
+        self.spec_law.apply(sim, size, stresses)  # the speeds of walls without contacts
         m, s = sim.materials, sim.spheres
         for w, target in self.targets.items():
             on = sim.wall_active[:, w].astype(bool)
