@@ -334,8 +334,8 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     folder = Path(folder)
     snaps = read_snapshots(folder / "snapshots.h5", keys=FIELD_KEYS)
     diameter = mean_grain_diameter(snaps[0])
-    w = snaps[0]["wall_pos"]
-    thickness = slab_thickness if slab_thickness is not None else min(w[3] - w[2], 6 * diameter)
+    box_lo, box_hi = sample_box(snaps[0])  # (walls moved away from the sample, as with a membrane, do not count)
+    thickness = slab_thickness if slab_thickness is not None else min(box_hi[1] - box_lo[1], 6 * diameter)
     out = dict(slab_thickness=thickness, mean_grain_diameter=diameter)
     lap("read")
     if not (vtk or pictures or bands):
@@ -355,13 +355,13 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
         if k == 0 or not bands:
             found.append([])
             continue
-        # the slab, less a boundary layer of BAND_MARGIN grain diameters along the walls, where
+        # the slab, less a boundary layer of BAND_MARGIN grain diameters along its sides, where
         # the tessellation's hull tetrahedra give large spurious strains
         pos = snap["sphere_pos"]
-        wp = snap["wall_pos"]
+        box_lo, box_hi = sample_box(snap)
         margin = BAND_MARGIN * diameter
-        m = slab_mask(snap, thickness) & (pos[:, 0] > wp[0] + margin) & (pos[:, 0] < wp[1] - margin) & \
-            (pos[:, 2] > wp[4] + margin) & (pos[:, 2] < wp[5] - margin)
+        m = slab_mask(snap, thickness) & (pos[:, 0] > box_lo[0] + margin) & (pos[:, 0] < box_hi[0] - margin) & \
+            (pos[:, 2] > box_lo[2] + margin) & (pos[:, 2] < box_hi[2] - margin)
         found.append(find_bands(pos[m, 0], pos[m, 2], f["shear_strain_increment"][m], diameter,
                                 min_thickness=BAND_MIN_THICKNESS))
     # a band counts when it persists over two snapshots in a row (analysis.shearband.confirmed)

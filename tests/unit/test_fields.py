@@ -90,3 +90,23 @@ def test_porosity_maps_of_a_lattice_give_the_analytic_value_and_follow_a_stretch
     cell_height = 7.5 * r  # the bottom cell: 3 layers (6r) and 1.5 r of the next layer's gap and sphere
     assert m["porosity"][0, 0, 0] < m["porosity"][0, 0, 1]
     assert np.array_equal(m["particle"] == m["porosity"][0, 0, 1], pos[:, 2] >= cell_height)
+
+
+def test_slab_and_pictures_follow_the_sample_not_walls_parked_away():
+    """With a membrane the x (and a sleeve's y) walls are parked far from the sample: the slab's
+    middle, the pictures' view and the band search's box are the spheres' extent there, and the
+    walls where they bound the sample."""
+    from granulab.analysis.fields import slab_mask
+    from granulab.io.field_plots import view_box
+
+    rng = np.random.default_rng(3)
+    r = np.full(400, 0.002)
+    pos = rng.uniform([0.01, 0.004, 0.002], [0.09, 0.016, 0.198], size=(400, 3))
+    walls = np.array([-25.0, 25.0, -30.0, 10.0, 0.0, 0.2])  # x and y parked, off-centre in y; platens at z
+    snap = dict(sphere_pos=pos, sphere_radius=r, wall_pos=walls)
+    x0, x1, z0, z1 = view_box(snap)
+    assert (x0, x1) == pytest.approx(((pos[:, 0] - r).min(), (pos[:, 0] + r).max()))
+    assert (z0, z1) == (0.0, 0.2)
+    middle = 0.5 * ((pos[:, 1] - r).min() + (pos[:, 1] + r).max())
+    assert np.array_equal(slab_mask(snap, 0.004), np.abs(pos[:, 1] - middle) <= 0.002)
+    assert slab_mask(snap, 0.004).sum() > 50  # (the parked walls' middle, y = −10, holds no sphere)

@@ -151,10 +151,10 @@ def porosity_maps(snapshots: list[dict], cells, voxel: float) -> list[dict]:
 
 
 def slab_mask(snapshot: dict, thickness: float) -> np.ndarray:
-    """The spheres whose centre lies within thickness/2 of the middle y of the wall box."""
+    """The spheres whose centre lies within thickness/2 of the middle y of the sample's box (sample_box)."""
     y = snapshot["sphere_pos"][:, 1]
-    w = snapshot["wall_pos"]
-    middle = 0.5 * (w[2] + w[3])
+    lo, hi = sample_box(snapshot)
+    middle = 0.5 * (lo[1] + hi[1])
     return np.abs(y - middle) <= 0.5 * thickness
 
 

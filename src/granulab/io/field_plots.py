@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from ..analysis.fields import slab_mask  # noqa: E402,F401  (the slab of the pictures)
+from ..analysis.fields import sample_box, slab_mask  # noqa: E402,F401  (the slab of the pictures)
 from ..errors import SpecError  # noqa: E402
 
 ANIMATIONS = ("gif", "mp4", "none")
@@ -43,8 +43,15 @@ def colour_limits(values: list[np.ndarray], signed: bool) -> tuple[float, float]
     return (-top, top) if signed else (0.0, top)
 
 
+def view_box(snapshot) -> tuple[float, float, float, float]:
+    """(x0, x1, z0, z1) [m] of the x–z pictures: the sample's box (analysis.fields.sample_box:
+    the walls that bound it, else the spheres' extent; a membrane's x walls are parked away)."""
+    lo, hi = sample_box(snapshot)
+    return float(lo[0]), float(hi[0]), float(lo[2]), float(hi[2])
+
+
 def _band_lines(ax, bands, snapshot):
-    w = snapshot["wall_pos"]
+    x0, x1, z0, z1 = view_box(snapshot)
     x = snapshot["sphere_pos"][:, 0]
     z = snapshot["sphere_pos"][:, 2]
     cx, cz = float(np.mean(x)), float(np.mean(z))
@@ -53,23 +60,23 @@ def _band_lines(ax, bands, snapshot):
         d = np.array([math.cos(t), math.sin(t)])
         n = np.array([-math.sin(t), math.cos(t)])
         c = np.array([cx, cz]) + b.position * n
-        length = 2 * max(w[1] - w[0], w[5] - w[4])
+        length = 2 * max(x1 - x0, z1 - z0)
         for off in (-0.5 * b.thickness, 0.5 * b.thickness):
             p0, p1 = c + off * n - length * d, c + off * n + length * d
             ax.plot([p0[0], p1[0]], [p0[1], p1[1]], color="cyan", lw=1.0, ls="--")
-    ax.set_xlim(w[0], w[1])
-    ax.set_ylim(w[4], w[5])
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(z0, z1)
 
 
 def _scatter(ax, snapshot, mask, values, limits, cmap, title):
     pos, r = snapshot["sphere_pos"][mask], snapshot["sphere_radius"][mask]
-    w = snapshot["wall_pos"]
-    ax.set_xlim(w[0], w[1])
-    ax.set_ylim(w[4], w[5])
+    x0, x1, z0, z1 = view_box(snapshot)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(z0, z1)
     ax.set_aspect("equal")
     ax.apply_aspect()
     # marker diameter in points from the radius in metres: the axes' width in points over its span
-    points_per_metre = ax.get_window_extent().width * 72.0 / ax.figure.dpi / max(w[1] - w[0], 1e-12)
+    points_per_metre = ax.get_window_extent().width * 72.0 / ax.figure.dpi / max(x1 - x0, 1e-12)
     sc = ax.scatter(pos[:, 0], pos[:, 2], s=(2 * r * points_per_metre) ** 2, c=values[mask], cmap=cmap,
                     vmin=limits[0], vmax=limits[1], linewidths=0)
     ax.set_title(title, fontsize=9)
@@ -83,8 +90,8 @@ def plot_porosity(ax, snapshot: dict, porosity: dict, thickness: float, limits, 
     x–z map over the grid's current box."""
     grid, lo, hi = porosity["porosity"], porosity["lo"], porosity["hi"]
     ny = grid.shape[1]
-    w = snapshot["wall_pos"]
-    middle = 0.5 * (w[2] + w[3])
+    box_lo, box_hi = sample_box(snapshot)
+    middle = 0.5 * (box_lo[1] + box_hi[1])
     edges = np.linspace(lo[1], hi[1], ny + 1)
     cross = (edges[1:] >= middle - 0.5 * thickness) & (edges[:-1] <= middle + 0.5 * thickness)
     if not cross.any():
@@ -93,8 +100,9 @@ def plot_porosity(ax, snapshot: dict, porosity: dict, thickness: float, limits, 
     xe = np.linspace(lo[0], hi[0], grid.shape[0] + 1)
     ze = np.linspace(lo[2], hi[2], grid.shape[2] + 1)
     mesh = ax.pcolormesh(xe, ze, layer.T, cmap="cividis", vmin=limits[0], vmax=limits[1])
-    ax.set_xlim(w[0], w[1])
-    ax.set_ylim(w[4], w[5])
+    x0, x1, z0, z1 = view_box(snapshot)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(z0, z1)
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("x [m]")
@@ -141,9 +149,9 @@ def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], fo
         fig, ax = plt.subplots(figsize=(4.2, 7.0))
         top = float(np.percentile(fn, 99)) if fn.size else 1.0
         ax.add_collection(LineCollection(segs, linewidths=3.0 * np.clip(fn / top, 0, 1), colors="k"))
-        w = snap["wall_pos"]
-        ax.set_xlim(w[0], w[1])
-        ax.set_ylim(w[4], w[5])
+        x0, x1, z0, z1 = view_box(snap)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(z0, z1)
         ax.set_aspect("equal")
         ax.set_title(f"force chains (width ∝ normal force)\nε1 = {100 * snap['axial_strain']:.2f} %", fontsize=9)
         path = folder / f"force_chains_{k:05d}.png"
@@ -155,9 +163,9 @@ def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], fo
     tracks = np.stack([s["sphere_pos"][mask][:, [0, 2]] for s in snapshots], axis=1)
     fig, ax = plt.subplots(figsize=(4.2, 7.0))
     ax.add_collection(LineCollection(tracks, linewidths=0.6, colors="C0"))
-    w = snapshots[0]["wall_pos"]
-    ax.set_xlim(w[0], w[1])
-    ax.set_ylim(w[4], w[5])
+    x0, x1, z0, z1 = view_box(snapshots[0])
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(z0, z1)
     ax.set_aspect("equal")
     ax.set_title("pathlines", fontsize=9)
     path = folder / "pathlines.png"
