@@ -334,15 +334,14 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     folder = Path(folder)
     snaps = read_snapshots(folder / "snapshots.h5", keys=FIELD_KEYS)
     diameter = mean_grain_diameter(snaps[0])
-    box_lo, box_hi = sample_box(snaps[0])  # (walls moved away from the sample, as with a membrane, do not count)
-    thickness = slab_thickness if slab_thickness is not None else min(box_hi[1] - box_lo[1], 6 * diameter)
+    lo, hi = sample_box(snaps[0])  # (walls moved away from the sample, as with a membrane, do not count)
+    thickness = slab_thickness if slab_thickness is not None else min(hi[1] - lo[1], 6 * diameter)
     out = dict(slab_thickness=thickness, mean_grain_diameter=diameter)
     lap("read")
     if not (vtk or pictures or bands):
         return out
     fields = particle_fields(snaps)
     lap("strain and fields")
-    lo, hi = sample_box(snaps[0])
     cells = tuple(int(c) for c in porosity_cells) if porosity_cells is not None else \
         default_cells(hi - lo, diameter, POROSITY_CELL)
     voxel = POROSITY_VOXEL * diameter
