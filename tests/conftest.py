@@ -95,10 +95,14 @@ def sphere_mass(radius, density):
 
 @pytest.fixture
 def restore_threads():
+    """Put back the thread setting (engine.threads: a count or "auto") a test changes."""
     import numba
 
-    n = numba.get_num_threads()
+    from granulab.engine import threads
+
+    n, setting = numba.get_num_threads(), threads.POLICY.setting
     yield
+    threads.use_threads(setting)
     numba.set_num_threads(n)
 
 

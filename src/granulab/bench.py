@@ -12,11 +12,10 @@ import resource
 import time
 from pathlib import Path
 
-import numba
-
 from .engine.model import Material, MaterialTable
 from .engine.simulation import Simulation, critical_time_step
 from .engine.state import SphereState, WallState
+from .engine.threads import POLICY, thread_report, use_threads
 from .errors import SpecError
 from .io.packing import read_packing
 
@@ -40,18 +39,13 @@ def protocol_simulation(packing_path: str | Path, dt: float | None = None, time_
     return sim
 
 
-def set_threads(threads: int | None) -> int:
-    """Use ``threads`` numba threads (default: all available); returns the count in use."""
-    available = numba.config.NUMBA_NUM_THREADS
-    if threads is None:
-        threads = available
-    if not (isinstance(threads, int) and 1 <= threads <= available):
-        raise SpecError("threads", threads, f"a thread count in 1 .. {available} (set NUMBA_NUM_THREADS for more)")
-    numba.set_num_threads(threads)
-    return threads
+def set_threads(threads: int | str | None) -> int | str:
+    """Use ``threads`` numba threads, or "auto" / None (the default: measured and picked while
+    the loop runs, engine.threads); returns the setting."""
+    return use_threads(threads)
 
 
-def run_benchmark(packing_path: str | Path, steps: int, threads: int | None = None,
+def run_benchmark(packing_path: str | Path, steps: int, threads: int | str | None = None,
                   skin: float | None = None) -> dict:
     """Time ``steps`` steps of the protocol (compilation excluded) and return the figures."""
     if not (isinstance(steps, int) and steps >= 1):
@@ -59,6 +53,7 @@ def run_benchmark(packing_path: str | Path, steps: int, threads: int | None = No
     threads = set_threads(threads)
     sim = protocol_simulation(packing_path, skin=skin)
     sim._advance(0)  # compile (or load from cache) before timing
+    POLICY.tuner_for_run().reset_counts()
     t0 = time.perf_counter()
     sim.run(steps)
     seconds = time.perf_counter() - t0
@@ -70,7 +65,7 @@ def run_benchmark(packing_path: str | Path, steps: int, threads: int | None = No
         "packing": str(packing_path),
         "spheres": n,
         "steps": steps,
-        "threads": threads,
+        **thread_report(),
         "dt": sim.dt,
         "seconds": round(seconds, 4),
         "steps_per_s": round(steps / seconds, 2),

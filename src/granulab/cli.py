@@ -29,7 +29,7 @@ def _parser() -> argparse.ArgumentParser:
                                        "walls fixed, and report the throughput.")
     bench.add_argument("--packing", required=True, help="packing file (x y z r per line, '# box' first)")
     bench.add_argument("--steps", type=int, default=3000, help="steps to time (default 3000)")
-    bench.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
+    bench.add_argument("--threads", default=None, help="numba threads: a count, or auto (the default: measured and picked while it runs)")
     bench.add_argument("--skin", type=float, default=None, help="Verlet skin in m (default 0.1 × mean radius)")
     bench.add_argument("--json", action="store_true", help="print one JSON line instead of a table")
 
@@ -41,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     prep.add_argument("-o", "--output", default="sample.h5", help="sample file to write (default sample.h5)")
     prep.add_argument("--packing-out", default=None, metavar="FILE",
                       help="also write the spheres as an 'x y z r' packing file (loadable in Yade)")
-    prep.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
+    prep.add_argument("--threads", default=None, help="numba threads: a count, or auto (the default: measured and picked while it runs)")
 
     run = sub.add_parser("run", help="run a compression test and write its results folder",
                          description="Prepare or load the sample, run the triaxial / plane-strain / true "
@@ -50,7 +50,7 @@ def _parser() -> argparse.ArgumentParser:
                                      "file: the built-in demo (a small triaxial test, under a minute).")
     run.add_argument("spec", nargs="?", default=None, help="TOML run spec ([sample], [test], [record], [output])")
     run.add_argument("-o", "--output", default=None, help="results folder (default: the spec's output.folder)")
-    run.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
+    run.add_argument("--threads", default=None, help="numba threads: a count, or auto (the default: measured and picked while it runs)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--resume", default=None, metavar="DIR",
                      help="continue the interrupted run of results folder DIR from its checkpoint")

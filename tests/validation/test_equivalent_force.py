@@ -11,6 +11,7 @@ from conftest import lattice_packing, load_sim as load, make_sim, run_and_resume
 from granulab.config import TestSpec, run_spec
 from granulab.engine.bodies import solid_volume
 from granulab.engine.kernels.equivalent_force import cell_reach, tapered_loads
+from granulab.engine.threads import use_threads
 from granulab.errors import SpecError
 from granulab.lab.compression import attach_recorders, setup_test
 from granulab.lab.equivalent_force import EquivalentForceBoundary
@@ -304,7 +305,7 @@ def test_the_volume_at_the_start_of_the_test_is_the_seated_samples(sample):
 
 
 def run_threads(sample, threads):
-    numba.set_num_threads(threads)
+    use_threads(threads)
     sim = load(sample)
     test = setup_test(sim, TestSpec(boundary="equivalent_force", equivalent_force={"seating_steps": 300}))
     attach_recorders(test, 100, 0.0025)

@@ -21,6 +21,7 @@ from .kernels.step import advance
 from .membrane import MembraneContacts, MembraneState
 from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
+from .threads import POLICY as THREADS
 from .state import ClumpState, SphereState, WallState, check_inside_walls, first_non_finite
 
 
@@ -203,8 +204,10 @@ class Simulation:
         if not (isinstance(nsteps, (int, np.integer)) and nsteps >= 0):
             raise SpecError("nsteps", nsteps, "a whole number of steps >= 0")
         target = self.step + int(nsteps)
+        tuner = THREADS.tuner_for_run()
         while self.step < target:
-            chunk = target - self.step
+            chunk = min(target - self.step, tuner.piece_steps())
+            tuner.start()
             for u in self.updaters:
                 chunk = min(chunk, u.next_due - self.step)
             # an updater may have moved a wall by position, or grown the spheres
@@ -224,6 +227,7 @@ class Simulation:
                     self.rebuild()
                 except SimulationError as exc:
                     raise SimulationError(f"step {self.step}: {exc}") from None
+            tuner.stop(done)  # (the list builds count: they run on the same threads)
             for u in self.updaters:
                 if self.step >= u.next_due:
                     u.fn(self)

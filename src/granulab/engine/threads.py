@@ -1,0 +1,203 @@
+"""How many numba threads the step loop uses: a fixed count, or "auto" (the default).
+
+Why "auto": the step loop opens several parallel regions per step, and each ends at a barrier
+where every thread waits for the slowest. When another process keeps one of two cores busy, the
+thread that shares its core runs at half speed and the other waits for it at every barrier, so
+two threads can run at half the speed of one. No setting chosen before the run knows what the
+machine will be doing during it, so "auto" measures: it runs the loop at each candidate count
+for a short window, keeps the fastest, and measures again from time to time (after 3 s of
+running, then at doubling intervals up to a minute while the choice holds; back to 3 s when it
+changes). Results do not depend on the thread count (each pair row belongs to one thread, and
+every sum is taken in a fixed order), so switching counts mid-run changes no result.
+
+    from granulab.engine.threads import use_threads, thread_report
+    use_threads(1)          # a fixed count, as `--threads 1`
+    use_threads("auto")     # measure and pick (the default)
+    thread_report()         # {"threading_layer": "omp", "thread_policy": "auto", ...}
+
+The OpenMP runtime's idle threads spin for a while at the end of each parallel region before
+they sleep (GNU OpenMP: OMP_WAIT_POLICY, GOMP_SPINCOUNT). Spinning is what makes two threads fast
+on an idle machine; the measurement above is what protects a busy one. A user's own settings of
+those variables are left as they are.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numba
+
+AUTO = "auto"
+WINDOW_SECONDS = 0.25      # s: each measurement window at one thread count
+FIRST_PROBE_SECONDS = 3.0  # s of running before the choice is measured again
+MAX_PROBE_SECONDS = 60.0   # s: the longest interval between two measurements
+SWITCH_GAIN = 1.05         # another count must be this much faster to take over
+
+
+def available_threads() -> int:
+    """The numba threads this process may use: numba's pool size, at most the cores this process
+    is allowed to run on (os.sched_getaffinity, where the system has it)."""
+    pool = int(numba.config.NUMBA_NUM_THREADS)
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover (not Linux)
+        cores = os.cpu_count() or 1
+    return max(1, min(pool, cores))
+
+
+class ThreadTuner:
+    """Chooses the thread count of the step loop from measured steps/s (see the module doc).
+
+    ``counts``: the candidate thread counts. Call :meth:`start` before a piece of the loop (it
+    sets numba's count) and :meth:`stop` with the steps that piece ran after it.
+    """
+
+    def __init__(self, counts: list[int], clock=time.perf_counter):
+        self.counts = sorted(set(counts))
+        self.clock = clock
+        self.current = self.counts[-1]
+        self.best = self.current
+        self.rate: dict[int, float] = {}
+        self.steps_at: dict[int, int] = {c: 0 for c in self.counts}
+        self.switches = 0
+        self._to_probe = [c for c in reversed(self.counts) if c != self.current]
+        self._window_steps = 0
+        self._window_seconds = 0.0
+        self._skip_next = True  # the first piece at a count may include compilation or thread start-up
+        self._running_since = None
+        self._interval = FIRST_PROBE_SECONDS
+        self._t0 = 0.0
+
+    def piece_steps(self) -> int:
+        """The most steps one piece of the loop should run, so that a window holds a few pieces
+        (unbounded with a single candidate)."""
+        if len(self.counts) == 1:
+            return 2 ** 62
+        rate = self.rate.get(self.current)
+        return 100 if rate is None else max(10, int(rate * WINDOW_SECONDS / 4))
+
+    def reset_counts(self) -> None:
+        """Start counting the steps per thread count anew (a new run); what was measured stays."""
+        self.steps_at = {c: 0 for c in self.counts}
+        self.switches = 0
+
+    def start(self) -> int:
+        numba.set_num_threads(self.current)
+        self._t0 = self.clock()
+        return self.current
+
+    def stop(self, steps: int) -> None:
+        seconds = self.clock() - self._t0
+        self.steps_at[self.current] += int(steps)
+        if len(self.counts) == 1:
+            return
+        if self._skip_next or steps <= 0:
+            self._skip_next = False
+            return
+        self._window_steps += int(steps)
+        self._window_seconds += seconds
+        if self._window_seconds < WINDOW_SECONDS:
+            return
+        self.rate[self.current] = self._window_steps / self._window_seconds
+        self._window_steps, self._window_seconds = 0, 0.0
+        self._next()
+
+    def _next(self) -> None:
+        """A window ended: probe the next candidate, or settle on the fastest, or, after running
+        the chosen count for the interval, start a new round of probes."""
+        now = self.clock()
+        if self._to_probe:
+            self._switch(self._to_probe.pop(0))
+            return
+        if self._running_since is None:  # a round of probes ended: choose
+            fastest = max(self.rate, key=self.rate.get)
+            choice = fastest if self.rate[fastest] > SWITCH_GAIN * self.rate.get(self.best, 0.0) else self.best
+            if choice != self.best:
+                self.best = choice
+                self._interval = FIRST_PROBE_SECONDS
+            else:
+                self._interval = min(2 * self._interval, MAX_PROBE_SECONDS)
+            self._switch(self.best)
+            self._running_since = now
+            return
+        if now - self._running_since >= self._interval:
+            self._to_probe = [c for c in reversed(self.counts) if c != self.best]
+            self._running_since = None
+            # the window just ended measured the chosen count as it runs now
+            self._switch(self._to_probe.pop(0))
+
+    def _switch(self, count: int) -> None:
+        if count != self.current:
+            self.switches += 1
+            self._skip_next = True
+        self.current = count
+
+
+class ThreadPolicy:
+    """The process's setting: a fixed count, or a ThreadTuner for "auto"."""
+
+    def __init__(self):
+        self.setting: int | str = AUTO
+        self.tuner: ThreadTuner | None = None
+
+    def set(self, threads: int | str | None) -> None:
+        self.setting = AUTO if threads is None else threads
+        self.tuner = None
+
+    def tuner_for_run(self) -> ThreadTuner:
+        """The tuner of the step loop (a fixed count is a tuner with one candidate)."""
+        if self.tuner is None:
+            if self.setting == AUTO:
+                n = available_threads()
+                counts = sorted({1, n} | ({n // 2} if n >= 4 else set()))
+            else:
+                counts = [int(self.setting)]
+            self.tuner = ThreadTuner(counts)
+        return self.tuner
+
+
+POLICY = ThreadPolicy()
+
+
+def use_threads(threads: int | str | None = AUTO) -> int | str:
+    """Set the step loop's threads: a whole number in 1 .. available_threads(), or "auto" / None
+    (measure and pick). Returns the setting. A bad value is a SpecError naming ``threads``."""
+    from ..errors import SpecError
+
+    available = available_threads()
+    if threads is None or threads == AUTO:
+        POLICY.set(AUTO)
+        return AUTO
+    if isinstance(threads, str) and threads.strip().isdigit():
+        threads = int(threads)
+    if isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= available:
+        raise SpecError("threads", threads, f"'auto' or a thread count in 1 .. {available} (the cores this process "
+                                            f"may use; NUMBA_NUM_THREADS caps it)")
+    POLICY.set(threads)
+    numba.set_num_threads(threads)
+    return threads
+
+
+def threading_layer() -> str:
+    """numba's threading layer ("omp", "tbb" or "workqueue"; "not started" before the first
+    parallel loop ran)."""
+    try:
+        return numba.threading_layer()
+    except ValueError:
+        return "not started"
+
+
+def thread_report() -> dict:
+    """What ran: the threading layer, the policy, the candidate counts, how many steps ran at each
+    and how often the count changed (for summary.json and ``granulab bench --json``)."""
+    tuner = POLICY.tuner
+    report = dict(threading_layer=threading_layer(), thread_policy=str(POLICY.setting),
+                  threads_available=available_threads())
+    if tuner is not None:
+        report.update(threads=tuner.best, thread_counts=tuner.counts,
+                      steps_per_thread_count={str(c): n for c, n in tuner.steps_at.items()},
+                      thread_switches=tuner.switches)
+    else:
+        report.update(threads=int(POLICY.setting) if POLICY.setting != AUTO else available_threads())
+    return report

@@ -1,0 +1,113 @@
+"""The "auto" thread setting: it settles on the fastest count, follows a change of load, costs
+little where the most threads are fastest, and changes no result."""
+
+import numba
+import numpy as np
+import pytest
+
+from granulab.engine import threads as th
+from granulab.errors import SpecError
+
+
+class FakeMachine:
+    """A clock whose seconds per step depend on the thread count in use (numba's count is set by
+    the tuner; the machine reads it)."""
+
+    def __init__(self, seconds_per_step):
+        self.now = 0.0
+        self.seconds_per_step = dict(seconds_per_step)
+
+    def clock(self):
+        return self.now
+
+    def run(self, tuner, pieces, steps=10):
+        for _ in range(pieces):
+            count = tuner.start()
+            self.now += steps * self.seconds_per_step[count]
+            tuner.stop(steps)
+
+
+@pytest.fixture
+def fake_counts(monkeypatch):
+    """Let the tuner set counts without touching numba's pool (a machine with one core has no 2)."""
+    monkeypatch.setattr(th.numba, "set_num_threads", lambda n: None)
+
+
+@pytest.mark.parametrize("fast, slow", [(2, 1), (1, 2)])
+def test_settles_on_the_fastest_count(fake_counts, fast, slow):
+    machine = FakeMachine({fast: 1e-3, slow: 2e-3})
+    tuner = th.ThreadTuner([1, 2], clock=machine.clock)
+    machine.run(tuner, 6000)  # about a minute of fake running
+    assert tuner.best == fast
+    share = tuner.steps_at[fast] / sum(tuner.steps_at.values())
+    assert share > 0.95  # the probes of the slower count cost a few per cent at most
+
+
+def test_follows_a_change_of_load(fake_counts):
+    machine = FakeMachine({1: 1.3e-3, 2: 0.8e-3})  # idle: two threads faster
+    tuner = th.ThreadTuner([1, 2], clock=machine.clock)
+    machine.run(tuner, 3000)
+    assert tuner.best == 2
+    machine.seconds_per_step = {1: 1.4e-3, 2: 2.8e-3}  # another process takes a core
+    machine.run(tuner, 20000)
+    assert tuner.best == 1
+    machine.seconds_per_step = {1: 1.3e-3, 2: 0.8e-3}  # and leaves
+    machine.run(tuner, 40000)
+    assert tuner.best == 2
+
+
+def test_a_fixed_count_is_never_changed(fake_counts):
+    machine = FakeMachine({1: 1e-3, 2: 5e-3})
+    tuner = th.ThreadTuner([2], clock=machine.clock)
+    machine.run(tuner, 2000)
+    assert tuner.best == 2 and tuner.steps_at == {2: 20000} and tuner.switches == 0
+
+
+def test_the_first_piece_at_a_count_is_not_measured(fake_counts):
+    """The first piece may include compilation: a slow first piece does not decide the choice."""
+    machine = FakeMachine({1: 2e-3, 2: 1e-3})
+    tuner = th.ThreadTuner([1, 2], clock=machine.clock)
+    tuner.start()
+    machine.now += 30.0  # compiling
+    tuner.stop(10)
+    machine.run(tuner, 500)
+    assert tuner.best == 2
+
+
+@pytest.mark.parametrize("bad", [0, -1, 10 ** 6, 1.5, True, "many"])
+def test_bad_thread_settings_are_refused(bad, restore_threads):
+    with pytest.raises(SpecError, match="threads"):
+        th.use_threads(bad)
+
+
+def test_report_says_what_ran(restore_threads):
+    th.use_threads(1)
+    report = th.thread_report()
+    assert report["thread_policy"] == "1" and report["threads"] == 1
+    th.use_threads("auto")
+    assert th.thread_report()["thread_policy"] == "auto"
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_switching_counts_mid_run_changes_no_result(monkeypatch, restore_threads):
+    """A run whose thread count changes every few pieces ends bit for bit where a one-thread run
+    ends."""
+    from conftest import lattice_packing, make_sim
+
+    def run(setting, window):
+        monkeypatch.setattr(th, "WINDOW_SECONDS", window)
+        monkeypatch.setattr(th, "FIRST_PROBE_SECONDS", window)
+        th.use_threads(setting)
+        pos, radii, lo, hi = lattice_packing(6, 5, 5, radius=0.01, spread=0.05, overlap=0.004, seed=5)
+        sim = make_sim(pos, radii, box=(lo, hi), damping=0.1, gravity=(0.0, 0.0, -9.81), skin=2e-4,
+                       vel=np.random.default_rng(5).normal(0.0, 0.1, pos.shape))
+        sim.walls.vel[sim.walls.index("z+")] = -0.5
+        sim.run(600)
+        return sim, th.POLICY.tuner
+
+    one, _ = run(1, 0.25)
+    switching, tuner = run("auto", 0.0)  # a new window and a new choice after every piece
+    assert tuner.switches > 10 and min(tuner.steps_at.values()) > 50
+    for name in ("pos", "vel", "angvel", "ori", "force", "torque"):
+        assert np.array_equal(one.spheres.by_id(name), switching.spheres.by_id(name)), name
+    assert np.array_equal(one.walls.force, switching.walls.force)
