@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import granulab
+from granulab.io.snapshots import read_fields
 
 vtk = pytest.importorskip("vtk")
 
@@ -34,14 +35,19 @@ def test_run_writes_vtk_series_that_vtk_reads(tmp_path):
                        log=lambda m: None)
     out = tmp_path / "r" / "vtk"
     n = res.summary["spheres"]
-    snapshots = 1 + 4  # at 0, 0.25, 0.5, 0.75 and 1 %
+    # at 0, 0.25, 0.5, 0.75 and 1 %, and at the last step where that is not the 1 % snapshot's (the
+    # steps of 1 % and of 0.25 % are both rounded to whole steps, so either can happen)
+    snapshots = len(read_fields(tmp_path / "r" / "fields.h5"))
+    assert snapshots in (5, 6)
     for kind, suffix in (("particles", "vtu"), ("contacts", "vtu"), ("walls", "vtu"), ("porosity", "vti")):
         files = sorted(out.glob(f"{kind}_*.{suffix}"))
         assert len(files) == snapshots
         pvd = ET.parse(out / f"{kind}.pvd").getroot()
         entries = pvd.find("Collection").findall("DataSet")
         assert [e.get("file") for e in entries] == [f.name for f in files]
-        assert np.allclose([float(e.get("timestep")) for e in entries], [0, 0.25, 0.5, 0.75, 1.0], atol=0.01)
+        times = [float(e.get("timestep")) for e in entries]
+        assert np.allclose(times[:5], [0, 0.25, 0.5, 0.75, 1.0], atol=0.01)
+        assert times[-1] == pytest.approx(100 * res.summary["final_axial_strain"], abs=1e-4)
     particles = read(out / "particles_00004.vtu")
     assert particles.GetNumberOfPoints() == n
     assert {"radius", "displacement", "velocity", "rotation_increment", "rotation_accumulated", "contacts",
@@ -49,8 +55,6 @@ def test_run_writes_vtk_series_that_vtk_reads(tmp_path):
             "local_porosity"} <= \
         names(particles.GetPointData())
     from vtk.util.numpy_support import vtk_to_numpy
-
-    from granulab.io.snapshots import read_fields
 
     maps = read_fields(tmp_path / "r" / "fields.h5")  # the local porosity, also in the particles' files
     assert len(maps) == snapshots and maps[4]["porosity"].shape == tuple(res.summary["porosity_cells"])
