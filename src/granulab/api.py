@@ -169,8 +169,10 @@ def run(spec, folder: str | Path | None = None, progress: bool | None = None, lo
                  particles=sim.body_count(), spheres=sim.spheres.count, clumps=sim.clumps.count,
                  seed=meta.get("seed"), sample_porosity=meta.get("porosity"), dt=sim.dt, dt_critical=sim.dt_critical,
                  density_scaling=spec.test.density_scaling, platen_speed=test.platen_speed,
-                 threads=_threads(), initial_size=test.size0.tolist(),
+                 threads=_threads(), initial_size=test.size0.tolist(), warnings=list(test.warnings),
                  preparation_seconds=time.perf_counter() - t_start)
+    for warning in test.warnings:
+        log(f"warning: {warning}")
     attach_recorders(test, spec.record.every_steps, spec.record.every_strain)
     if spec.record.snapshots:
         attach_snapshots(test, out / "snapshots.h5", spec.record.snapshot_every_strain)

@@ -111,3 +111,31 @@ def test_switching_counts_mid_run_changes_no_result(monkeypatch, restore_threads
     for name in ("pos", "vel", "angvel", "ori", "force", "torque"):
         assert np.array_equal(one.spheres.by_id(name), switching.spheres.by_id(name)), name
     assert np.array_equal(one.walls.force, switching.walls.force)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+@pytest.mark.parametrize("boundary", ["membrane", "sleeve"])
+def test_a_membrane_run_cut_into_pieces_at_switching_counts_changes_no_result(sample, boundary, monkeypatch,
+                                                                              restore_threads):
+    """The membrane's node travel is recomputed at the start of each piece of the loop: more and
+    shorter pieces, run at changing thread counts, give the same state bit for bit."""
+    from conftest import load_sim
+    from granulab.config import TestSpec
+    from granulab.lab.compression import setup_test
+
+    def run(setting, window):
+        monkeypatch.setattr(th, "WINDOW_SECONDS", window)
+        monkeypatch.setattr(th, "FIRST_PROBE_SECONDS", window)
+        th.use_threads(setting)
+        sim = load_sim(sample)
+        setup_test(sim, TestSpec(boundary=boundary, membrane={"seating_steps": 200}))
+        sim.run(400)
+        return sim, th.POLICY.tuner
+
+    one, _ = run(1, 0.25)
+    switching, tuner = run("auto", 0.0)
+    assert tuner.switches > 10
+    for name in ("pos", "vel", "angvel", "force"):
+        assert np.array_equal(one.spheres.by_id(name), switching.spheres.by_id(name)), name
+    assert np.array_equal(one.membrane.node_pos, switching.membrane.node_pos)
+    assert np.array_equal(one.walls.force, switching.walls.force)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import read_text
 from ..errors import SpecError
 
 
@@ -40,10 +41,7 @@ class Packing:
 def read_packing(path: str | Path) -> Packing:
     """Read a packing file; a malformed line is a SpecError naming the file and line number."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SpecError("packing", str(path), f"a readable packing file ({exc.strerror})") from None
+    text = read_text(path, "packing", "packing file")
     box = None
     rows = []
     for lineno, line in enumerate(text.splitlines(), start=1):

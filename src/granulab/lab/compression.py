@@ -17,6 +17,7 @@ Each history row is measured from the walls (compression positive, engineering s
 from __future__ import annotations
 
 import math
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..config import TestSpec
+from ..config import MAX_TEST_STEPS, STRESS_PER_YOUNG, TestSpec
 from ..engine.model import Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import first_non_finite
@@ -36,6 +37,7 @@ from .servo import StiffnessServo, WallStressServo
 
 GRAINS = 0
 SERVO_EVERY = 10  # steps between two updates of the lateral walls' speeds
+FAR_FROM_CONFINING = 2.0  # a sample's lateral stress this many times above or below σ3 is far from it
 
 HISTORY_COLUMNS = (
     ("step", "-", "time step counter since the start of the test"),
@@ -76,6 +78,8 @@ class CompressionTest:
     history: dict = field(default_factory=lambda: {name: [] for name, _, _ in HISTORY_COLUMNS})
     boundary: object = field(default_factory=RigidBoundary)
     at_end: list = field(default_factory=list)  # callables run when the test reaches its end
+    start_stress: float = math.nan  # mean stress on the x walls when the test was set up [Pa] (0: no forces)
+    warnings: list = field(default_factory=list)  # legal but doubtful settings, for the summary
 
     @property
     def walls(self):
@@ -135,6 +139,9 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     w = sim.walls
     if w.count != 6:
         raise SpecError("sample", f"{w.count} walls", "a sample between six walls (x-, x+, y-, y+, z-, z+)")
+    check_stresses(sim, spec)
+    stresses = wall_stresses(sim)
+    start_stress = 0.5 * float(stresses[w.index("x-")] + stresses[w.index("x+")])
     mats = sim.materials.materials
     if spec.particle_friction_deg is not None:
         sim.materials.set_friction(GRAINS, spec.particle_friction_deg)
@@ -160,6 +167,7 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
         raise SpecError("test.dt", sim.dt, f"at most the critical time step {sim.dt_critical:.4g} s (P-wave estimate "
                                            f"min r·sqrt(ρ/E)); set test.allow_supercritical_dt = true only to test the "
                                            f"instability guard")
+    warnings = time_step_warnings(sim, spec)
     sim.damping = spec.damping
     size0 = w.extent()
     boundary = make_boundary(spec)
@@ -175,8 +183,64 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     if servo is not None:
         sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
     test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=v, servo=servo, step0=sim.step, time0=sim.time,
-                           boundary=boundary)
+                           boundary=boundary, start_stress=start_stress)
+    check_test_steps(test)
+    test.warnings = warnings + stress_warnings(test)
     return test
+
+
+def check_stresses(sim: Simulation, spec: TestSpec) -> None:
+    """Refuse (SpecError) a confining stress or σ2 above the particles' young/STRESS_PER_YOUNG
+    (a sample file's particles; the spec checks it already where it names the material)."""
+    young = sim.materials.materials[GRAINS].young
+    for key, stress in (("test.confining_stress", spec.confining_stress), ("test.stress_y", spec.stress_y)):
+        if stress is not None and stress > young / STRESS_PER_YOUNG:
+            raise SpecError(key, stress, f"at most the particles' young/{STRESS_PER_YOUNG} = "
+                                         f"{young / STRESS_PER_YOUNG:.4g} Pa (E = {young:.4g} Pa): above it the "
+                                         f"particles overlap by several per cent of their radius")
+
+
+def check_test_steps(test: CompressionTest) -> None:
+    """Refuse (SpecError on test.strain_rate) a test that needs more than MAX_TEST_STEPS steps to
+    reach test.max_axial_strain at its strain rate and time step."""
+    spec, dt = test.spec, test.sim.dt
+    steps = spec.max_axial_strain / (spec.strain_rate * dt)
+    if steps > MAX_TEST_STEPS:
+        slowest = spec.max_axial_strain / (MAX_TEST_STEPS * dt)
+        raise SpecError("test.strain_rate", spec.strain_rate,
+                        f"a rate that reaches test.max_axial_strain = {spec.max_axial_strain:g} in at most "
+                        f"{MAX_TEST_STEPS:,.0f} steps: at the time step {dt:.4g} s it takes {steps:.3g} steps; at least "
+                        f"{slowest:.3g} 1/s (or a larger test.density_scaling, which raises the time step)")
+
+
+def time_step_warnings(sim: Simulation, spec: TestSpec) -> list[str]:
+    """The warning of a time step above the critical one (allowed by test.allow_supercritical_dt)."""
+    if sim.dt <= sim.dt_critical:
+        return []
+    return [f"test.dt = {sim.dt:.4g} s is {sim.dt / sim.dt_critical:.3g}× the critical time step {sim.dt_critical:.4g} s "
+            f"(allowed by test.allow_supercritical_dt = true): the explicit integration is unstable and the results "
+            f"are not those of the material"]
+
+
+def stress_warnings(test: CompressionTest) -> list[str]:
+    """The warning of a sample whose lateral stress at the start is far from the confining stress."""
+    note = far_from_confining(test)
+    return [note] if note else []
+
+
+def far_from_confining(test: CompressionTest) -> str:
+    """What to say when the sample's stress on the x walls at the start of the test is more than
+    FAR_FROM_CONFINING times above or below test.confining_stress ('' when it is not, or when
+    the sample came without forces)."""
+    s0, s3 = test.start_stress, test.spec.confining_stress
+    if not (s0 > 0 and math.isfinite(s0)) or 1 / FAR_FROM_CONFINING <= s0 / s3 <= FAR_FROM_CONFINING:
+        return ""
+    servo = (" (which the stiffness servo may not do stably), or use test.servo = 'spec'"
+             if test.spec.servo == "stiffness" else "")
+    return (f"the sample's stress at the start of the test ({s0 / 1e3:.4g} kPa) is {max(s0 / s3, s3 / s0):.3g} times "
+            f"{'above' if s0 > s3 else 'below'} test.confining_stress ({s3 / 1e3:.4g} kPa): prepare the sample at the "
+            f"test's stress (compaction.stress = {s3:g}) rather than have the lateral walls "
+            f"{'unload' if s0 > s3 else 'load'} it{servo}")
 
 
 def _servo(sim: Simulation, spec: TestSpec, platen_speed: float, boundary):
@@ -246,7 +310,7 @@ def test_state(test: CompressionTest) -> dict:
     if isinstance(servo, StiffnessServo):
         servo_state = dict(integral={str(w): v for w, v in servo.integral.items()}, last_time=servo.last_time)
     return dict(size0=test.size0.tolist(), platen_speed=test.platen_speed, step0=test.step0, time0=test.time0,
-                history=test.history, servo=servo_state, boundary=test.boundary.state(),
+                start_stress=test.start_stress, history=test.history, servo=servo_state, boundary=test.boundary.state(),
                 updaters={u.name: u.next_due for u in test.sim.updaters})
 
 
@@ -262,7 +326,8 @@ def resume_test(sim: Simulation, spec: TestSpec, state: dict, every_steps: int, 
         servo.last_time = state["servo"]["last_time"]
     test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=float(state["platen_speed"]), servo=servo,
                            step0=int(state["step0"]), time0=float(state["time0"]),
-                           history={k: list(v) for k, v in state["history"].items()}, boundary=boundary)
+                           history={k: list(v) for k, v in state["history"].items()}, boundary=boundary,
+                           start_stress=float(state.get("start_stress", math.nan)))
     if servo is not None:
         sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
     sim.add_updater(test.record, every=every_steps, name="recorder (steps)")
@@ -274,41 +339,68 @@ def resume_test(sim: Simulation, spec: TestSpec, state: dict, every_steps: int, 
 
 
 def check_stability(test: CompressionTest) -> None:
-    """Stop a run that went wrong, with what happened, when, and what to change (SimulationError):
-    non-finite values, particles that left the sample, or a kinetic energy above ten times the
-    energy stored in the contacts (a quasi-static test keeps it a small fraction of it)."""
+    """Stop a run that went wrong, with what happened, when (the test's step), and what to change
+    (SimulationError): non-finite values, particles that left the sample, or a kinetic energy
+    above ten times the energy stored in the contacts (a quasi-static test keeps it a small
+    fraction of it)."""
     sim = test.sim
-    if sim.dt > sim.dt_critical:
-        step_hint = (f"the time step {sim.dt:.3g} s is above the critical step {sim.dt_critical:.3g} s: lower test.dt "
-                     f"or test.dt_factor")
-    else:
-        step_hint = "lower test.dt_factor (or test.dt), or raise test.density_scaling"
+    step = sim.step - test.step0
     bad = first_non_finite(sim.spheres)
     if bad is not None:
-        raise SimulationError(f"step {sim.step - test.step0}: sphere {sim.spheres.ids[bad[1]]} has a non-finite "
-                              f"{bad[0]}: the run is unstable ({step_hint})")
+        raise SimulationError(f"step {step}: sphere {sim.spheres.ids[bad[1]]} has a non-finite "
+                              f"{bad[0]}: the run is unstable ({advice(test)})")
     w = sim.walls
     s = sim.spheres
     for k in range(w.count):
         gap = w.side[k] * (s.pos[:, w.axis[k]] - w.pos[k]) + s.radius
         out = np.flatnonzero(gap < 0)
         if out.size:
-            raise SimulationError(f"step {sim.step - test.step0}: sphere {s.ids[out[0]]} left the sample through wall "
-                                  f"{'xyz'[w.axis[k]]}{'-' if w.side[k] > 0 else '+'} (the run is unstable: {step_hint}; "
-                                  f"or lower test.strain_rate)")
+            raise SimulationError(f"step {step}: sphere {s.ids[out[0]]} left the sample through wall "
+                                  f"{'xyz'[w.axis[k]]}{'-' if w.side[k] > 0 else '+'} (the run is unstable: "
+                                  f"{advice(test, 'or lower test.strain_rate')})")
     escaped = test.boundary.escaped(sim)
     if escaped:
-        raise SimulationError(f"step {sim.step - test.step0}: {escaped} sphere(s) passed through the membrane (the run "
-                              f"is unstable: {step_hint}; or raise test.membrane.stiffness, or lower "
-                              f"test.membrane.edge_length)")
+        raise SimulationError(f"step {step}: {escaped} sphere(s) passed through the membrane (the run is unstable: "
+                              f"{advice(test, 'or raise test.membrane.stiffness, or lower test.membrane.edge_length')})")
     if len(test.history["step"]) < 2:
         return
     kinetic = sim.kinetic_energy()
     elastic = sim.elastic_energy() if kinetic > 0 else 0.0
     if elastic > 0 and kinetic > 10 * elastic:
-        raise SimulationError(f"step {sim.step - test.step0}: the kinetic energy ({kinetic:.3g} J) is more than ten "
-                              f"times the elastic energy in the contacts ({elastic:.3g} J): the run is unstable "
-                              f"({step_hint}) or far from quasi-static (lower test.strain_rate)")
+        quasi_static = "" if far_from_confining(test) else " or far from quasi-static (lower test.strain_rate)"
+        raise SimulationError(f"step {step}: the kinetic energy ({kinetic:.3g} J) is more than ten times the elastic "
+                              f"energy in the contacts ({elastic:.3g} J): the run is unstable ({advice(test)})"
+                              f"{quasi_static}")
+
+
+def advice(test: CompressionTest, more: str = "") -> str:
+    """What to change when the guard stops the test: for a sample far from the confining stress,
+    its preparation (a smaller time step or strain rate does not help then: ``more`` is left
+    out); a time step above the critical one; else the time step or the density scaling."""
+    sim = test.sim
+    parts = []
+    far = far_from_confining(test)
+    if far:
+        parts.append(far)
+    if sim.dt > sim.dt_critical:
+        parts.append(f"the time step {sim.dt:.3g} s is above the critical step {sim.dt_critical:.3g} s: lower test.dt "
+                     f"or test.dt_factor")
+    if not parts:
+        parts.append("lower test.dt_factor (or test.dt), or raise test.density_scaling")
+    if more and not far:
+        parts.append(more)
+    return "; ".join(parts)
+
+
+def engine_error(test: CompressionTest, exc: SimulationError) -> SimulationError:
+    """An error of the engine during the test, with the test's step instead of the simulation's
+    (which counts the preparation too) and, for a sample far from σ3, what to change."""
+    msg = str(exc)
+    match = re.match(r"step (\d+): ", msg)
+    if match:
+        msg = f"step {int(match.group(1)) - test.step0}: {msg[match.end():]}"
+    far = far_from_confining(test)
+    return SimulationError(f"{msg} ({far})" if far else msg)
 
 
 def run_test(test: CompressionTest, chunk: int, progress: Callable[[dict], None] | None = None,
@@ -326,7 +418,10 @@ def run_test(test: CompressionTest, chunk: int, progress: Callable[[dict], None]
     reason = "axial strain"
     try:
         while done < end_steps:
-            sim.run(min(chunk, end_steps - done))
+            try:
+                sim.run(min(chunk, end_steps - done))
+            except SimulationError as exc:
+                raise engine_error(test, exc) from None
             done = sim.step - test.step0
             check_stability(test)
             q = test.history["q"]

@@ -9,17 +9,19 @@ friction set to the test value.
 
 from __future__ import annotations
 
+import os
 from typing import Callable
 
 import numpy as np
 
 from .. import __version__
-from ..config import ParticlesSpec, PreparationSpec, spec_as_toml_dict
+from ..config import BYTES_PER_SPHERE, ParticlesSpec, PreparationSpec, cloud_memory, spec_as_toml_dict
 from ..engine.bodies import build_bodies
 from ..engine.model import Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import SphereState, WallState
 from ..engine.templates import ClumpTemplate, particle_a, particle_b
+from ..errors import SpecError
 from .cloud import make_cloud
 from .clump_cloud import make_clump_cloud
 from .compaction import box_porosity, compact, compact_to_porosity, minimum_porosity
@@ -43,6 +45,48 @@ def particle_templates(spec: ParticlesSpec) -> tuple[list[ClumpTemplate], list[f
     return templates, [t.fraction for t in spec.mix]
 
 
+def available_memory() -> float | None:
+    """Memory this process can still take without swapping [bytes] (Linux's MemAvailable, else
+    the free physical pages), or None where the system does not say."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(spec: PreparationSpec, templates: list[ClumpTemplate], fractions) -> None:
+    """Refuse (SpecError on cloud.count or cloud.porosity) a cloud whose sample would not fit into
+    the memory available now, before anything is allocated (config.cloud_memory's estimate)."""
+    cloud = spec.cloud
+    available = available_memory()
+    if available is None:
+        return
+    count = cloud.body_count()
+    members = float(np.dot([t.count for t in templates], fractions) / np.sum(fractions))
+    need = cloud_memory(count, members, cloud.box, cloud.r_mean, cloud.r_rel_fuzz)
+    if need > available:
+        key, value = ("cloud.count", cloud.count) if cloud.count is not None else ("cloud.porosity", cloud.porosity)
+        bodies = count * members * BYTES_PER_SPHERE
+        fits = int(max(available - (need - bodies), 0) / (members * BYTES_PER_SPHERE))
+        grid = ("; most of it is the placement grid of a box far larger than the particles: a smaller cloud.box "
+                "or a larger cloud.r_mean") if need - bodies > bodies else ""
+        raise SpecError(key, value, f"a sample that fits into the memory: {count:,} bodies need about {_gb(need)}, "
+                                    f"{_gb(available)} is available (about {BYTES_PER_SPHERE / 1e3:g} kB per sphere "
+                                    f"with its contacts{f'; at most about {fits:,} bodies here' if fits else ''}{grid})",
+                        spec.source)
+
+
+def _gb(n: float) -> str:
+    return f"{n / 1e9:.3g} GB"
+
+
 def initial_simulation(spec: PreparationSpec) -> Simulation:
     """The cloud of ``spec`` between its six walls, at rest, with the compaction friction."""
     m, cloud, comp = spec.material, spec.cloud, spec.compaction
@@ -50,15 +94,22 @@ def initial_simulation(spec: PreparationSpec) -> Simulation:
     materials = MaterialTable([Material(m.young, m.poisson, comp.friction_deg, m.density, "grains"),
                                Material(m.young, m.poisson, 0.0, 0.0, "walls")])
     templates, fractions = particle_templates(spec.particles)
+    check_memory(spec, templates, fractions)
     clumps = None
-    if all(t.count == 1 for t in templates):
-        positions, radii = make_cloud(lo, hi, cloud.r_mean, cloud.r_rel_fuzz, count=cloud.count,
-                                      porosity=cloud.porosity, seed=cloud.seed)
+    spheres_only = all(t.count == 1 for t in templates)
+    try:
+        if spheres_only:
+            positions, radii = make_cloud(lo, hi, cloud.r_mean, cloud.r_rel_fuzz, count=cloud.count,
+                                          porosity=cloud.porosity, seed=cloud.seed)
+        else:
+            centres, orientations, scales, kind = make_clump_cloud(lo, hi, cloud.r_mean, cloud.r_rel_fuzz, templates,
+                                                                   fractions, count=cloud.count,
+                                                                   porosity=cloud.porosity, seed=cloud.seed)
+    except SpecError as exc:  # the cloud's keys, named as the spec names them, and the spec file
+        raise SpecError(f"cloud.{exc.key}", exc.value, exc.allowed, exc.where or spec.source) from None
+    if spheres_only:
         spheres = SphereState.create(positions, radii, materials, material_index=GRAINS)
     else:
-        centres, orientations, scales, kind = make_clump_cloud(lo, hi, cloud.r_mean, cloud.r_rel_fuzz, templates,
-                                                               fractions, count=cloud.count, porosity=cloud.porosity,
-                                                               seed=cloud.seed)
         spheres, clumps = build_bodies(centres, orientations, scales, templates, kind, materials, GRAINS)
     walls = WallState.box(lo, hi, material_index=WALLS)
     dt = comp.dt_factor * critical_time_step(spheres, materials)
