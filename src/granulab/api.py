@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import shlex
 import signal
 import sys
 import time
@@ -25,6 +26,7 @@ import numpy as np
 from . import __version__
 from .analysis.macro import macro_results
 from .config import RunSpec, load_run_spec, load_toml, run_spec, spec_as_toml_dict
+from .engine.threads import POLICY as THREADS, thread_report
 from .errors import SimulationError, SpecError
 from .io import results as rio
 from .lab.compression import HISTORY_COLUMNS, run_test, setup_test
@@ -82,15 +84,35 @@ def _resolve(spec) -> RunSpec:
 
 def free_folder(folder: Path) -> Path:
     """``folder`` if it does not hold results yet, else the first free ``folder-2``, ``folder-3``...
-    (a new run never overwrites an earlier one)."""
-    if not (folder / "history.csv").exists() and not (folder / "spec.resolved.toml").exists():
-        return folder
-    k = 2
-    while True:
-        candidate = folder.with_name(f"{folder.name}-{k}")
-        if not candidate.exists():
-            return candidate
-        k += 1
+    (a new run never overwrites an earlier one), claimed: the folder exists and holds an empty
+    spec.resolved.toml, created exclusively, so that runs started at the same time with the same
+    folder get one folder each. A folder that cannot be created or written is a SpecError."""
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        if _claim(folder, existing=True):
+            return folder
+        k = 2
+        while not _claim(folder.with_name(f"{folder.name}-{k}"), existing=False):
+            k += 1
+        return folder.with_name(f"{folder.name}-{k}")
+    except OSError as exc:
+        raise SpecError("output.folder", str(folder), f"a results folder this run can create and write "
+                                                      f"({rio.describe(exc)}); choose another with -o") from None
+
+
+def _claim(folder: Path, existing: bool) -> bool:
+    """Whether this call claimed ``folder`` (see free_folder); ``existing``: a folder that exists
+    already may be claimed when it holds no results."""
+    try:
+        folder.mkdir()
+    except FileExistsError:
+        if not existing or not folder.is_dir() or (folder / "history.csv").exists():
+            return False
+    try:
+        os.close(os.open(folder / "spec.resolved.toml", os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
+    except FileExistsError:  # another run has it (or had it)
+        return False
+    return True
 
 
 def summarize(history: dict[str, np.ndarray], facts: dict) -> dict:
@@ -119,11 +141,18 @@ class _Progress:
         rate = info["steps"] / info["seconds"] if info["seconds"] > 0 else math.nan
         self.bar.set_postfix_str(f"q {info['q'] / 1e3:.1f} kPa, φmob {info['friction']:.1f}°, {rate:.0f} steps/s",
                                  refresh=False)
-        self.bar.refresh()
+        try:
+            self.bar.refresh()
+        except OSError:  # the terminal or pipe went away (e.g. `| head`): the run goes on without the bar
+            self.bar = None
 
     def close(self):
-        if self.bar is not None:
-            self.bar.close()
+        try:
+            if self.bar is not None:
+                self.bar.close()
+        except OSError:
+            pass
+        self.bar = None
 
 
 def _load_or_prepare(spec: RunSpec, log) -> tuple:
@@ -147,14 +176,24 @@ def _load_or_prepare(spec: RunSpec, log) -> tuple:
     return sim, meta
 
 
-def run(spec, folder: str | Path | None = None, progress: bool | None = None, log=print) -> Results:
+def run(spec, folder: str | Path | None = None, progress: bool | None = None, log=print,
+        handle_signals: bool = False, stop_when=None) -> Results:
     """Run the compression test of ``spec`` (a path, a dict or a RunSpec); see the module doc.
 
     folder overrides ``output.folder``; progress overrides ``output.progress`` (shown only on a
     terminal by default); log(str) receives the one-line messages. The run writes a checkpoint
-    at the spec's interval and on Ctrl-C / SIGTERM (then it stops, keeps its history and says how
-    to resume: :func:`resume`). A run that fails keeps its history and summary (with the error)
-    in the folder and re-raises.
+    at the spec's interval. A run that fails keeps its history and summary (with the error) in
+    the folder and re-raises.
+
+    Stopping it (see :func:`_drive`): the caller's signal handlers are left as they are unless
+    ``handle_signals``; then SIGINT / SIGTERM stop the run at the end of its current piece of
+    steps with a checkpoint (a second one stops it at once) and it raises :class:`RunInterrupted`
+    (the command line does this). Without it, a KeyboardInterrupt (the caller's Ctrl-C) stops
+    the run too: history and summary are written, and a checkpoint where the interrupt came
+    between two pieces of steps (in the middle of one, the last checkpoint is kept), then the
+    KeyboardInterrupt is raised again. ``stop_when()``, checked after every piece, returning
+    True stops the run as a signal does and raises RunInterrupted. The message logged and the
+    exception say how to resume (:func:`resume`).
     """
     from .lab.compression import attach_recorders, attach_snapshots
 
@@ -163,25 +202,34 @@ def run(spec, folder: str | Path | None = None, progress: bool | None = None, lo
     out.mkdir(parents=True, exist_ok=True)
     rio.write_spec(out, spec_as_toml_dict(spec))
     t_start = time.perf_counter()
-    sim, meta = _load_or_prepare(spec, log)
-    test = setup_test(sim, spec.test)
+    try:
+        sim, meta = _load_or_prepare(spec, log)
+        test = setup_test(sim, spec.test)
+    except KeyboardInterrupt:
+        message = f"interrupted before the test started: no results were written to {out} (only its spec)"
+        log(message)
+        if handle_signals:
+            raise RunInterrupted(message) from None
+        raise
+    rio.write_fingerprint(out, sim)  # what a resume checks the checkpoint against
     facts = dict(granulab_version=__version__, test_type=spec.test.type, status="running",
                  particles=sim.body_count(), spheres=sim.spheres.count, clumps=sim.clumps.count,
                  seed=meta.get("seed"), sample_porosity=meta.get("porosity"), dt=sim.dt, dt_critical=sim.dt_critical,
                  density_scaling=spec.test.density_scaling, platen_speed=test.platen_speed,
-                 threads=_threads(), initial_size=test.size0.tolist(), warnings=list(test.warnings),
+                 initial_size=test.size0.tolist(), warnings=list(test.warnings),
                  preparation_seconds=time.perf_counter() - t_start)
     for warning in test.warnings:
         log(f"warning: {warning}")
     attach_recorders(test, spec.record.every_steps, spec.record.every_strain)
     if spec.record.snapshots:
         attach_snapshots(test, out / "snapshots.h5", spec.record.snapshot_every_strain)
-    return _drive(spec, out, test, facts, progress, log)
+    return _drive(spec, out, test, facts, progress, log, handle_signals, stop_when)
 
 
-def resume(folder: str | Path, progress: bool | None = None, log=print) -> Results:
+def resume(folder: str | Path, progress: bool | None = None, log=print, handle_signals: bool = False,
+           stop_when=None) -> Results:
     """Continue the run of a results folder from its checkpoint; the history it ends with is bit
-    for bit the one an uninterrupted run gives."""
+    for bit the one an uninterrupted run gives. Stopping it: as :func:`run`."""
     from .io.samples import load_state
     from .lab.compression import attach_snapshots, resume_test
 
@@ -193,26 +241,82 @@ def resume(folder: str | Path, progress: bool | None = None, log=print) -> Resul
     if not checkpoint.is_file():
         raise SpecError("--resume", str(folder), "a results folder with a checkpoint.h5 (written by granulab run)")
     spec = run_spec(load_toml(folder / "spec.resolved.toml"), where=str(folder / "spec.resolved.toml"))
-    sim, meta = load_state(checkpoint)
+    try:
+        sim, meta = load_state(checkpoint)
+    except SpecError as exc:
+        raise SpecError("--resume", str(folder), f"a folder with an intact checkpoint.h5 (here "
+                                                 f"{getattr(exc, 'what', exc.allowed)}); run the test again: "
+                                                 f"granulab run {folder / 'spec.resolved.toml'}") from None
+    _check_checkpoint(folder, sim, meta, spec.record.snapshots)
     test = resume_test(sim, spec.test, meta["test"], spec.record.every_steps, spec.record.every_strain)
     if spec.record.snapshots:
         attach_snapshots(test, folder / "snapshots.h5", spec.record.snapshot_every_strain,
                          resume_step=sim.step - test.step0, next_due=meta["test"]["updaters"]["snapshots"])
     log(f"resuming {folder} at step {sim.step - test.step0} (axial strain {100 * test.axial_strain():.2f} %)")
-    facts = dict(meta["facts"], threads=_threads(), resumed_at_step=sim.step - test.step0)
-    return _drive(spec, folder, test, facts, progress, log)
+    facts = dict(meta["facts"], resumed_at_step=sim.step - test.step0)
+    return _drive(spec, folder, test, facts, progress, log, handle_signals, stop_when)
+
+
+def _check_checkpoint(folder: Path, sim, meta: dict, snapshots: bool) -> None:
+    """SpecError on --resume unless the checkpoint of ``folder`` (its ``sim`` and ``meta``) was
+    written by the run of this folder: the same fingerprint (hash of spec.resolved.toml and of the
+    sample the test started from) in fingerprint.json and in the checkpoint, and snapshots.h5 of
+    the same spheres."""
+    def refuse(why: str):
+        raise SpecError("--resume", str(folder), f"a folder whose checkpoint.h5 was written by its own run, and {why}; "
+                                                 f"do not copy checkpoints between folders: resume each run in its "
+                                                 f"own folder, or run the test again")
+
+    if not isinstance(meta.get("test"), dict) or not isinstance(meta.get("facts"), dict):
+        refuse("this checkpoint.h5 is not a checkpoint of a test (a sample file?)")
+    saved, here = meta.get("fingerprint"), rio.read_fingerprint(folder)
+    if here is not None and here.get("spec_sha256") != rio.spec_digest(folder):
+        refuse(f"its spec.resolved.toml was changed after the run started ({rio.FINGERPRINT} holds another hash)")
+    if saved is None and here is not None:
+        refuse("this checkpoint has no fingerprint (written for another folder or by an older granulab)")
+    if saved is not None:
+        if saved.get("spec_sha256") != rio.spec_digest(folder):
+            refuse("this checkpoint was written by a run of another spec (its fingerprint differs from the hash "
+                   "of spec.resolved.toml)")
+        if here is not None and saved.get("sample_sha256") != here.get("sample_sha256"):
+            refuse(f"this checkpoint was written by a run of another sample (its fingerprint differs from "
+                   f"{rio.FINGERPRINT})")
+    if sim.spheres.count != meta["facts"].get("spheres", sim.spheres.count):
+        refuse(f"this checkpoint holds {sim.spheres.count} spheres, its run {meta['facts']['spheres']}")
+    counts = _snapshot_sphere_counts(folder / "snapshots.h5") if snapshots else set()
+    if counts - {sim.spheres.count}:
+        refuse(f"snapshots.h5 holds snapshots of {', '.join(map(str, sorted(counts)))} spheres, the checkpoint "
+               f"{sim.spheres.count}")
+
+
+def _snapshot_sphere_counts(path: Path) -> set:
+    """The sphere counts of the snapshots of ``path`` (empty when there is no such file)."""
+    import h5py
+
+    if not path.is_file():
+        return set()
+    try:
+        with h5py.File(path, "r") as f:
+            return {int(g["sphere_pos"].shape[0]) for g in f.values() if isinstance(g, h5py.Group) and "sphere_pos" in g}
+    except (OSError, KeyError) as exc:
+        raise SpecError("--resume", str(path.parent), f"a folder with a readable snapshots.h5 ({exc})") from None
 
 
 class _StopRequest:
-    """SIGINT / SIGTERM set a flag (the run stops at the end of its current piece of steps and
-    writes a checkpoint) instead of raising in the middle of a step."""
+    """Why a run should stop at the end of its current piece of steps, if it should.
 
-    def __init__(self):
+    With ``install``, SIGINT / SIGTERM set the flag instead of raising in the middle of a step
+    (a second one raises KeyboardInterrupt at once); without, the caller's handlers are left as
+    they are. ``stop_when()`` returning True sets it too (checked by :meth:`requested`)."""
+
+    def __init__(self, install: bool = True, stop_when=None):
+        self.install = install
+        self.stop_when = stop_when
         self.signal = None
         self.previous = {}
 
     def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM) if self.install else ():
             try:
                 self.previous[sig] = signal.signal(sig, self._handle)
             except ValueError:  # not the main thread (e.g. a Dask worker): leave the signals alone
@@ -224,88 +328,199 @@ class _StopRequest:
             raise KeyboardInterrupt
         self.signal = signal.Signals(signum).name
 
+    def requested(self) -> bool:
+        if self.signal is None and self.stop_when is not None and self.stop_when():
+            self.signal = "a stop request"
+        return self.signal is not None
+
     def __exit__(self, *exc):
         for sig, handler in self.previous.items():
             signal.signal(sig, handler)
         return False
 
 
-def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log) -> Results:
-    """Run ``test`` to its end with checkpoints, then write history, summary and plots."""
+def _between_pieces(tb, callbacks) -> bool:
+    """Whether an exception with traceback ``tb`` came while run_test was in one of the
+    ``callbacks`` it calls between two pieces of steps (they read the simulation, never change
+    it): then the state is the consistent one at the end of a piece, and a checkpoint of it
+    resumes exactly. Anywhere else (inside the steps) it may be half-way through a step."""
+    from .lab.compression import run_test
+
+    codes = {getattr(fn, "__code__", None) for fn in callbacks} - {None}
+    while tb is not None:
+        if tb.tb_frame.f_code is run_test.__code__:
+            return tb.tb_next is not None and tb.tb_next.tb_frame.f_code in codes
+        tb = tb.tb_next
+    return False
+
+
+def _trim_history(history: dict) -> None:
+    """Cut the history's columns to the same length (a row may be half-recorded when a run is
+    interrupted in the middle of a step)."""
+    rows = min((len(v) for v in history.values()), default=0)
+    for column in history.values():
+        del column[rows:]
+
+
+def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log, handle_signals: bool = False,
+           stop_when=None) -> Results:
+    """Run ``test`` to its end with checkpoints, then write history, summary and plots.
+
+    A stop (a signal with ``handle_signals``, ``stop_when``, a KeyboardInterrupt) writes the
+    history, the summary (status "interrupted ...") and a checkpoint of the state at the end of
+    the last piece of steps; a KeyboardInterrupt in the middle of a step keeps the last
+    checkpoint instead, since that state is half-way through a step."""
     from .io.samples import save_state
-    from .lab.compression import steps_per_strain, test_state
+    from .lab.compression import check_stability, steps_per_strain, test_state
 
     sim = test.sim
-    enabled = (spec.output.progress and sys.stderr.isatty()) if progress is None else bool(progress)
+    tty = sys.stderr is not None and sys.stderr.isatty()
+    enabled = (spec.output.progress and tty) if progress is None else bool(progress)
     show = _Progress(enabled, spec.test.max_axial_strain)
     every_steps, every_minutes = spec.output.checkpoint_every_steps, spec.output.checkpoint_every_minutes
     last = dict(step=sim.step, time=time.perf_counter())
-    resume_command = f"granulab run --resume {out}"
+    THREADS.tuner_for_run().reset_counts()  # the summary counts this run's steps per thread count
+    resume_command = f"granulab run --resume {shlex.quote(str(out))}"
 
     def checkpoint():
-        save_state(out / "checkpoint.h5", sim, meta=dict(test=test_state(test), facts=facts))
-        rio.write_history(out, test.history_arrays(), UNITS)
+        # a write that fails (full disk, folder no longer writable) stops the run; what is on
+        # disk stays consistent: the last checkpoint and the history written with it
+        kept = last.get("checkpoint", last["step"] if (out / "checkpoint.h5").is_file() else None)
+        try:
+            save_state(out / "checkpoint.h5", sim, meta=dict(test=test_state(test), facts=facts,
+                                                             fingerprint=rio.read_fingerprint(out)))
+        except OSError as exc:
+            raise SimulationError(_write_failed(rio.describe(exc), "checkpoint.h5", out, sim.step - test.step0,
+                                                kept if kept is None else kept - test.step0, resume_command)) from None
+        last.update(checkpoint=sim.step)
+        try:
+            rio.write_history(out, test.history_arrays(), UNITS)
+        except rio.WriteError as exc:
+            raise SimulationError(_write_failed(exc.reason, exc.name, out, sim.step - test.step0,
+                                                sim.step - test.step0, resume_command)) from None
         last.update(step=sim.step, time=time.perf_counter())
 
     def between(_test) -> bool:
         due = (every_steps is not None and sim.step - last["step"] >= every_steps) or \
               (every_minutes is not None and time.perf_counter() - last["time"] >= 60 * every_minutes)
-        if stop.signal is not None or due:
+        stopping = stop.requested()
+        if stopping or due:
             checkpoint()
-        return stop.signal is not None
+        return stopping
 
     chunk = min(spec.record.every_steps, steps_per_strain(test, spec.record.every_strain))
     if every_steps is not None:
         chunk = min(chunk, every_steps)
     t0 = time.perf_counter()
     step_start = sim.step
-    reason, error = None, None
-    with _StopRequest() as stop:
+    reason, error, interrupt, mid_step = None, None, None, False
+    # the results are written under the request too: a signal then lets them be completed
+    with _StopRequest(handle_signals, stop_when) as stop:
         try:
             reason = run_test(test, chunk, progress=show, between=between)
-        except (SimulationError, KeyboardInterrupt) as exc:
+        except SimulationError as exc:
             error = exc
+        except KeyboardInterrupt as exc:
+            reason, interrupt = "interrupted", exc
+            mid_step = not _between_pieces(exc.__traceback__, (check_stability, type(show).__call__, between))
+            if mid_step:  # that state cannot be saved: the last checkpoint stays
+                _trim_history(test.history)
+            else:
+                checkpoint()
         finally:
             show.close()
-    seconds = time.perf_counter() - t0
-    history = test.history_arrays()
-    steps = int(history["step"][-1]) if len(history["step"]) else 0
-    if error is not None:
-        status = f"stopped: {type(error).__name__}: {error}"
-    elif reason == "interrupted":
-        status = f"interrupted by {stop.signal}; resume with: {resume_command}"
-    else:
-        status = "finished"
-    facts = dict(facts, status=status, stop_reason=reason, steps=steps, seconds=seconds,
-                 steps_per_s=(sim.step - step_start) / seconds if seconds > 0 else None,
-                 final_axial_strain=float(history["axial_strain"][-1]) if len(history["step"]) else None)
-    summary = summarize(history, facts)
-    rio.write_history(out, history, UNITS)
-    finished = error is None and reason != "interrupted"
-    if spec.record.snapshots and finished:
-        t_out = time.perf_counter()
-        summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
-                                      slab_thickness=spec.output.slab_thickness, bands=spec.output.bands,
-                                      animation=spec.output.animation, porosity_cells=spec.output.porosity_cells))
-        summary["field_output_seconds"] = time.perf_counter() - t_out
-    rio.write_summary(out, summary)
-    rio.write_results_h5(out, history, UNITS, summary, spec_as_toml_dict(spec))
-    res = Results(out, history, summary)
-    if finished:
-        (out / "checkpoint.h5").unlink(missing_ok=True)  # nothing to resume
-    if spec.output.plots and len(history["step"]) >= 2:
-        res.plot()
-    if error is not None:
-        log(f"the run stopped; what was recorded is in {out}")
-        raise error
-    if reason == "interrupted":
-        log(f"interrupted by {stop.signal}: history and checkpoint are in {out}; resume with: {resume_command}")
-        raise RunInterrupted(resume_command)
-    return res
+        seconds = time.perf_counter() - t0
+        history = test.history_arrays()
+        steps = int(history["step"][-1]) if len(history["step"]) else 0
+        if error is not None:
+            status = f"stopped: {type(error).__name__}: {error}"
+        elif reason == "interrupted":
+            who = stop.signal if interrupt is None else \
+                "KeyboardInterrupt" if stop.signal is None else f"a second {stop.signal}"
+            resumable = not mid_step or (out / "checkpoint.h5").is_file()
+            status, message = _interrupted(who, out, last["step"] - test.step0 if mid_step else None,
+                                           resume_command if resumable else None)
+        else:
+            status = "finished"
+        facts = dict(facts, **thread_report(), status=status, stop_reason=reason, steps=steps, seconds=seconds,
+                     steps_per_s=(sim.step - step_start) / seconds if seconds > 0 else None,
+                     final_axial_strain=float(history["axial_strain"][-1]) if len(history["step"]) else None)
+        summary = summarize(history, facts)
+        error = _keep_writing(error, log, rio.write_history, out, history, UNITS)
+        finished = error is None and reason != "interrupted"
+        if spec.record.snapshots and finished:
+            t_out = time.perf_counter()
+            summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
+                                          slab_thickness=spec.output.slab_thickness, bands=spec.output.bands,
+                                          animation=spec.output.animation, porosity_cells=spec.output.porosity_cells))
+            summary["field_output_seconds"] = time.perf_counter() - t_out
+        error = _keep_writing(error, log, rio.write_summary, out, summary)
+        error = _keep_writing(error, log, rio.write_results_h5, out, history, UNITS, summary, spec_as_toml_dict(spec))
+        res = Results(out, history, summary)
+        if finished:
+            (out / "checkpoint.h5").unlink(missing_ok=True)  # nothing to resume
+        if spec.output.plots and len(history["step"]) >= 2:
+            error = _keep_writing(error, log, res.plot)
+        if error is not None:
+            log(f"the run stopped; what was recorded is in {out}")
+            raise error
+        if reason == "interrupted":
+            log(message)
+            if interrupt is not None and not handle_signals:
+                raise interrupt  # the caller's own Ctrl-C: its handling goes on
+            raise RunInterrupted(message, resume_command if resumable else None)
+        if stop.signal is not None:
+            log(f"{stop.signal} came while the results were written: the run had finished, they are complete")
+        return res
+
+
+def _write_failed(reason: str, name: str, out: Path, step: int, kept: int | None, resume_command: str) -> str:
+    """The message of a run stopped by a failed write of ``name`` at ``step``; ``kept``: the step
+    of the checkpoint left in the folder (None: none)."""
+    then = f"the last checkpoint (step {kept}) is kept; free space (or make the folder writable) and resume " \
+           f"with: {resume_command}" if kept is not None else \
+        "no checkpoint was written yet; free space (or make the folder writable) and run it again"
+    return f"{reason} writing {name} in {out} at step {step}; {then}"
+
+
+def _keep_writing(error, log, write, *args):
+    """Call ``write(*args)``, one of the writes of a run's results. A write that fails (a full
+    disk, a folder no longer writable) becomes the run's error when it has none, else it is logged
+    and the run's own error stays; either way the other results are still written."""
+    try:
+        write(*args)
+    except (rio.WriteError, OSError) as exc:
+        failed = exc if isinstance(exc, rio.WriteError) else \
+            SimulationError(f"{rio.describe(exc)} writing {exc.filename or 'the plots'}")
+        if error is None:
+            return failed
+        log(f"also: {failed}")
+    return error
+
+
+def _interrupted(who: str, out: Path, checkpoint_step: int | None, resume_command: str | None) -> tuple[str, str]:
+    """The summary status and the message of an interrupted run. ``checkpoint_step``: the step
+    of the checkpoint kept when the interrupt came in the middle of a step (None: a checkpoint
+    of the last state was written); ``resume_command``: None when nothing can be resumed."""
+    if resume_command is None:
+        return (f"interrupted by {who} in the middle of a step, before the first checkpoint: nothing to resume, "
+                f"run it again", f"interrupted by {who} in the middle of a step, before the first checkpoint: the "
+                                 f"history so far is in {out}; nothing to resume: run it again")
+    if checkpoint_step is not None:
+        return (f"interrupted by {who} in the middle of a step; resume from the checkpoint at step {checkpoint_step} "
+                f"with: {resume_command}", f"interrupted by {who} in the middle of a step: the history so far and "
+                f"the checkpoint at step {checkpoint_step} are in {out}; resume with: {resume_command}")
+    return (f"interrupted by {who}; resume with: {resume_command}",
+            f"interrupted by {who}: history and checkpoint are in {out}; resume with: {resume_command}")
 
 
 class RunInterrupted(Exception):
-    """A run stopped by Ctrl-C or SIGTERM after writing its checkpoint; str() is the resume command."""
+    """A run stopped by a signal (``handle_signals``) or a stop request: str() is the message
+    logged, ``resume_command`` the shell command that goes on (None when there is no checkpoint)."""
+
+    def __init__(self, message: str, resume_command: str | None = None):
+        super().__init__(message)
+        self.resume_command = resume_command
 
 
 def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
@@ -413,15 +628,6 @@ def _output_spec(folder: Path):
         return OutputSpec.model_validate(data)
     except Exception:
         return OutputSpec()
-
-
-def _threads() -> int:
-    try:
-        import numba
-
-        return int(numba.get_num_threads())
-    except Exception:  # pragma: no cover
-        return int(os.environ.get("NUMBA_NUM_THREADS", "1"))
 
 
 def demo_spec() -> dict:

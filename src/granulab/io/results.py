@@ -4,33 +4,80 @@
     history.csv          one row per record, a header of names and a comment line of units
     results.h5           the history, the summary and the run's metadata (HDF5 via h5py)
     summary.json         the derived results (peak friction, E, ψ, band angles...) and the run's facts
+    fingerprint.json     the hashes of spec.resolved.toml and of the sample the test starts from
+                         (a resume checks that the checkpoint was written by this run)
     plots/*.png          made by granulab.io.plots
 
 Writing is atomic per file (write to a temporary name, then rename), so a folder never holds a
 half-written file; the history is rewritten at every save, so an interrupted run keeps its rows.
+A write that fails (a full disk, an unwritable folder) removes its temporary file and raises a
+:class:`WriteError` that names the file, the folder and the reason.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import os
+import uuid
 from pathlib import Path
 
 import h5py
 import numpy as np
 import tomli_w
 
-from ..errors import SpecError
+from ..errors import SimulationError, SpecError
 
 UNITS_PREFIX = "# units: "
+FINGERPRINT = "fingerprint.json"
+
+
+class WriteError(SimulationError):
+    """A file of a results folder could not be written (``name`` in ``folder``, ``reason``)."""
+
+    def __init__(self, name: str, folder: Path, reason: str):
+        self.name, self.folder, self.reason = name, Path(folder), reason
+        super().__init__(f"{reason} writing {name} in {folder}; free space or make the folder writable")
+
+    def __reduce__(self):
+        return type(self), (self.name, self.folder, self.reason)
+
+
+def describe(exc: OSError) -> str:
+    """What an OSError of a write says, in a few words: "no space left on device"."""
+    reason = os.strerror(exc.errno) if exc.errno else str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return reason[:1].lower() + reason[1:]
+
+
+def h5_image(fill) -> bytes:
+    """The bytes of an HDF5 file that ``fill(file)`` writes, made in memory: written to the disk
+    by a plain write, a full disk or an unwritable folder is then one OSError (HDF5 writing
+    to a full disk fails at every buffer it flushes, and its handles are left broken)."""
+    with h5py.File(f"granulab-{uuid.uuid4().hex}.h5", "w", driver="core", backing_store=False) as f:
+        fill(f)
+        f.flush()
+        return f.id.get_file_image()
+
+
+def remove_quietly(path: Path) -> None:
+    """Remove ``path`` if it exists; an error doing so is ignored (a read-only file system refuses
+    even to remove a missing file, and the error that led here is the one to report)."""
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def _atomic_write(path: Path, write) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        remove_quietly(tmp)
+        raise WriteError(path.name, path.parent, describe(exc)) from None
 
 
 def _json_safe(value):
@@ -46,8 +93,47 @@ def _json_safe(value):
     return value
 
 
+def _write_at_start(path: Path, text: str) -> None:
+    """Write one of the files a run writes before it starts: failing is a SpecError on output.folder."""
+    try:
+        _atomic_write(path, lambda p: p.write_text(text))
+    except WriteError as exc:
+        raise SpecError("output.folder", str(path.parent), f"a folder this run can write ({exc.reason} writing "
+                                                           f"{path.name}); free space or choose another with -o") from None
+
+
 def write_spec(folder: Path, spec_dict: dict) -> None:
-    _atomic_write(folder / "spec.resolved.toml", lambda p: p.write_text(tomli_w.dumps(spec_dict)))
+    _write_at_start(folder / "spec.resolved.toml", tomli_w.dumps(spec_dict))
+
+
+def spec_digest(folder: str | Path) -> str:
+    """SHA-256 (hex) of the folder's spec.resolved.toml as written."""
+    return hashlib.sha256((Path(folder) / "spec.resolved.toml").read_bytes()).hexdigest()
+
+
+def write_fingerprint(folder: Path, sim) -> dict:
+    """Write fingerprint.json: the hashes of spec.resolved.toml and of the state the test starts
+    from (``sim``: io.samples.sample_digest) and the sphere count; returns it. A checkpoint stores
+    the same, and a resume compares them."""
+    from .samples import sample_digest
+
+    fingerprint = dict(spec_sha256=spec_digest(folder), sample_sha256=sample_digest(sim), spheres=sim.spheres.count)
+    _write_at_start(folder / FINGERPRINT, json.dumps(fingerprint, indent=2) + "\n")
+    return fingerprint
+
+
+def read_fingerprint(folder: str | Path) -> dict | None:
+    """The folder's fingerprint.json (None without one: a run of an older version)."""
+    path = Path(folder) / FINGERPRINT
+    if not path.is_file():
+        return None
+    try:
+        fingerprint = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise SpecError("results folder", str(folder), f"a readable {FINGERPRINT} ({exc})") from None
+    if not isinstance(fingerprint, dict):
+        raise SpecError("results folder", str(folder), f"a {FINGERPRINT} that holds an object")
+    return fingerprint
 
 
 def write_history(folder: Path, history: dict[str, np.ndarray], units: dict[str, str]) -> None:
@@ -87,13 +173,13 @@ def read_summary(folder: str | Path) -> dict:
 
 def write_results_h5(folder: Path, history: dict[str, np.ndarray], units: dict[str, str], summary: dict,
                      spec_dict: dict) -> None:
-    def write(p):
-        with h5py.File(p, "w") as f:
-            g = f.create_group("history")
-            for name, values in history.items():
-                g[name] = values
-                g[name].attrs["unit"] = units.get(name, "")
-            f.attrs["summary"] = json.dumps(_json_safe(summary))
-            f.attrs["spec"] = json.dumps(_json_safe(spec_dict))
+    def fill(f):
+        g = f.create_group("history")
+        for name, values in history.items():
+            g[name] = values
+            g[name].attrs["unit"] = units.get(name, "")
+        f.attrs["summary"] = json.dumps(_json_safe(summary))
+        f.attrs["spec"] = json.dumps(_json_safe(spec_dict))
 
-    _atomic_write(folder / "results.h5", write)
+    image = h5_image(fill)
+    _atomic_write(folder / "results.h5", lambda p: p.write_bytes(image))
