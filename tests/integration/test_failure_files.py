@@ -352,3 +352,31 @@ def test_a_folder_without_results_is_reused_and_one_with_results_is_not(tmp_path
     done.mkdir()
     (done / "history.csv").write_text("")
     assert api.free_folder(done) == tmp_path / "done-2"
+
+
+def test_a_disk_too_full_for_the_next_snapshot_stops_the_run_with_its_snapshots_kept(tmp_path, monkeypatch):
+    """The free space is checked before each snapshot (a write HDF5 cannot finish breaks the
+    file): the run stops with one line, the snapshots before it stay readable."""
+    import shutil
+    from collections import namedtuple
+
+    from granulab.io.snapshots import read_snapshots
+
+    usage = namedtuple("usage", "total used free")
+    real = shutil.disk_usage
+    calls = {"n": 0}
+
+    def disk_usage(path):
+        calls["n"] += 1
+        u = real(path)
+        return usage(u.total, u.used, u.free if calls["n"] <= 2 else 1000)
+
+    monkeypatch.setattr("granulab.io.snapshots.shutil.disk_usage", disk_usage)
+    spec = {"sample": {"prepare": {"cloud": {"box": [0.03, 0.03, 0.05], "porosity": 0.8, "seed": 3},
+                                   "compaction": {"friction_deg": 0.0}}},
+            "test": {"max_axial_strain": 0.01}, "record": {"every_steps": 200},
+            "output": {"plots": False, "folder": str(tmp_path / "r")}}
+    with pytest.raises(SimulationError, match="No space left on device.*snapshot 2.*kept"):
+        granulab.run(spec, progress=False, log=lambda m: None)
+    assert len(read_snapshots(tmp_path / "r" / "snapshots.h5")) == 2
+    assert (tmp_path / "r" / "history.csv").is_file() and (tmp_path / "r" / "summary.json").is_file()

@@ -17,6 +17,9 @@ its checkpoint, so the file ends as the uninterrupted run's.
 
 from __future__ import annotations
 
+import errno
+import os
+import shutil
 from pathlib import Path
 
 import h5py
@@ -50,6 +53,20 @@ def sphere_contact_counts(sim: Simulation) -> np.ndarray:
     return count + np.sum(sim.wall_active, axis=1)
 
 
+SPACE_MARGIN = 1 << 20  # bytes kept free beyond a snapshot's estimate (HDF5's own metadata)
+
+
+def ensure_space(path: str | Path, nbytes: int) -> None:
+    """Raise OSError (ENOSPC) when the disk of ``path`` has less than ``nbytes`` free. HDF5 is
+    asked to write only what fits: a write that fails half-way leaves its file handle broken (a
+    stack of HDF5 errors, then a crash when the process ends), and the snapshots so far with it."""
+    folder = Path(path).parent
+    free = shutil.disk_usage(folder).free
+    if free < nbytes:
+        raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} ({free} bytes free, a snapshot needs about "
+                                    f"{nbytes})", str(path))
+
+
 def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, time: float, axial_strain: float) -> None:
     s, c = sim.spheres, sim.clumps
     ori = s.ori.copy()
@@ -57,6 +74,8 @@ def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, tim
     ori[members] = c.ori[s.clump[members]]
     order = np.argsort(s.ids)
     ids, fn, fs, point = contact_table(sim)
+    arrays = (s.pos, s.radius, s.clump, ori, s.vel, s.angvel, c.pos, c.ori, c.vel, c.angvel, ids, fn, fs, point)
+    ensure_space(path, 2 * sum(a.nbytes for a in arrays) + SPACE_MARGIN)
     with h5py.File(path, "a") as f:
         name = f"{index:05d}"
         if name in f:

@@ -282,7 +282,12 @@ def attach_snapshots(test: CompressionTest, path: Path, every_strain: float, res
     counter = {"index": 0, "step": None}
 
     def snapshot(_sim=None):
-        write_snapshot(path, sim, counter["index"], sim.step - test.step0, sim.time - test.time0, test.axial_strain())
+        try:
+            write_snapshot(path, sim, counter["index"], sim.step - test.step0, sim.time - test.time0,
+                           test.axial_strain())
+        except OSError as exc:  # (a full disk, a folder no longer writable): the run stops, its record stays
+            raise SimulationError(f"step {sim.step - test.step0}: {exc.strerror or exc} writing snapshot "
+                                  f"{counter['index']} into {path}; the snapshots before it are kept") from None
         counter["index"] += 1
         counter["step"] = sim.step
 
