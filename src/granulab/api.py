@@ -438,8 +438,8 @@ def _drive(spec: RunSpec, out: Path, test, facts: dict, progress, log, handle_si
             who = stop.signal if interrupt is None else \
                 "KeyboardInterrupt" if stop.signal is None else f"a second {stop.signal}"
             resumable = not mid_step or (out / "checkpoint.h5").is_file()
-            status, message = _interrupted(who, out, last["step"] - test.step0 if mid_step else None,
-                                           resume_command if resumable else None)
+            kept = last.get("checkpoint", last["step"]) - test.step0 if mid_step else None
+            status, message = _interrupted(who, out, kept, resume_command if resumable else None)
         else:
             status = "finished"
         facts = dict(facts, **thread_report(), status=status, stop_reason=reason, steps=steps, seconds=seconds,

@@ -3,13 +3,17 @@
 
 Thin by design: parse, call the library, print. A SpecError becomes one readable line and exit
 code 2; a SimulationError exit code 3; a campaign with failed runs exit code 4; an interrupted
-run 130.
+run or campaign 130. The command line owns the signals: Ctrl-C and SIGTERM stop a run or a
+campaign cleanly (the library leaves a caller's handlers alone unless asked). Output to a pipe
+that closes (``| head``) is dropped from then on; the work goes on and writes its results.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shlex
 import sys
 
 from . import __version__
@@ -105,14 +109,14 @@ def _run(args) -> int:
         if args.resume is not None:
             if args.spec is not None:
                 raise SpecError("--resume", args.resume, "a results folder alone (its spec is spec.resolved.toml)")
-            res = api.resume(args.resume, progress=progress)
+            res = api.resume(args.resume, progress=progress, handle_signals=True)
         else:
             spec = api.demo_spec() if args.spec is None else args.spec
             if args.spec is None:
                 print("granulab demo: a dense sample of 3,000 spheres, then a triaxial test at 200 kPa to 10 % axial strain")
-            res = api.run(spec, folder=args.output, progress=progress)
+            res = api.run(spec, folder=args.output, progress=progress, handle_signals=True)
     except api.RunInterrupted:
-        return 130  # the message with the resume command is already printed
+        return 130  # the message (with the resume command where there is a checkpoint) is printed
     _print_summary(res)
     return 0
 
@@ -128,11 +132,17 @@ def _sweep(args) -> int:
     updates = {k: v for k, v in (("workers", args.workers), ("scheduler", args.scheduler)) if v is not None}
     if updates:
         spec = campaign_spec({**spec.model_dump(), **updates}, where=str(path))
-    runs = run_campaign(spec, path.parent)
-    failed = [r["name"] for r in runs if not str(r.get("summary", {}).get("status", "")).startswith("finished")]
+    runs = run_campaign(spec, path.parent, handle_signals=True)
+    status = {r["name"]: str(r.get("summary", {}).get("status", "")) for r in runs}
+    interrupted = [n for n, s in status.items() if s.startswith("interrupted")]
+    failed = [n for n, s in status.items() if s != "finished" and n not in interrupted]
     print((Path(spec.folder) / "table.md").read_text())
     if failed:
-        print(f"{len(failed)} run(s) did not finish: {', '.join(failed)} (see their error.txt)")
+        print(f"{len(failed)} run(s) failed: {', '.join(failed)} (see their error.txt)")
+    if interrupted:
+        again = ["granulab", "sweep", args.campaign] + [f"--{k}={v}" for k, v in updates.items()]
+        print(f"interrupted: {len(interrupted)} run(s) not finished; go on with: {shlex.join(again)}")
+        return 130
     return 0 if not failed else 4
 
 
@@ -185,7 +195,7 @@ def _prepare(args) -> int:
         raise SpecError("--packing-out", args.packing_out, "particles.shape = 'A': the 'x y z r' format holds "
                                                             "spheres only, not clumps (the sample file has them)")
     set_threads(args.threads)
-    tty = sys.stderr.isatty()
+    tty = sys.stderr is not None and sys.stderr.isatty()
 
     def show(info):
         line = (f"step {info['step']:>8}  stress {info['stress'] / 1e3:8.1f} kPa  porosity {info['porosity']:.4f}  "
@@ -195,7 +205,7 @@ def _prepare(args) -> int:
     sim, meta = prepare(spec, progress=show)
     if tty:
         print(file=sys.stderr)
-    save_sample(args.output, sim, meta)
+    _write_atomically(args.output, lambda path: save_sample(path, sim, meta))
     if args.packing_out:
         from .io.samples import export_packing
 
@@ -208,7 +218,81 @@ def _prepare(args) -> int:
     return 0
 
 
+def _write_atomically(path: str, write) -> None:
+    """write(temporary path), then rename it to ``path``: an interrupted write leaves no
+    half-written file (and an older file of that name stays as it was)."""
+    tmp = f"{path}.tmp"
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def _interrupted_note(args) -> str:
+    """What is true after a Ctrl-C that reached the command line (the library's own stops
+    print their message and end in RunInterrupted instead)."""
+    if args.command == "prepare":
+        return f"nothing was written (the sample file {args.output} was not written)"
+    if args.command == "run":
+        return "the run had not started its steps or was writing its results: run it again"
+    if args.command == "sweep":
+        return f"run the campaign again to go on: granulab sweep {shlex.quote(args.campaign)}"
+    return "nothing was written"
+
+
+class _PipeSafe:
+    """A text stream whose reader may go away (``granulab run SPEC | head -1``): from the first
+    broken pipe on, what is written goes to the null device instead of raising in the middle of
+    the work (and at exit)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._drop()
+            return len(text)
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._drop()
+
+    def _drop(self):
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, self._stream.fileno())  # the buffered rest is flushed there too
+        os.close(null)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _guard_streams() -> tuple:
+    """Make stdout and stderr safe for the run (a closed one is the null device, a broken pipe
+    drops the output); returns the previous streams."""
+    previous = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = (_PipeSafe(s) if s is not None else open(os.devnull, "w") for s in previous)
+    return previous
+
+
 def main(argv: list[str] | None = None) -> int:
+    previous = _guard_streams()
+    try:
+        code = _main(argv)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:  # one that got past the guard: leave quietly
+        return 141
+    finally:
+        sys.stdout, sys.stderr = previous
+
+
+def _main(argv: list[str] | None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -224,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"granulab: simulation stopped: {exc}", file=sys.stderr)
         return 3
     except KeyboardInterrupt:
-        print("granulab: interrupted; what was recorded so far is in the results folder", file=sys.stderr)
+        print(f"granulab: interrupted; {_interrupted_note(args)}", file=sys.stderr)
         return 130
 
 

@@ -601,8 +601,10 @@ class CampaignSpec(_Spec):
     grid: dict[str, list] = Field(default_factory=dict, description="dotted spec key → values: every combination is a run")
     runs: list[dict] = Field(default_factory=list, description="explicit runs, each a table of dotted key → value "
                                                                "(combined with every grid point)")
-    workers: Annotated[int, Field(ge=1)] = Field(2, description="runs at the same time (local processes or Dask tasks)")
-    threads_per_run: Annotated[int, Field(ge=1)] = Field(1, description="numba threads of each run")
+    workers: Optional[Annotated[int, Field(ge=1)]] = Field(None, description="runs at the same time (local processes "
+                                                                            "or Dask tasks; default 2, at most the cores)")
+    threads_per_run: Optional[Annotated[int, Field(ge=1)]] = Field(None, description="numba threads of each run (default: "
+                                                                                     "the cores shared by the workers)")
     scheduler: Optional[str] = Field(None, description="Dask scheduler address (tcp://host:port); none: a local process pool")
 
     @model_validator(mode="after")

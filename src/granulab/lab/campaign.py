@@ -7,7 +7,13 @@ Every distinct ``[sample.prepare]`` is prepared once into ``samples/`` and the r
 runs go to ``runs/<name>/`` (the results folder of ``granulab run``), on a local process pool by
 default or on a Dask cluster. A finished run (summary status "finished") is skipped when the
 campaign is run again; a run that fails is recorded with its error and the others go on (a
-failed run is tried again on the next campaign run, its old folder kept as ``<name>.previous``).
+failed run is tried again on the next campaign run, its old folder kept as ``<name>.previous``;
+an interrupted run, a checkpoint.h5 with a summary that says so or none, is resumed from its
+checkpoint when its spec is still the campaign's). A stop (Ctrl-C or SIGTERM with
+``handle_signals``, else a KeyboardInterrupt) cancels the runs not started and asks the running
+ones to stop at the end of their current piece of steps (they checkpoint); the tables list them
+as interrupted. With the local pool the runs use the cores the process may run on, split among
+the workers.
 The campaign folder gets ``table.csv`` and ``table.md`` (overrides and derived results per run)
 and ``plots/`` (the curves of the runs that differ only in one swept key, overlaid).
 """
@@ -20,19 +26,26 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import shutil
+import signal
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from ..config import CampaignSpec, load_toml, run_spec
+from ..config import CampaignSpec, load_toml, run_spec, spec_as_toml_dict
 from ..errors import SpecError
 
 RESULT_COLUMNS = (("peak_friction_deg", "peak friction angle [°]", 1.0), ("e_modulus", "E modulus [MPa]", 1e-6),
                   ("dilatancy_deg", "dilatancy angle [°]", 1.0), ("peak_strain", "peak strain [%]", 100.0),
                   ("seconds", "run time [s]", 1.0))
+DEFAULT_WORKERS = 2
+INTERRUPTED = "interrupted (resume by running the sweep again)"
+NOT_STARTED = "interrupted before it started (run the sweep again)"
+POLL_SECONDS = 0.2  # how often the campaign looks at its runs and at a stop request
+_STOP = None  # in a local worker process: the campaign's stop event (set by _worker_init)
 
 
 def set_dotted(data: dict, key: str, value) -> None:
@@ -90,42 +103,107 @@ def _set_threads(threads: int) -> None:
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
 
 
-def _prepare_one(prepare: dict, path: str, threads: int) -> str:
-    """Worker: prepare one sample file (written under a temporary name, then renamed)."""
+def _worker_init(stop) -> None:
+    """A local worker process: Ctrl-C is the campaign's to handle (a terminal sends it to the
+    whole process group, where it would kill the idle workers with a traceback); the campaign
+    asks the runs to stop through the event ``stop``. SIGTERM keeps its default while idle: the
+    pool ends its workers with it when one of them died."""
+    global _STOP
+    _STOP = stop
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stopping() -> bool:
+    """Whether the campaign asked this worker's runs to stop."""
+    return _STOP is not None and _STOP.is_set()
+
+
+class _Stopped(Exception):
+    """A sample preparation given up because the campaign stops."""
+
+
+def _stop_check(_info) -> None:
+    if _stopping():
+        raise _Stopped
+
+
+def _prepare_one(prepare: dict, path: str, threads: int) -> str | None:
+    """Worker: prepare one sample file (written under a temporary name, then renamed); None when
+    the campaign stopped first."""
     from ..config import preparation_spec
     from ..io.samples import save_sample
     from .preparation import prepare as run_preparation
 
+    if _stopping():
+        return None
     _set_threads(threads)
-    sim, meta = run_preparation(preparation_spec(prepare))
+    try:
+        sim, meta = run_preparation(preparation_spec(prepare), progress=_stop_check)
+    except _Stopped:
+        return None
     tmp = Path(path + ".tmp")
     save_sample(tmp, sim, meta)
     tmp.replace(path)
     return path
 
 
-def _run_one(spec: dict, folder: str, threads: int) -> dict:
-    """Worker: one run into ``folder``; returns its summary, or {"status": "failed: ..."} with the
-    error (also written to the folder's error.txt)."""
+def _run_one(spec: dict, folder: str, threads: int, resume: bool = False) -> dict:
+    """Worker: one run into ``folder`` (with ``resume``, the interrupted one there, from its
+    checkpoint); returns its summary, or {"status": "failed: ..."} with the error (also written
+    to the folder's error.txt). A campaign stop ends the run at the end of a piece of steps with
+    a checkpoint (status INTERRUPTED), as do SIGINT / SIGTERM to the worker while it runs; a
+    run not started yet is not started (NOT_STARTED)."""
     from .. import api
 
+    if _stopping():
+        return {"status": NOT_STARTED}
     _set_threads(threads)
     out = Path(folder)
+    quiet = lambda msg: None  # noqa: E731
     try:
-        res = api.run(spec, folder=out, progress=False, log=lambda msg: None)
-        return res.summary
+        if resume:
+            return api.resume(out, progress=False, log=quiet, handle_signals=True, stop_when=_stopping).summary
+        return api.run(spec, folder=out, progress=False, log=quiet, handle_signals=True, stop_when=_stopping).summary
+    except api.RunInterrupted:
+        return dict(_read_summary(out), status=INTERRUPTED)
     except Exception as exc:  # any failure is this run's alone: record it, let the others go on
         out.mkdir(parents=True, exist_ok=True)
         (out / "error.txt").write_text("".join(traceback.format_exception(exc)))
         return {"status": f"failed: {type(exc).__name__}: {exc}"}
 
 
-class _Executor:
-    """submit(fn, *args) -> future, on a local process pool or a Dask cluster."""
+def available_cores() -> int:
+    """The cores this process may run on (os.sched_getaffinity where the system has it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover (not Linux)
+        return os.cpu_count() or 1
 
-    def __init__(self, spec: CampaignSpec):
+
+def split_cores(spec: CampaignSpec, log=print) -> tuple[int, int]:
+    """(workers, threads per run): the spec's, the defaults filling in so that workers × threads
+    is at most the cores (DEFAULT_WORKERS workers, or one per core, sharing the cores); an
+    explicit over-subscription gets a warning line, since the runs then slow each other down.
+    With a Dask scheduler the cluster's workers are not this machine's: one thread by default."""
+    if spec.scheduler:
+        return spec.workers or DEFAULT_WORKERS, spec.threads_per_run or 1
+    cores = available_cores()
+    workers = spec.workers or min(DEFAULT_WORKERS, cores)
+    threads = spec.threads_per_run or max(1, cores // workers)
+    if workers * threads > cores:
+        log(f"warning: {workers} workers × {threads} threads per run = {workers * threads} threads on {cores} cores: "
+            f"the runs slow each other down (set workers × threads_per_run to at most {cores})")
+    return workers, threads
+
+
+class _Executor:
+    """submit(fn, *args) -> future, on a local process pool or a Dask cluster; ``stop_event``
+    (local pool only, else None) asks the workers' runs to stop."""
+
+    def __init__(self, spec: CampaignSpec, workers: int):
         self.client = None
         self.pool = None
+        self.stop_event = None
         if spec.scheduler:
             try:
                 from dask.distributed import Client
@@ -133,7 +211,10 @@ class _Executor:
                 raise SpecError("scheduler", spec.scheduler, "Dask installed: pip install 'granulab[dask]'") from None
             self.client = Client(spec.scheduler)
         else:
-            self.pool = ProcessPoolExecutor(max_workers=spec.workers, mp_context=get_context("spawn"))
+            context = get_context("spawn")
+            self.stop_event = context.Event()
+            self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init,
+                                            initargs=(self.stop_event,))
 
     def submit(self, fn, *args):
         if self.client is not None:
@@ -144,17 +225,75 @@ class _Executor:
         if self.client is not None:
             self.client.close()
         if self.pool is not None:
-            self.pool.shutdown()
+            self.pool.shutdown(cancel_futures=True)
 
 
-def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print) -> list[dict]:
-    """Run the campaign (see the module doc); returns one row per run (name, overrides, status,
-    results)."""
-    base = load_base(spec, campaign_dir)
-    out = Path(spec.folder)
-    overrides = expand_runs(spec)
+class _CampaignStop:
+    """A stop of the whole campaign: with ``install``, SIGINT / SIGTERM request it (the caller's
+    handlers are restored at the end); without, the caller's handlers stay and the campaign
+    requests it on a KeyboardInterrupt. A request sets ``event`` (the workers' runs check it
+    after every piece of steps)."""
+
+    def __init__(self, install: bool):
+        self.install = install
+        self.reason = None
+        self.event = None
+        self.previous = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM) if self.install else ():
+            try:
+                self.previous[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: leave the signals alone
+                pass
+        return self
+
+    def _handle(self, signum, frame):
+        self.request(signal.Signals(signum).name)
+
+    def request(self, reason: str) -> None:
+        self.reason = self.reason or reason
+        if self.event is not None:
+            self.event.set()
+
+    def __exit__(self, *exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
+def _gather(futures: dict, stop: _CampaignStop):
+    """Yield (key, value, error) for each of ``futures`` (key → future) as it is done; once a
+    stop is requested the futures not started are cancelled (value and error None)."""
+    pending = dict(futures)
+    cancelled = False
+    while pending:
+        try:
+            if stop.reason is not None and not cancelled:
+                cancelled = True
+                for fut in pending.values():
+                    fut.cancel()
+            for key, fut in list(pending.items()):
+                if not fut.done():
+                    continue
+                del pending[key]
+                if fut.cancelled():
+                    yield key, None, None
+                    continue
+                try:
+                    yield key, fut.result(), None
+                except Exception as exc:
+                    yield key, None, exc
+            if pending:
+                time.sleep(POLL_SECONDS)
+        except KeyboardInterrupt:  # the caller's Ctrl-C (its handlers were left alone)
+            stop.request("KeyboardInterrupt")
+
+
+def _spec_runs(spec: CampaignSpec, base: dict) -> list[dict]:
+    """The runs (name, overrides, spec data), each spec validated."""
     runs = []
-    for k, ov in enumerate(overrides):
+    for k, ov in enumerate(expand_runs(spec)):
         data = copy.deepcopy(base)
         for key, value in {**spec.set, **ov}.items():
             set_dotted(data, key, value)
@@ -164,62 +303,137 @@ def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print) -> list[dict
         except SpecError as exc:
             raise SpecError(f"run {name}: {exc.key}", exc.value, exc.allowed) from None
         runs.append(dict(name=name, overrides=ov, spec=data))
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    (out / "campaign.json").write_text(json.dumps(dict(base=base, runs=[dict(name=r["name"], overrides=r["overrides"])
-                                                                       for r in runs]), indent=2, default=str))
+    return runs
+
+
+def _use_sample_files(runs: list[dict], out: Path) -> dict:
+    """Point every run with a ``[sample.prepare]`` at its sample file in samples/; returns
+    sample key → (preparation, path)."""
+    samples = {}
+    for r in runs:
+        prepare = r["spec"]["sample"].get("prepare")
+        if prepare is None:
+            continue
+        key = r["sample_key"] = sample_key(prepare)
+        path = (out / "samples" / f"{key}.h5").resolve()
+        samples.setdefault(key, (prepare, path))
+        r["spec"]["sample"] = {"file": str(path)}
+    return samples
+
+
+def _read_summary(folder: Path) -> dict:
+    return json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").is_file() else {}
+
+
+def resumable(folder: Path, data: dict) -> bool:
+    """Whether ``folder`` holds an interrupted run of the spec ``data`` to go on from: a
+    checkpoint.h5, a summary that says interrupted (or none: the process was killed) and the
+    same resolved spec (a changed campaign starts its runs over)."""
+    if not (folder / "checkpoint.h5").is_file():
+        return False
+    if not str(_read_summary(folder).get("status", "interrupted")).startswith("interrupted"):
+        return False
+    try:
+        stored = run_spec(load_toml(folder / "spec.resolved.toml"))
+    except Exception:  # unreadable or from another version: start over
+        return False
+    return spec_as_toml_dict(stored) == spec_as_toml_dict(run_spec(data))
+
+
+def _plan(runs: list[dict], out: Path) -> list[dict]:
+    """The runs to do: not the finished ones (their summary is read); an interrupted one is
+    resumed (r["resume"]); any other old folder is kept aside as ``<name>.previous``."""
     todo = []
     for r in runs:
         folder = out / "runs" / r["name"]
-        summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").is_file() else {}
+        summary = _read_summary(folder)
         if summary.get("status") == "finished":
             r["summary"] = summary
             continue
-        if folder.exists():  # a failed or interrupted run: keep it aside and run again
+        r["resume"] = resumable(folder, r["spec"])
+        if folder.exists() and not r["resume"]:  # a failed run: keep it aside and run again
             previous = folder.with_name(folder.name + ".previous")
             shutil.rmtree(previous, ignore_errors=True)
             folder.rename(previous)
         todo.append(r)
-    log(f"campaign {out}: {len(runs)} runs, {len(runs) - len(todo)} finished before, {len(todo)} to run")
+    return todo
+
+
+def _prepare_samples(executor: _Executor, samples: dict, todo: list[dict], threads: int, stop: _CampaignStop,
+                     log) -> dict:
+    """Prepare the samples the new runs need; returns sample key → the status of its runs for
+    those that could not be prepared (failed, or not when the campaign stopped)."""
+    needed = {r["sample_key"] for r in todo if "sample_key" in r and not r["resume"]}
+    pending = {key: executor.submit(_prepare_one, prep, str(path), threads)
+               for key, (prep, path) in samples.items() if key in needed and not path.is_file()}
+    if pending:
+        log(f"preparing {len(pending)} sample(s) ...")
+    failed = {}
+    for key, value, error in _gather(pending, stop):
+        if error is not None:
+            failed[key] = f"failed: sample preparation: {type(error).__name__}: {error}"
+        elif value is None:
+            failed[key] = NOT_STARTED
+    return failed
+
+
+def _do_runs(executor: _Executor, todo: list[dict], out: Path, threads: int, stop: _CampaignStop, log) -> None:
+    """Run (or resume) the runs of ``todo``; each gets its "summary"."""
+    futures = {}
+    for r in todo:
+        if "summary" not in r:
+            futures[r["name"]] = executor.submit(_run_one, r["spec"], str(out / "runs" / r["name"]), threads,
+                                                 r["resume"])
+    by_name = {r["name"]: r for r in todo}
+    for name, value, error in _gather(futures, stop):
+        if error is not None:  # the worker itself went wrong (e.g. killed)
+            value = {"status": f"failed: {type(error).__name__}: {error}"}
+        by_name[name]["summary"] = value if value is not None else {"status": NOT_STARTED}
+        log(f"  {name}: {by_name[name]['summary'].get('status')}")
+
+
+def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print, handle_signals: bool = False) -> list[dict]:
+    """Run the campaign (see the module doc); returns one row per run (name, overrides, summary
+    with its status). A stop ends it with the tables written: with ``handle_signals`` (SIGINT /
+    SIGTERM, as the command line) the rows say "interrupted ..."; without, a KeyboardInterrupt
+    is raised again after the tables are written."""
+    base = load_base(spec, campaign_dir)
+    out = Path(spec.folder)
+    runs = _spec_runs(spec, base)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    (out / "campaign.json").write_text(json.dumps(dict(base=base, runs=[dict(name=r["name"], overrides=r["overrides"])
+                                                                       for r in runs]), indent=2, default=str))
+    samples = _use_sample_files(runs, out)
+    todo = _plan(runs, out)
+    resumed = sum(r["resume"] for r in todo)
+    log(f"campaign {out}: {len(runs)} runs, {len(runs) - len(todo)} finished before, {len(todo)} to run"
+        + (f" ({resumed} resumed from their checkpoints)" if resumed else ""))
     t0 = time.perf_counter()
-    if todo:
-        executor = _Executor(spec)
-        try:
-            samples = {}
-            for r in todo:
-                prepare = r["spec"]["sample"].get("prepare")
-                if prepare is None:
-                    continue
-                key = r["sample_key"] = sample_key(prepare)
-                path = (out / "samples" / f"{key}.h5").resolve()
-                samples.setdefault(key, (prepare, path))
-                r["spec"]["sample"] = {"file": str(path)}
-            (out / "samples").mkdir(exist_ok=True)
-            pending = {key: executor.submit(_prepare_one, prep, str(path), spec.threads_per_run)
-                       for key, (prep, path) in samples.items() if not path.is_file()}
-            if pending:
-                log(f"preparing {len(pending)} sample(s) ...")
-            failed_samples = {}
-            for key, fut in pending.items():
-                try:
-                    fut.result()
-                except Exception as exc:
-                    failed_samples[key] = f"failed: sample preparation: {type(exc).__name__}: {exc}"
-            futures = {}
-            for r in todo:
-                if r.get("sample_key") in failed_samples:
-                    r["summary"] = {"status": failed_samples[r["sample_key"]]}
-                    continue
-                futures[r["name"]] = executor.submit(_run_one, r["spec"], str(out / "runs" / r["name"]),
-                                                     spec.threads_per_run)
-            for r in todo:
-                if r["name"] in futures:
-                    r["summary"] = futures[r["name"]].result()
-                    log(f"  {r['name']}: {r['summary'].get('status')}")
-        finally:
-            executor.close()
-    write_tables(out, runs, list(spec.grid) or sorted({k for r in runs for k in r["overrides"]}))
-    plot_sweeps(out, runs)
-    log(f"campaign done in {time.perf_counter() - t0:.0f} s: table in {out / 'table.md'}")
+    with _CampaignStop(handle_signals) as stop:
+        if todo:
+            workers, threads = split_cores(spec, log)
+            executor = _Executor(spec, workers)
+            stop.event = executor.stop_event
+            try:
+                (out / "samples").mkdir(exist_ok=True)
+                failed = _prepare_samples(executor, samples, todo, threads, stop, log)
+                for r in todo:
+                    if stop.reason is not None:
+                        r["summary"] = {"status": NOT_STARTED}
+                    elif not r["resume"] and r.get("sample_key") in failed:
+                        r["summary"] = {"status": failed[r["sample_key"]]}
+                _do_runs(executor, todo, out, threads, stop, log)
+            finally:
+                executor.close()
+        write_tables(out, runs, list(spec.grid) or sorted({k for r in runs for k in r["overrides"]}))
+        plot_sweeps(out, runs)
+    if stop.reason is not None:
+        log(f"campaign interrupted by {stop.reason} after {time.perf_counter() - t0:.0f} s: table in "
+            f"{out / 'table.md'}; run the campaign again to go on")
+        if not handle_signals:
+            raise KeyboardInterrupt
+    else:
+        log(f"campaign done in {time.perf_counter() - t0:.0f} s: table in {out / 'table.md'}")
     return runs
 
 
