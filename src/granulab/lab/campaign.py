@@ -98,9 +98,10 @@ def sample_key(prepare: dict) -> str:
 
 
 def _set_threads(threads: int) -> None:
-    import numba
+    """A worker's thread count: the campaign's share of the cores, at most what this process may use."""
+    from ..engine.threads import available_threads, use_threads
 
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    use_threads(min(threads, available_threads()))
 
 
 def _worker_init(stop) -> None:
