@@ -178,7 +178,7 @@ def test_ctrl_c_in_prepare_says_nothing_was_written(tmp_path):
     assert first.startswith("step"), first
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=TIMEOUT)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err
     assert err.strip().splitlines()[-1] == ("granulab: interrupted; nothing was written (the sample file "
                                             "my sample.h5 was not written)")
     assert "Traceback" not in err and not list(tmp_path.glob("my sample*"))

@@ -10,20 +10,29 @@ from granulab.errors import SpecError
 
 
 class FakeMachine:
-    """A clock whose seconds per step depend on the thread count in use (numba's count is set by
-    the tuner; the machine reads it)."""
+    """Clocks whose seconds per step depend on the thread count in use, and a CPU clock that
+    counts ``use`` of each thread's time (1: the threads have their cores to themselves)."""
 
-    def __init__(self, seconds_per_step):
-        self.now = 0.0
+    def __init__(self, seconds_per_step, use=0.6):
+        self.now = self.cpu = 0.0
         self.seconds_per_step = dict(seconds_per_step)
+        self.use = use
 
     def clock(self):
         return self.now
 
+    def cpu_clock(self):
+        return self.cpu
+
+    def tuner(self, counts):
+        return th.ThreadTuner(counts, clock=self.clock, cpu_clock=self.cpu_clock)
+
     def run(self, tuner, pieces, steps=10):
         for _ in range(pieces):
             count = tuner.start()
-            self.now += steps * self.seconds_per_step[count]
+            seconds = steps * self.seconds_per_step[count]
+            self.now += seconds
+            self.cpu += seconds * count * (1.0 if count == 1 else self.use)
             tuner.stop(steps)
 
 
@@ -36,7 +45,7 @@ def fake_counts(monkeypatch):
 @pytest.mark.parametrize("fast, slow", [(2, 1), (1, 2)])
 def test_settles_on_the_fastest_count(fake_counts, fast, slow):
     machine = FakeMachine({fast: 1e-3, slow: 2e-3})
-    tuner = th.ThreadTuner([1, 2], clock=machine.clock)
+    tuner = machine.tuner([1, 2])
     machine.run(tuner, 6000)  # about a minute of fake running
     assert tuner.best == fast
     share = tuner.steps_at[fast] / sum(tuner.steps_at.values())
@@ -45,7 +54,7 @@ def test_settles_on_the_fastest_count(fake_counts, fast, slow):
 
 def test_follows_a_change_of_load(fake_counts):
     machine = FakeMachine({1: 1.3e-3, 2: 0.8e-3})  # idle: two threads faster
-    tuner = th.ThreadTuner([1, 2], clock=machine.clock)
+    tuner = machine.tuner([1, 2])
     machine.run(tuner, 3000)
     assert tuner.best == 2
     machine.seconds_per_step = {1: 1.4e-3, 2: 2.8e-3}  # another process takes a core
@@ -58,15 +67,29 @@ def test_follows_a_change_of_load(fake_counts):
 
 def test_a_fixed_count_is_never_changed(fake_counts):
     machine = FakeMachine({1: 1e-3, 2: 5e-3})
-    tuner = th.ThreadTuner([2], clock=machine.clock)
+    tuner = machine.tuner([2])
     machine.run(tuner, 2000)
     assert tuner.best == 2 and tuner.steps_at == {2: 20000} and tuner.switches == 0
+
+
+def test_an_idle_machine_pays_for_the_first_measurement_only(fake_counts):
+    """Where the most threads are fastest and have their cores to themselves, one round of
+    probes is made and no other."""
+    machine = FakeMachine({1: 2e-3, 2: 1.1e-3}, use=1.0)
+    tuner = machine.tuner([1, 2])
+    machine.run(tuner, 60000)  # about 11 minutes of fake running
+    assert tuner.best == 2 and tuner.rounds == 1
+    assert tuner.steps_at[2] / sum(tuner.steps_at.values()) > 0.999
+    machine.use = 0.6  # then another process takes a core: the next interval probes again
+    machine.seconds_per_step = {1: 2.1e-3, 2: 4e-3}
+    machine.run(tuner, 60000)
+    assert tuner.best == 1 and tuner.rounds > 1
 
 
 def test_the_first_piece_at_a_count_is_not_measured(fake_counts):
     """The first piece may include compilation: a slow first piece does not decide the choice."""
     machine = FakeMachine({1: 2e-3, 2: 1e-3})
-    tuner = th.ThreadTuner([1, 2], clock=machine.clock)
+    tuner = machine.tuner([1, 2])
     tuner.start()
     machine.now += 30.0  # compiling
     tuner.stop(10)
@@ -97,6 +120,7 @@ def test_switching_counts_mid_run_changes_no_result(monkeypatch, restore_threads
     def run(setting, window):
         monkeypatch.setattr(th, "WINDOW_SECONDS", window)
         monkeypatch.setattr(th, "FIRST_PROBE_SECONDS", window)
+        monkeypatch.setattr(th, "FULL_USE", 2.0)  # (never skip a round)
         th.use_threads(setting)
         pos, radii, lo, hi = lattice_packing(6, 5, 5, radius=0.01, spread=0.05, overlap=0.004, seed=5)
         sim = make_sim(pos, radii, box=(lo, hi), damping=0.1, gravity=(0.0, 0.0, -9.81), skin=2e-4,
@@ -126,6 +150,7 @@ def test_a_membrane_run_cut_into_pieces_at_switching_counts_changes_no_result(sa
     def run(setting, window):
         monkeypatch.setattr(th, "WINDOW_SECONDS", window)
         monkeypatch.setattr(th, "FIRST_PROBE_SECONDS", window)
+        monkeypatch.setattr(th, "FULL_USE", 2.0)  # (never skip a round)
         th.use_threads(setting)
         sim = load_sim(sample)
         setup_test(sim, TestSpec(boundary=boundary, membrane={"seating_steps": 200}))

@@ -7,7 +7,9 @@ two threads can run at half the speed of one. No setting chosen before the run k
 machine will be doing during it, so "auto" measures: it runs the loop at each candidate count
 for a short window, keeps the fastest, and measures again from time to time (after 3 s of
 running, then at doubling intervals up to a minute while the choice holds; back to 3 s when it
-changes). Results do not depend on the thread count (each pair row belongs to one thread, and
+changes). A later measurement is skipped while the chosen count is the most and its threads have
+their cores to themselves (CPU time per thread at least FULL_USE of the wall time), so an idle
+machine pays for the first one only. Results do not depend on the thread count (each pair row belongs to one thread, and
 every sum is taken in a fixed order), so switching counts mid-run changes no result.
 
     from granulab.engine.threads import use_threads, thread_report
@@ -33,6 +35,7 @@ WINDOW_SECONDS = 0.25      # s: each measurement window at one thread count
 FIRST_PROBE_SECONDS = 3.0  # s of running before the choice is measured again
 MAX_PROBE_SECONDS = 60.0   # s: the longest interval between two measurements
 SWITCH_GAIN = 1.05         # another count must be this much faster to take over
+FULL_USE = 0.9             # CPU use per thread above which the threads had their cores to themselves
 
 
 def available_threads() -> int:
@@ -53,21 +56,22 @@ class ThreadTuner:
     sets numba's count) and :meth:`stop` with the steps that piece ran after it.
     """
 
-    def __init__(self, counts: list[int], clock=time.perf_counter):
+    def __init__(self, counts: list[int], clock=time.perf_counter, cpu_clock=time.process_time):
         self.counts = sorted(set(counts))
-        self.clock = clock
+        self.clock, self.cpu_clock = clock, cpu_clock
         self.current = self.counts[-1]
         self.best = self.current
-        self.rate: dict[int, float] = {}
+        self.rate: dict[int, float] = {}  # steps/s of the last window at each count
+        self.use: dict[int, float] = {}   # CPU seconds / (seconds × threads) of that window
         self.steps_at: dict[int, int] = {c: 0 for c in self.counts}
         self.switches = 0
-        self._to_probe = [c for c in reversed(self.counts) if c != self.current]
-        self._window_steps = 0
-        self._window_seconds = 0.0
+        self.rounds = 0  # rounds of probes begun
+        self._to_probe: list[int] = []
+        self._window = [0, 0.0, 0.0]  # steps, seconds, CPU seconds
         self._skip_next = True  # the first piece at a count may include compilation or thread start-up
         self._running_since = None
         self._interval = FIRST_PROBE_SECONDS
-        self._t0 = 0.0
+        self._t0 = self._cpu0 = 0.0
 
     def piece_steps(self) -> int:
         """The most steps one piece of the loop should run, so that a window holds a few pieces
@@ -84,33 +88,36 @@ class ThreadTuner:
 
     def start(self) -> int:
         numba.set_num_threads(self.current)
-        self._t0 = self.clock()
+        self._t0, self._cpu0 = self.clock(), self.cpu_clock()
         return self.current
 
     def stop(self, steps: int) -> None:
-        seconds = self.clock() - self._t0
+        seconds, cpu = self.clock() - self._t0, self.cpu_clock() - self._cpu0
         self.steps_at[self.current] += int(steps)
         if len(self.counts) == 1:
             return
         if self._skip_next or steps <= 0:
             self._skip_next = False
             return
-        self._window_steps += int(steps)
-        self._window_seconds += seconds
-        if self._window_seconds < WINDOW_SECONDS:
+        w = self._window
+        w[0] += int(steps)
+        w[1] += seconds
+        w[2] += cpu
+        if w[1] < WINDOW_SECONDS:
             return
-        self.rate[self.current] = self._window_steps / self._window_seconds
-        self._window_steps, self._window_seconds = 0, 0.0
+        self.rate[self.current] = w[0] / w[1]
+        self.use[self.current] = w[2] / (w[1] * self.current)
+        self._window = [0, 0.0, 0.0]
         self._next()
 
     def _next(self) -> None:
-        """A window ended: probe the next candidate, or settle on the fastest, or, after running
-        the chosen count for the interval, start a new round of probes."""
-        now = self.clock()
-        if self._to_probe:
+        """A window ended: begin the first round of probes, probe the next candidate, settle on
+        the fastest, or, after running the chosen count for the interval, begin a new round."""
+        if self.rounds == 0:
+            self._begin_round(always=True)
+        elif self._to_probe:
             self._switch(self._to_probe.pop(0))
-            return
-        if self._running_since is None:  # a round of probes ended: choose
+        elif self._running_since is None:  # a round of probes ended: choose
             fastest = max(self.rate, key=self.rate.get)
             choice = fastest if self.rate[fastest] > SWITCH_GAIN * self.rate.get(self.best, 0.0) else self.best
             if choice != self.best:
@@ -119,13 +126,22 @@ class ThreadTuner:
             else:
                 self._interval = min(2 * self._interval, MAX_PROBE_SECONDS)
             self._switch(self.best)
-            self._running_since = now
+            self._running_since = self.clock()
+        elif self.clock() - self._running_since >= self._interval:
+            self._begin_round()
+
+    def _begin_round(self, always: bool = False) -> None:
+        """Probe the other counts (the window just ended measured the chosen one as it runs now).
+        Not when the chosen count is the most and its threads had their cores to themselves
+        (CPU use of FULL_USE or more): nothing can then be faster, and a probe costs time."""
+        if not always and self.best == self.counts[-1] and self.use.get(self.best, 0.0) >= FULL_USE:
+            self._running_since = self.clock()
+            self._interval = min(2 * self._interval, MAX_PROBE_SECONDS)
             return
-        if now - self._running_since >= self._interval:
-            self._to_probe = [c for c in reversed(self.counts) if c != self.best]
-            self._running_since = None
-            # the window just ended measured the chosen count as it runs now
-            self._switch(self._to_probe.pop(0))
+        self.rounds += 1
+        self._to_probe = [c for c in reversed(self.counts) if c != self.best]
+        self._running_since = None
+        self._switch(self._to_probe.pop(0))
 
     def _switch(self, count: int) -> None:
         if count != self.current:
