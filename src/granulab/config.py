@@ -379,6 +379,8 @@ class EquivalentForceSpec(_Spec):
 class TestSpec(_Spec):
     """The compression test (SPEC section 3). Compression is positive; z is the loading axis."""
 
+    __test__ = False  # a spec, not a test class (pytest collects classes named Test*)
+
     type: Literal["triaxial", "plane_strain", "true_triaxial"] = Field(
         "triaxial", description="triaxial: σx = σy = confining; plane_strain: y walls fixed (ε2 = 0); "
                                 "true_triaxial: σx, σy set apart")

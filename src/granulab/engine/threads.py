@@ -4,8 +4,8 @@ Why "auto": the step loop opens several parallel regions per step, and each ends
 where every thread waits for the slowest. When another process keeps one of two cores busy, the
 thread that shares its core runs at half speed and the other waits for it at every barrier, so
 two threads can run at half the speed of one. No setting chosen before the run knows what the
-machine will be doing during it, so "auto" measures: it runs the loop at each candidate count
-for a short window, keeps the fastest, and measures again from time to time (after 3 s of
+machine will be doing during it, so "auto" measures: it starts at one thread, runs the loop at
+each candidate count for a short window (a tenth of a second), keeps the fastest, and measures again from time to time (after 3 s of
 running, then at doubling intervals up to a minute while the choice holds; back to 3 s when it
 changes). A later measurement is skipped while the chosen count is the most and its threads have
 their cores to themselves (CPU time per thread at least FULL_USE of the wall time), so an idle
@@ -31,9 +31,12 @@ import time
 import numba
 
 AUTO = "auto"
-WINDOW_SECONDS = 0.25      # s: each measurement window at one thread count
+WINDOW_SECONDS = 0.1       # s: each measurement window at one thread count
+PROBE_PIECE = 10           # steps of a piece at a count not measured yet (two threads beside a busy
+                           # process can run at a tenth of one thread's speed)
 FIRST_PROBE_SECONDS = 3.0  # s of running before the choice is measured again
 MAX_PROBE_SECONDS = 60.0   # s: the longest interval between two measurements
+SETTLED_PIECE_SECONDS = 0.5  # s: the longest piece of the loop between two rounds of probes
 SWITCH_GAIN = 1.05         # another count must be this much faster to take over
 FULL_USE = 0.9             # CPU use per thread above which the threads had their cores to themselves
 
@@ -59,7 +62,7 @@ class ThreadTuner:
     def __init__(self, counts: list[int], clock=time.perf_counter, cpu_clock=time.process_time):
         self.counts = sorted(set(counts))
         self.clock, self.cpu_clock = clock, cpu_clock
-        self.current = self.counts[-1]
+        self.current = self.counts[0]  # the fewest first: never the slowest start on a busy machine
         self.best = self.current
         self.rate: dict[int, float] = {}  # steps/s of the last window at each count
         self.use: dict[int, float] = {}   # CPU seconds / (seconds × threads) of that window
@@ -79,7 +82,11 @@ class ThreadTuner:
         if len(self.counts) == 1:
             return 2 ** 62
         rate = self.rate.get(self.current)
-        return 100 if rate is None else max(10, int(rate * WINDOW_SECONDS / 4))
+        if rate is None:
+            return PROBE_PIECE
+        # settled: pieces of up to SETTLED_PIECE_SECONDS (each call of the loop costs a little)
+        seconds = SETTLED_PIECE_SECONDS if self._running_since is not None else WINDOW_SECONDS / 4
+        return max(PROBE_PIECE, int(rate * seconds))
 
     def reset_counts(self) -> None:
         """Start counting the steps per thread count anew (a new run); what was measured stays."""
@@ -139,7 +146,7 @@ class ThreadTuner:
             self._interval = min(2 * self._interval, MAX_PROBE_SECONDS)
             return
         self.rounds += 1
-        self._to_probe = [c for c in reversed(self.counts) if c != self.best]
+        self._to_probe = [c for c in self.counts if c != self.best]
         self._running_since = None
         self._switch(self._to_probe.pop(0))
 
