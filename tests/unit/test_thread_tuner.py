@@ -86,7 +86,7 @@ def test_an_idle_machine_pays_for_the_first_measurement_only(fake_counts):
     assert tuner.best == 1 and tuner.rounds > 1
 
 
-def test_the_first_piece_at_a_count_is_not_measured(fake_counts):
+def test_the_first_piece_is_not_measured(fake_counts):
     """The first piece may include compilation: a slow first piece does not decide the choice."""
     machine = FakeMachine({1: 2e-3, 2: 1e-3})
     tuner = machine.tuner([1, 2])

@@ -71,7 +71,7 @@ class ThreadTuner:
         self.rounds = 0  # rounds of probes begun
         self._to_probe: list[int] = []
         self._window = [0, 0.0, 0.0]  # steps, seconds, CPU seconds
-        self._skip_next = True  # the first piece at a count may include compilation or thread start-up
+        self._skip_next = True  # the first piece may include compilation and the threads' start
         self._running_since = None
         self._interval = FIRST_PROBE_SECONDS
         self._t0 = self._cpu0 = 0.0
@@ -151,9 +151,9 @@ class ThreadTuner:
         self._switch(self._to_probe.pop(0))
 
     def _switch(self, count: int) -> None:
+        # (the first piece after a switch is measured: waking the threads costs microseconds)
         if count != self.current:
             self.switches += 1
-            self._skip_next = True
         self.current = count
 
 
