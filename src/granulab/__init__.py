@@ -7,9 +7,21 @@ try:
 except PackageNotFoundError:  # running from a source tree that was not installed
     __version__ = "0.0.0+unknown"
 
-from .errors import GranulabError, SimulationError, SpecError  # noqa: E402
+from .errors import GranulabError, RunInterrupted, SimulationError, SpecError  # noqa: E402
 
-__all__ = ["__version__", "GranulabError", "SimulationError", "SpecError"]
+__all__ = ["__version__", "GranulabError", "RunInterrupted", "SimulationError", "SpecError"]
+
+# what users handle, imported when first asked for (granulab.Results, granulab.RunSpec, ...)
+_LAZY = {"Results": ".io.results", "RunSpec": ".config", "PreparationSpec": ".config", "CampaignSpec": ".config",
+         "TestSpec": ".config"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        from importlib import import_module
+
+        return getattr(import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def run(spec, folder=None, progress=None, **options):
@@ -33,4 +45,4 @@ def report(folder, fields=False):
     return _report(folder, fields=fields)
 
 
-__all__ += ["run", "resume", "report"]
+__all__ += ["run", "resume", "report", *_LAZY]

@@ -28,3 +28,12 @@ class SpecError(GranulabError, ValueError):
 
 class SimulationError(GranulabError, RuntimeError):
     """A run that cannot go on (unstable, NaN, particles escaping); the message says what happened."""
+
+
+class RunInterrupted(Exception):
+    """A run stopped by a signal (``handle_signals``) or a stop request: str() is the message
+    logged, ``resume_command`` the shell command that goes on (None when there is no checkpoint)."""
+
+    def __init__(self, message: str, resume_command: str | None = None):
+        super().__init__(message)
+        self.resume_command = resume_command

@@ -1,4 +1,4 @@
-"""Macroscopic results of a compression test from its history (SPEC section 4).
+"""Macroscopic results of a compression test from its history.
 
 Compression is positive. With ε1 the axial strain, εv the volumetric strain, σ1 and σ3 the
 major and minor principal stresses and q = σ1 − σ3:
@@ -92,3 +92,11 @@ def macro_results(axial_strain, volumetric_strain, sigma1, sigma3, window: float
     return dict(peak_q=float(q[ip]), peak_friction_deg=phi_p, peak_strain=float(e1[ip]), e_modulus=e_mod,
                 yield_strain=yield_strain, dilatancy_deg=psi, max_dilation_strain=dil_strain,
                 **band_angles(phi_p, psi))
+
+
+def summarize(history: dict[str, np.ndarray], facts: dict) -> dict:
+    """Derived results of the history, then the run's facts (a fact never overrides a result
+    recomputed from the history, so an old summary can be passed as the facts)."""
+    derived = macro_results(history["axial_strain"], history["volumetric_strain"], history["stress_axial"],
+                            history["sigma3"]) if len(history["step"]) else {}
+    return {**derived, **{k: v for k, v in facts.items() if k not in derived}}

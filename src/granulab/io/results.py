@@ -22,6 +22,7 @@ import json
 import math
 import os
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
@@ -183,3 +184,24 @@ def write_results_h5(folder: Path, history: dict[str, np.ndarray], units: dict[s
 
     image = h5_image(fill)
     _atomic_write(folder / "results.h5", lambda p: p.write_bytes(image))
+
+
+@dataclass
+class Results:
+    """A finished (or stopped) run: its folder, history (dict of numpy arrays) and summary."""
+
+    folder: Path
+    history: dict[str, np.ndarray]
+    summary: dict
+
+    @classmethod
+    def load(cls, folder: str | Path) -> "Results":
+        folder = Path(folder)
+        return cls(folder, read_history(folder), read_summary(folder))
+
+    def plot(self, folder: str | Path | None = None) -> list[Path]:
+        """Write the standard plots (default: the results folder's plots/); returns their paths."""
+        from .plots import plot_history
+
+        target = Path(folder) if folder is not None else self.folder / "plots"
+        return plot_history(self.history, self.summary, target, title=self.summary.get("test_type", ""))

@@ -111,7 +111,7 @@ def drop_snapshots_after(path: str | Path, step: int) -> int:
         return len(f)
 
 
-# what the field analysis reads (api.analyse_fields): not the angular velocities, the clumps'
+# what the field analysis reads (analysis.pipeline.analyse_fields): not the angular velocities, the clumps'
 # orientations and velocities, or the contact points
 FIELD_KEYS = ("sphere_pos", "sphere_radius", "sphere_clump", "sphere_ori", "sphere_vel", "sphere_contacts",
               "clump_pos", "clump_volume", "contact_pair", "contact_normal_force", "contact_shear_force", "wall_pos",

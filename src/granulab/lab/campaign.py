@@ -154,7 +154,8 @@ def _run_one(spec: dict, folder: str, threads: int, resume: bool = False) -> dic
     to the folder's error.txt). A campaign stop ends the run at the end of a piece of steps with
     a checkpoint (status INTERRUPTED), as do SIGINT / SIGTERM to the worker while it runs; a
     run not started yet is not started (NOT_STARTED)."""
-    from .. import api
+    from ..errors import RunInterrupted
+    from .run import resume_run, start_run
 
     if _stopping():
         return {"status": NOT_STARTED}
@@ -163,9 +164,9 @@ def _run_one(spec: dict, folder: str, threads: int, resume: bool = False) -> dic
     quiet = lambda msg: None  # noqa: E731
     try:
         if resume:
-            return api.resume(out, progress=False, log=quiet, handle_signals=True, stop_when=_stopping).summary
-        return api.run(spec, folder=out, progress=False, log=quiet, handle_signals=True, stop_when=_stopping).summary
-    except api.RunInterrupted:
+            return resume_run(out, progress=False, log=quiet, handle_signals=True, stop_when=_stopping).summary
+        return start_run(spec, folder=out, progress=False, log=quiet, handle_signals=True, stop_when=_stopping).summary
+    except RunInterrupted:
         return dict(_read_summary(out), status=INTERRUPTED)
     except Exception as exc:  # any failure is this run's alone: record it, let the others go on
         out.mkdir(parents=True, exist_ok=True)

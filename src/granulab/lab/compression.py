@@ -1,4 +1,4 @@
-"""Compression tests with rigid walls (SPEC section 3): triaxial, plane strain, true triaxial.
+"""Compression tests with rigid walls: triaxial, plane strain, true triaxial.
 
 The sample's z walls are the platens. They move at the constant speed v = ε̇·h0 (ε̇ the axial
 strain rate of the initial height h0): each at v/2 towards the other ("both", the default) or the
@@ -308,7 +308,7 @@ def attach_snapshots(test: CompressionTest, path: Path, every_strain: float, res
         u.next_due = int(next_due)
 
 
-def test_state(test: CompressionTest) -> dict:
+def checkpoint_state(test: CompressionTest) -> dict:
     """What a checkpoint needs besides the Simulation to continue the test exactly (JSON data)."""
     servo = test.servo
     servo_state = {}
@@ -320,7 +320,7 @@ def test_state(test: CompressionTest) -> dict:
 
 
 def resume_test(sim: Simulation, spec: TestSpec, state: dict, every_steps: int, every_strain: float) -> CompressionTest:
-    """The test of a checkpoint: ``sim`` restored by load_state, ``state`` from test_state, the
+    """The test of a checkpoint: ``sim`` restored by load_state, ``state`` from checkpoint_state, the
     recorders at the original run's intervals (``every_steps``, ``every_strain``)."""
     size0 = np.array(state["size0"])
     boundary = make_boundary(spec)
