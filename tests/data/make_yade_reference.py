@@ -1,4 +1,4 @@
-"""Regenerate the small Yade reference of tests/validation/test_yade_reference.py (not run by pytest).
+"""Regenerate the small Yade reference of tests/physics/test_yade_reference.py (not run by pytest).
 
     python tests/data/make_yade_reference.py /path/to/reference/packing.txt
     PACKING=tests/data/yade_small_packing.txt STEPS=100 RECORD=1 OUT=tests/data/yade_small_wall_forces.txt \

@@ -61,11 +61,11 @@ def folder_bytes(folder: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def smaller_sample(tmp_path_factory):
-    """A sample of fewer spheres than the conftest one (a smaller box)."""
+    """A sample of fewer spheres than the session's small one (SMALL_SAMPLE in a smaller box)."""
     from granulab.config import PreparationSpec
     from granulab.lab.preparation import prepare
 
-    from conftest import SMALL_SAMPLE
+    from tests.helpers import SMALL_SAMPLE
 
     spec = json.loads(json.dumps(SMALL_SAMPLE))
     spec["cloud"]["box"] = [0.03, 0.03, 0.06]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import brute_force_pairs
+from tests.helpers import brute_force_pairs
 from granulab.errors import SpecError
 from granulab.lab.cloud import make_cloud, mean_sphere_volume
 

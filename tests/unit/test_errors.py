@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from conftest import make_sim
+from tests.helpers import make_sim
 from granulab.engine.model import Material, MaterialTable
 from granulab.engine.simulation import Simulation, critical_time_step
 from granulab.engine.state import SphereState, WallState

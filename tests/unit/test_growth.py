@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import brute_force_pairs, lattice_packing, list_pairs_by_id, make_sim
+from tests.helpers import brute_force_pairs, lattice_packing, list_pairs_by_id, make_sim
 from granulab.errors import SpecError
 
 

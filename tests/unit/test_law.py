@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import make_sim
+from tests.helpers import make_sim
 from granulab.engine.model import Material, pair_stiffness
 
 A = Material(young=1e8, poisson=0.3, friction_deg=25.0, density=2600.0, name="a")

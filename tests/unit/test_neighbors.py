@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import brute_force_pairs, lattice_packing, list_pairs_by_id, make_sim, shear_by_id_pair
+from tests.helpers import brute_force_pairs, lattice_packing, list_pairs_by_id, make_sim, shear_by_id_pair
 from granulab.engine.model import Material
 
 GRAIN = Material(young=1e8, poisson=0.3, friction_deg=30.0, density=2600.0)

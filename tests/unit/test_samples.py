@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import lattice_packing, make_sim
+from tests.helpers import lattice_packing, make_sim
 from granulab.engine.model import Material
 from granulab.errors import SpecError
 from granulab.io.samples import load_sample, save_sample

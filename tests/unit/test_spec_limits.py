@@ -8,7 +8,7 @@ import math
 import pytest
 
 import granulab
-from conftest import load_sim
+from tests.helpers import load_sim
 from granulab.cli import main
 from granulab.config import TestSpec as TSpec, load_preparation_spec, load_run_spec, load_toml, preparation_spec, run_spec
 from granulab.errors import SimulationError, SpecError

@@ -115,7 +115,7 @@ def test_report_says_what_ran(restore_threads):
 def test_switching_counts_mid_run_changes_no_result(monkeypatch, restore_threads):
     """A run whose thread count changes every few pieces ends bit for bit where a one-thread run
     ends."""
-    from conftest import lattice_packing, make_sim
+    from tests.helpers import lattice_packing, make_sim
 
     def run(setting, window):
         monkeypatch.setattr(th, "WINDOW_SECONDS", window)
@@ -143,7 +143,7 @@ def test_a_membrane_run_cut_into_pieces_at_switching_counts_changes_no_result(sa
                                                                               restore_threads):
     """The membrane's node travel is recomputed at the start of each piece of the loop: more and
     shorter pieces, run at changing thread counts, give the same state bit for bit."""
-    from conftest import load_sim
+    from tests.helpers import load_sim
     from granulab.config import TestSpec
     from granulab.lab.compression import setup_test
 

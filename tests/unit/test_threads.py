@@ -4,7 +4,7 @@ import numba
 import numpy as np
 import pytest
 
-from conftest import lattice_packing, make_sim
+from tests.helpers import lattice_packing, make_sim
 from granulab.engine.model import Material
 from granulab.engine.threads import use_threads
 

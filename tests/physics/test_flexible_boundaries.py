@@ -5,7 +5,7 @@ ParaView output with a membrane. (The equivalent-force boundary: test_equivalent
 import numpy as np
 import pytest
 
-from conftest import load_sim as load, run_and_resume
+from tests.helpers import load_sim as load, run_and_resume
 from granulab.config import TestSpec
 from granulab.lab.boundaries import outside_membrane
 from granulab.lab.compression import attach_recorders, run_test, setup_test

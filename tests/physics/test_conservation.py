@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import lattice_packing, make_sim
+from tests.helpers import lattice_packing, make_sim
 from granulab.engine.model import Material
 
 FRICTIONLESS = Material(young=1e8, poisson=0.3, friction_deg=0.0, density=2600.0)

@@ -7,7 +7,7 @@ import numba
 import numpy as np
 import pytest
 
-from conftest import lattice_packing, load_sim as load, make_sim, run_and_resume
+from tests.helpers import lattice_packing, load_sim as load, make_sim, run_and_resume
 from granulab.config import TestSpec, run_spec
 from granulab.engine.bodies import solid_volume
 from granulab.engine.kernels.equivalent_force import cell_reach, tapered_loads

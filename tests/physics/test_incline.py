@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import make_sim
+from tests.helpers import make_sim
 from granulab.engine.model import Material
 
 G = 9.81
