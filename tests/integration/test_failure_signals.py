@@ -19,6 +19,7 @@ import pytest
 
 import granulab
 from granulab import api
+from granulab.lab.run import RunProgress
 from granulab.config import campaign_spec
 from granulab.engine.simulation import Simulation
 from granulab.lab import campaign as campaign_module
@@ -66,7 +67,7 @@ def caller_handler():
 def signal_from_report(monkeypatch, n, signum=signal.SIGINT):
     """Send ``signum`` to this process from the n-th progress report of a run, i.e. between two
     pieces of steps (the sleep lets the handler run right there)."""
-    original = api._Progress.__call__
+    original = RunProgress.__call__
     count = []
 
     def report(self, info):
@@ -76,7 +77,7 @@ def signal_from_report(monkeypatch, n, signum=signal.SIGINT):
             os.kill(os.getpid(), signum)
             time.sleep(1)
 
-    monkeypatch.setattr(api._Progress, "__call__", report)
+    monkeypatch.setattr(RunProgress, "__call__", report)
 
 
 def history_rows(folder):
