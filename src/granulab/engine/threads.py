@@ -41,15 +41,17 @@ SWITCH_GAIN = 1.05         # another count must be this much faster to take over
 FULL_USE = 0.9             # CPU use per thread above which the threads had their cores to themselves
 
 
-def available_threads() -> int:
-    """The numba threads this process may use: numba's pool size, at most the cores this process
-    is allowed to run on (os.sched_getaffinity, where the system has it)."""
-    pool = int(numba.config.NUMBA_NUM_THREADS)
+def available_cores() -> int:
+    """The cores this process may run on (os.sched_getaffinity, where the system has it)."""
     try:
-        cores = len(os.sched_getaffinity(0))
+        return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # pragma: no cover (not Linux)
-        cores = os.cpu_count() or 1
-    return max(1, min(pool, cores))
+        return os.cpu_count() or 1
+
+
+def available_threads() -> int:
+    """The numba threads this process may use: numba's pool size, at most available_cores()."""
+    return max(1, min(int(numba.config.NUMBA_NUM_THREADS), available_cores()))
 
 
 class ThreadTuner:

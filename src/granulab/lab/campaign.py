@@ -26,7 +26,6 @@ import hashlib
 import itertools
 import json
 import math
-import os
 import shutil
 import signal
 import time
@@ -36,6 +35,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 from ..config import CampaignSpec, load_toml, run_spec, spec_as_toml_dict
+from ..engine.threads import available_cores
 from ..errors import SpecError
 
 RESULT_COLUMNS = (("peak_friction_deg", "peak friction angle [°]", 1.0), ("e_modulus", "E modulus [MPa]", 1e-6),
@@ -172,14 +172,6 @@ def _run_one(spec: dict, folder: str, threads: int, resume: bool = False) -> dic
         out.mkdir(parents=True, exist_ok=True)
         (out / "error.txt").write_text("".join(traceback.format_exception(exc)))
         return {"status": f"failed: {type(exc).__name__}: {exc}"}
-
-
-def available_cores() -> int:
-    """The cores this process may run on (os.sched_getaffinity where the system has it)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover (not Linux)
-        return os.cpu_count() or 1
 
 
 def split_cores(spec: CampaignSpec, log=print) -> tuple[int, int]:

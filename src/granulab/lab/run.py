@@ -125,24 +125,9 @@ def load_or_prepare(spec: RunSpec, log) -> tuple:
 
 
 def start_run(spec, folder: str | Path | None = None, progress: bool | None = None, log=print,
-        handle_signals: bool = False, stop_when=None) -> Results:
-    """Run the compression test of ``spec`` (a path, a dict or a RunSpec); see the module doc.
-
-    folder overrides ``output.folder``; progress overrides ``output.progress`` (shown only on a
-    terminal by default); log(str) receives the one-line messages. The run writes a checkpoint
-    at the spec's interval. A run that fails keeps its history and summary (with the error) in
-    the folder and re-raises.
-
-    Stopping it (see :func:`drive`): the caller's signal handlers are left as they are unless
-    ``handle_signals``; then SIGINT / SIGTERM stop the run at the end of its current piece of
-    steps with a checkpoint (a second one stops it at once) and it raises :class:`RunInterrupted`
-    (the command line does this). Without it, a KeyboardInterrupt (the caller's Ctrl-C) stops
-    the run too: history and summary are written, and a checkpoint where the interrupt came
-    between two pieces of steps (in the middle of one, the last checkpoint is kept), then the
-    KeyboardInterrupt is raised again. ``stop_when()``, checked after every piece, returning
-    True stops the run as a signal does and raises RunInterrupted. The message logged and the
-    exception say how to resume (:func:`resume`).
-    """
+              handle_signals: bool = False, stop_when=None) -> Results:
+    """The run of :func:`granulab.api.run`, whose docstring says what each argument does and how
+    a run stops: load or prepare the sample, claim the folder, set the test up, then ``drive``."""
     from .compression import attach_recorders, attach_snapshots
 
     spec = resolve_spec(spec)
@@ -175,7 +160,7 @@ def start_run(spec, folder: str | Path | None = None, progress: bool | None = No
 
 
 def resume_run(folder: str | Path, progress: bool | None = None, log=print, handle_signals: bool = False,
-           stop_when=None) -> Results:
+               stop_when=None) -> Results:
     """Continue the run of a results folder from its checkpoint; the history it ends with is bit
     for bit the one an uninterrupted run gives. Stopping it: as :func:`run`."""
     from ..io.samples import load_state
