@@ -1,5 +1,6 @@
-# The calibration triaxial of SPEC section 5 in Yade 2023.02a, for the stress-strain comparison
-# with granulab (validation/compare_triaxial.py). Runs in Yade, not in granulab's Python:
+# The calibration triaxial of the reference study (docs/reference_study.md) in Yade 2023.02a, for
+# the stress-strain comparison with granulab (validation/compare_triaxial.py). Runs in Yade, not
+# in granulab's Python:
 #
 #   PACKING=dense.txt STRAIN=0.10 OUT=yade_curve.csv yade -j2 -n -x validation/yade_triaxial_curve.py
 #

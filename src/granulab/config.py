@@ -135,8 +135,9 @@ class TemplateSpec(_Spec):
 
 
 class ParticlesSpec(_Spec):
-    """Particle shape (SPEC section 2): every cloud sphere becomes a randomly oriented body of
-    this shape with the sphere's volume."""
+    """Particle shape (A: one sphere; B: a two-sphere clump; see docs/reference_study.md).
+
+    Every cloud sphere becomes a randomly oriented body of this shape with the sphere's volume."""
 
     shape: Literal["A", "B", "mix"] = Field(
         "A", description="A: one sphere; B: two-sphere clump; mix: the templates of [[particles.mix]]")
@@ -243,7 +244,10 @@ class CloudSpec(_Spec):
 
 
 class CompactionSpec(_Spec):
-    """Internal compaction between six fixed, frictionless walls (SPEC section 2)."""
+    """Internal compaction between six fixed, frictionless walls.
+
+    All particles grow until the mean wall stress reaches ``stress`` and the unbalanced force is
+    below ``unbalanced_max``."""
 
     stress: Stress = Field(200e3, description=f"target isotropic stress [Pa], at most material.young/{STRESS_PER_YOUNG}")
     friction_deg: Angle = Field(
@@ -252,7 +256,9 @@ class CompactionSpec(_Spec):
     damping: Damping = Field(0.03, description="Cundall damping ratio [-]")
     dt_factor: DtFactor = Field(0.5, description="time step / P-wave critical step [-]")
     target_porosity: Optional[Fraction] = Field(
-        None, description="reach this porosity by lowering the friction (REFD) [-]; none: as compacted")
+        None, description="reach this porosity by lowering the friction step by step from friction_deg, "
+                          "compacting again at the same stress after each step (REFD, docs/reference_study.md) "
+                          "[-]; none: as compacted")
     anisotropic_stress: Optional[tuple[Stress, Stress, Stress]] = Field(
         None, description=f"after the isotropic compaction, bring x, y, z to these stresses [Pa] with the "
                           f"wall servo (each at most material.young/{STRESS_PER_YOUNG}); none: stay isotropic")
@@ -330,15 +336,18 @@ class SampleSpec(_Spec):
 
 
 class MembraneSpec(_Spec):
-    """The flexible membrane (test.boundary = "membrane" or "sleeve"), SPEC section 3."""
+    """The flexible membrane (test.boundary = "membrane" or "sleeve").
+
+    A triangulated sheet of nodes whose edges are springs, carrying the confining pressure
+    (engine/membrane.py)."""
 
     stiffness: Positive = Field(400.0, description="axial stiffness k of every edge spring [N/m] (the sheet's 2-D "
                                                    "Young modulus is 2k/√3)")
     tension_only: StrictBool = Field(False, description="springs that resist only stretching")
     pressure: Optional[Literal["fixed", "follower"]] = Field(
-        None, description="fixed: σ3 × the area projected on the face plane along the face normal (the reference "
-                          "design); follower: σ3 × the current area, normal to the current triangle; default: fixed "
-                          "for the x-face membranes, follower for the sleeve (the only one it takes)")
+        None, description="fixed: σ3 × the area projected on the face plane along the face normal (the "
+                          "study's design, docs/reference_study.md); follower: σ3 × the current area, normal to the "
+                          "current triangle; default: fixed for the x-face membranes, follower for the sleeve (the only one it takes)")
     edge_length: Optional[Num(0, 10, lo_open=True, unit="m")] = Field(None, description="mesh edge length [m] (default: the mean grain diameter)")
     margin: Optional[Num(0, 10, lo_open=True, unit="m")] = Field(None, description="how far the sheets extend beyond the sample on every side "
                                                          "[m] (default: 10 % of the sample height)")
@@ -365,7 +374,10 @@ class MembraneSpec(_Spec):
 
 
 class EquivalentForceSpec(_Spec):
-    """The equivalent-force flexible boundary (test.boundary = "equivalent_force"), SPEC section 3."""
+    """The equivalent-force flexible boundary (test.boundary = "equivalent_force").
+
+    No lateral bodies: the outermost particles of each free lateral face carry σ × their share of
+    its area."""
 
     every_steps: Steps = Field(10, description="update the loads on the outer particles every this many steps")
     cell_diameters: Positive = Field(1.0, description="face cell size in mean grain diameters [-]")
@@ -377,7 +389,9 @@ class EquivalentForceSpec(_Spec):
 
 
 class TestSpec(_Spec):
-    """The compression test (SPEC section 3). Compression is positive; z is the loading axis."""
+    """The compression test (triaxial, plane strain, true triaxial); z is the loading axis.
+
+    Compression is positive."""
 
     __test__ = False  # a spec, not a test class (pytest collects classes named Test*)
 
@@ -405,16 +419,19 @@ class TestSpec(_Spec):
     density_scaling: Num(1, 1e8) = Field(1.0, description="density multiplier (raises the time step; reported) [-]")
     servo: Literal["stiffness", "spec"] = Field(
         "stiffness", description="lateral wall control: a stiffness-based PI servo (holds σ3 within 0.5 %), or the "
-                                 "SPEC law v = (1 − σ/σ*)·v_control (its error grows with the needed wall speed)")
-    servo_gain: Num(0, 1e3, lo_open=True) = Field(10.0, description="SPEC law: v_control = share × gain × platen speed [-]")
+                                 "proportional law v = (1 − σ/σ*)·v_control, the wall speed proportional to the "
+                                 "stress error (its error grows with the needed wall speed)")
+    servo_gain: Num(0, 1e3, lo_open=True) = Field(10.0, description=(
+        "servo = 'spec': v_control = share × gain × platen speed, where share is the sample's size along the "
+        "wall's axis over the sum of its three sizes [-]"))
     max_axial_strain: Num(0, 0.9, lo_open=True, hi_open=True) = Field(0.10, description="stop at this axial strain [-]")
     stop_peak_drop: Optional[Fraction] = Field(
         None, description="also stop when q has fallen this fraction below its peak [-]")
     max_seconds: Optional[Num(0, None, lo_open=True, unit="s")] = Field(None, description="also stop after this wall-clock time [s]")
     boundary: Literal["rigid", "membrane", "sleeve", "equivalent_force"] = Field(
         "rigid", description="lateral boundary: rigid servo walls; membrane: membranes on the x faces and rigid "
-                             "frictionless y walls (the reference design); sleeve: one membrane around the four "
-                             "lateral faces (follower pressure); equivalent_force: σ3 × area on the grains near the "
+                             "frictionless y walls (the study's design, docs/reference_study.md); sleeve: one membrane "
+                             "around the four lateral faces (follower pressure); equivalent_force: σ3 × area on the grains near the "
                              "outer surface of the x faces (and of the y faces unless they are fixed walls), cell "
                              "by cell ([test.equivalent_force])")
     membrane: MembraneSpec = MembraneSpec()
@@ -595,7 +612,7 @@ def load_run_spec(path: str | Path) -> RunSpec:
 
 
 class CampaignSpec(_Spec):
-    """A campaign: one base run spec and the overrides of each run (SPEC section 5's sweeps)."""
+    """A campaign: one base run spec and the overrides of each run (a parameter sweep)."""
 
     base: Union[str, dict] = Field(description="the base run spec: a file (relative to the campaign file) or a table")
     folder: str = Field("campaign", description="campaign folder (relative to the current directory)")

@@ -1,4 +1,4 @@
-"""Particle fields and porosity (SPEC section 4).
+"""Particle fields and porosity.
 
 * Rotation: the rotation from orientation q0 to q1 is Δq = q1 ⊗ q0⁻¹, its angle
   2·atan2(|Δq⃗|, |Δq_w|) [rad] (the magnitude of the rotation vector, in [0, π]). The
@@ -184,7 +184,7 @@ def body_points(snapshot: dict) -> tuple[np.ndarray, np.ndarray]:
 
 
 def particle_fields(snapshots: list[dict], strain: bool = True) -> list[dict[str, np.ndarray]]:
-    """The per-sphere fields of every snapshot (SPEC section 4), for output and pictures:
+    """The per-sphere fields of every snapshot, for output and pictures:
 
     displacement (N, 3) and its magnitude since the first snapshot [m]; velocity (N, 3) [m/s];
     rotation_increment since the previous snapshot and rotation_accumulated (the sum of the

@@ -1,4 +1,4 @@
-"""Shear bands measured in a field on the x–z plane (a slab of the sample), SPEC section 4.
+"""Shear bands measured in a field on the x–z plane (a slab of the sample).
 
 The input is a scalar per particle in the slab (incremental shear strain or rotation), at the
 particles' (x, z). For a trial band direction θ (from the horizontal x axis, counter-clockwise,

@@ -1,4 +1,5 @@
-"""Flexible membranes: triangulated sheets of nodes (SPEC section 3, "Flexible membrane").
+"""Flexible membranes: triangulated sheets of nodes (test.boundary = "membrane" or "sleeve"); the
+x-face sheets between rigid y walls are the design described in docs/reference_study.md.
 
 A sheet is made of rows of nodes, every other row offset by half an edge (so that the triangles
 are nearly equilateral and the mesh nearly isotropic); the rows are joined into triangles whose

@@ -175,7 +175,7 @@ class Simulation:
 
     def scale_radii(self, factor: float) -> None:
         """Grow (factor m > 1) or shrink every sphere about its centre, as internal compaction does:
-        radius ×m, mass ×m³, inertia ×m⁵, and the stiffness of existing contacts ×m (SPEC 2).
+        radius ×m, mass ×m³, inertia ×m⁵, and the stiffness of existing contacts ×m.
         New contacts take their stiffness from the new radii. The lists are rebuilt only once the
         growth since the last build, with the displacements, has used up half the skin."""
         if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
@@ -268,8 +268,8 @@ class Simulation:
 
     # --- measures
     def unbalanced_force(self) -> float:
-        """Mean |resultant force| of free bodies (spheres and clumps) / mean |contact force| [-]
-        (SPEC section 1)."""
+        """Mean |resultant force| of free bodies (spheres and clumps) / mean |contact force| [-]:
+        how far the sample is from static equilibrium (0: every body's forces balance)."""
         p, s, c = self.neighbors.pairs, self.spheres, self.clumps
         return float(unbalanced_force(s.force, s.mass, s.fixed, s.clump, c.force, c.mass, c.fixed, self.gravity,
                                       p.force, p.active, self.wall_contact_force, self.wall_active))

@@ -1,7 +1,7 @@
-"""Lateral boundaries of a compression test (SPEC section 3), behind one interface.
+"""Lateral boundaries of a compression test, behind one interface.
 
 * rigid: the four lateral walls, servo-controlled (lab.servo);
-* membrane: membrane sheets on the two x faces, rigid frictionless y walls (the reference design);
+* membrane: membrane sheets on the two x faces, rigid frictionless y walls (the design of docs/reference_study.md);
 * sleeve: one closed membrane around the four lateral faces;
 * equivalent_force: no boundary bodies; σ3 on the outermost particles of the free lateral faces
   (lab.equivalent_force).

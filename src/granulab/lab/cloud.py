@@ -1,4 +1,4 @@
-"""Random loose clouds of non-overlapping spheres in a box (Yade's ``makeCloud``, SPEC section 2).
+"""Random loose clouds of non-overlapping spheres in a box (Yade's ``makeCloud``).
 
 Radii are uniform in [r_mean·(1 − fuzz), r_mean·(1 + fuzz)]; each sphere, the largest first, is
 put at random positions inside the box (fully inside: centre at least r from every face) until it

@@ -1,4 +1,4 @@
-"""Random loose clouds of non-overlapping clumps (SPEC section 2; Yade's ``makeClumpCloud``).
+"""Random loose clouds of non-overlapping clumps (Yade's ``makeClumpCloud``).
 
 Every body draws an equivalent radius uniform in [r_mean·(1 − fuzz), r_mean·(1 + fuzz)] (as the
 sphere cloud does) and a template by the templates' fractions; the template is scaled to the

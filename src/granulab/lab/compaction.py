@@ -1,4 +1,4 @@
-"""Internal compaction (SPEC section 2): grow the particles between six fixed, frictionless walls
+"""Internal compaction: grow the particles between six fixed, frictionless walls
 until the mean wall stress reaches the target and the sample is static.
 
 Every ``interval`` steps the mean wall stress σ = mean over the walls of |F·n| / A (A the face area
@@ -114,7 +114,8 @@ def compact(sim: Simulation, target_stress: float, unbalanced_max: float = 0.03,
 
 def compact_to_porosity(sim: Simulation, target_stress: float, target_porosity: float, minimum_porosity: float,
                         material: int = 0, tolerance: float = 0.005, **compact_options) -> CompactionResult:
-    """REFD (Tong et al. 2012): reach a target porosity at the target stress by lowering friction.
+    """Reach a target porosity at the target stress by lowering friction: REFD, Radius Expansion
+    with Friction Decrease (Tong et al. 2012; docs/reference_study.md).
 
     The sample is compacted with material ``material``'s current friction (high: a loose packing),
     then tan φ is lowered step by step, re-compacting at the same stress each time, until the box

@@ -1,4 +1,4 @@
-"""The equivalent-force flexible boundary (SPEC section 3): no lateral bodies; every k steps the
+"""The equivalent-force flexible boundary: no lateral bodies; every k steps the
 particles at the surface of each cell of a grid on each free lateral face share the force σ·A_cell
 along the face's inward normal.
 

@@ -1,9 +1,11 @@
-"""Sample preparation: cloud → internal compaction (→ REFD) → a sample ready for a test.
+"""Sample preparation: cloud → internal compaction (→ REFD, friction lowered to a target porosity)
+→ a sample ready for a test.
 
-``prepare(spec)`` follows SPEC section 2: a seeded random cloud in the box (spheres, or randomly
+``prepare(spec)`` does, in order: a seeded random cloud in the box (spheres, or randomly
 oriented clumps of the spec's templates with the volume of the cloud's spheres), six fixed
 frictionless walls at the box, growth to the target stress with the compaction friction (or down
-to a target porosity by REFD), optionally the wall servo to anisotropic stresses, then the particle
+to a target porosity by REFD: friction lowered step by step at the same stress, see
+docs/reference_study.md), optionally the wall servo to anisotropic stresses, then the particle
 friction set to the test value.
 """
 

@@ -1,4 +1,4 @@
-"""Wall stress servo (SPEC section 3), as a Simulation updater.
+"""Wall stress servo, as a Simulation updater.
 
 Each controlled wall moves along its axis at
 
@@ -25,7 +25,7 @@ class WallStressServo:
     """Drive walls to target stresses; add with ``sim.add_updater(servo, every)``.
 
     targets: {wall index: σ* [Pa]} (compression positive); reference_speed: v_ref [m/s]; gain: the
-    factor 10 of the SPEC law.
+    factor 10 in v_control of the module's law.
     """
 
     def __init__(self, targets: dict[int, float], reference_speed: float, gain: float = 10.0, extent=None):
@@ -68,8 +68,8 @@ class StiffnessServo:
     (the speed away from the sample, capped at ``max_speed_factor`` × the reference speed). The
     proportional part closes a fraction k_p of the force error per update; the integral part
     learns the speed a steadily dilating or contracting sample needs, so the stress error does
-    not grow with the strain rate as it does with the SPEC law (whose error is the needed speed
-    over v_control). A wall without contacts moves by the SPEC law.
+    not grow with the strain rate as it does with WallStressServo's law v = (1 − σ/σ*)·v_control
+    (whose error is the needed speed over v_control). A wall without contacts moves by that law.
     """
 
     def __init__(self, targets: dict[int, float], reference_speed: float, kp: float = 0.3, ki: float = 0.05,
