@@ -82,7 +82,7 @@ def test_true_triaxial_holds_its_two_lateral_stresses(sample_file, tmp_path):
 def test_spec_servo_law_is_an_option(sample_file, tmp_path):
     res = run_small(sample_file, tmp_path / "spec-servo", servo="spec", max_axial_strain=0.015)
     late = res.history["axial_strain"] > 0.005
-    # the SPEC law lags: its stress error is the needed wall speed over v_control, a few per cent here
+    # the proportional law (servo = "spec") lags: its stress error is the needed wall speed over v_control, a few per cent here
     assert np.mean(res.history["sigma3"][late]) == pytest.approx(100e3, rel=0.15)
 
 

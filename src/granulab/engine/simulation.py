@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import Callable
 
 import numpy as np
@@ -17,12 +18,21 @@ import numpy as np
 from ..errors import SimulationError, SpecError
 from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
 from .kernels.membrane import region_bounds
+from .kernels import step as step_kernel
 from .kernels.step import advance
 from .membrane import MembraneContacts, MembraneState
 from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
 from .threads import POLICY as THREADS
 from .state import ClumpState, SphereState, WallState, check_inside_walls, first_non_finite
+
+
+class Rebuild(IntEnum):
+    """What the compiled loop leaves to rebuild when it returns early."""
+
+    NOTHING = step_kernel.REBUILD_NOTHING
+    LISTS = step_kernel.REBUILD_LISTS  # a sphere or a wall moved beyond its travel allowance
+    MEMBRANE_CANDIDATES = step_kernel.REBUILD_MEMBRANE_CANDIDATES  # only membrane nodes did
 
 
 def critical_time_step(spheres: SphereState, materials: MaterialTable) -> float:
@@ -217,12 +227,12 @@ class Simulation:
                 limits = self.neighbors.travel_limits(self.spheres)
             elif self._membrane_moved_beyond():
                 self._build_membrane_candidates()
-            done, must_rebuild = self._advance(chunk, limits)
+            done, what = self._advance(chunk, limits)
             self.step += done
             self.time += done * self.dt
-            if must_rebuild == 2:  # only membrane nodes moved far: its candidates, not the spheres' lists
+            if what == Rebuild.MEMBRANE_CANDIDATES:
                 self._build_membrane_candidates()
-            elif must_rebuild:
+            elif what == Rebuild.LISTS:
                 try:
                     self.rebuild()
                 except SimulationError as exc:
@@ -233,9 +243,9 @@ class Simulation:
                     u.fn(self)
                     u.next_due += u.every
 
-    def _advance(self, nsteps: int, limits: tuple[np.ndarray, float] | None = None) -> tuple[int, bool]:
+    def _advance(self, nsteps: int, limits: tuple[np.ndarray, float] | None = None) -> tuple[int, int]:
         """Run the compiled loop; it stops early when a sphere or wall travelled beyond its limit
-        (by default NeighborList.travel_limits)."""
+        (by default NeighborList.travel_limits). Returns (steps done, what to rebuild: a Rebuild)."""
         sphere_limit, wall_limit = self.neighbors.travel_limits(self.spheres) if limits is None else limits
         s, w, p, (wshear, wactive, wbuf) = self.spheres, self.walls, self.neighbors.pairs, self.wall_history
         nb = self.neighbors

@@ -16,6 +16,12 @@ from .integrate import leapfrog_clump, leapfrog_sphere
 from .membrane import node_displacements, pressure_loads, region_bounds, slow_forces, sphere_membrane, step_nodes
 
 
+# what a call of ``advance`` leaves to rebuild (engine.simulation.Rebuild names them)
+REBUILD_NOTHING = 0
+REBUILD_LISTS = 1                # a sphere or a wall moved beyond its travel allowance
+REBUILD_MEMBRANE_CANDIDATES = 2  # only membrane nodes did: their contact candidates, not the lists
+
+
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def advance(nsteps, dt, damping, gravity,
             pos, vel, angvel, ori, radius, inv_mass, inv_inertia, material, fixed, force, torque,
@@ -28,8 +34,8 @@ def advance(nsteps, dt, damping, gravity,
             clump, offset, member_start, members, cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed,
             cforce, ctorque, external, membrane, mem_stiffness, mem_tension_only, mem_pressure, mem_follower,
             mem_material, mem_damping, mem_chamfer, mem_inward_only, node_travel_sq, step0, mem_update_every):
-    """Run up to ``nsteps`` steps. Returns (steps done, what must be rebuilt: 0 nothing, 1 the
-    neighbour lists, 2 only the membrane's contact candidates: a node moved far).
+    """Run up to ``nsteps`` steps. Returns (steps done, what must be rebuilt: REBUILD_NOTHING,
+    REBUILD_LISTS (the neighbour lists) or REBUILD_MEMBRANE_CANDIDATES (a node moved far)).
 
     Spheres with clump[i] >= 0 are clump members: they are not integrated themselves; their clump
     sums their forces, moves and puts them in place (integrate.leapfrog_clump).
@@ -140,10 +146,10 @@ def advance(nsteps, dt, damping, gravity,
             if (wall_pos[w] - wall_pos_at_build[w]) ** 2 > wall_travel_sq:
                 moved_far += 1
         if moved_far > 0:
-            return step + 1, 1
+            return step + 1, REBUILD_LISTS
         if has_membrane and nodes_far > 0:
-            return step + 1, 2
-    return nsteps, 0
+            return step + 1, REBUILD_MEMBRANE_CANDIDATES
+    return nsteps, REBUILD_NOTHING
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
