@@ -380,3 +380,15 @@ def test_a_disk_too_full_for_the_next_snapshot_stops_the_run_with_its_snapshots_
         granulab.run(spec, progress=False, log=lambda m: None)
     assert len(read_snapshots(tmp_path / "r" / "snapshots.h5")) == 2
     assert (tmp_path / "r" / "history.csv").is_file() and (tmp_path / "r" / "summary.json").is_file()
+
+
+@pytest.mark.parametrize("content", [None, b"garbage"])
+def test_a_missing_or_foreign_sample_file_leaves_no_results_folder(tmp_path, content):
+    """Bad input found before the test gives back the folder claimed for it: no empty results
+    folder is left, and the next run takes the same name."""
+    if content is not None:
+        (tmp_path / "s.h5").write_bytes(content)
+    spec = {"sample": {"file": str(tmp_path / "s.h5")}, "output": {"folder": str(tmp_path / "r")}}
+    with pytest.raises(SpecError, match="sample"):
+        granulab.run(spec, progress=False, log=lambda m: None)
+    assert not (tmp_path / "r").exists() and not (tmp_path / "r-2").exists()

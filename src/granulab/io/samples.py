@@ -182,10 +182,13 @@ def load_sample(path: str | Path) -> tuple[Simulation, dict]:
     Every dataset's checksum is verified and the contents checked (shapes, index ranges, finite
     values) before the simulation is built: a damaged file is a SpecError naming it."""
     path = Path(path)
+    if not path.is_file():
+        raise SpecError("sample", str(path), "an existing sample file (none there: make one with granulab prepare)")
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
-        raise SpecError("sample", str(path), f"a readable granulab sample file ({exc})") from None
+        why = "not an HDF5 file" if "signature" in str(exc) else str(exc)
+        raise SpecError("sample", str(path), f"a readable granulab sample file ({why})") from None
     with f:
         if f.attrs.get("format") != FORMAT:
             raise SpecError("sample", str(path), "a file written by granulab's save_sample")

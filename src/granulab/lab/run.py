@@ -56,6 +56,19 @@ def free_folder(folder: Path) -> Path:
                                                       f"({rio.describe(exc)}); choose another with -o") from None
 
 
+def release_folder(folder: Path, created: bool) -> None:
+    """Give back a folder claimed by free_folder that the run wrote nothing into but its spec
+    (its bad input was found before the test began): the spec goes, and the folder too when
+    this run ``created`` it, so the next run takes the same name."""
+    try:
+        if {p.name for p in folder.iterdir()} <= {"spec.resolved.toml"}:
+            (folder / "spec.resolved.toml").unlink(missing_ok=True)
+            if created:
+                folder.rmdir()
+    except OSError:  # (what cannot be removed stays; the error being raised matters more)
+        pass
+
+
 def _claim(folder: Path, existing: bool) -> bool:
     """Whether this call claimed ``folder`` (see free_folder); ``existing``: a folder that exists
     already may be claimed when it holds no results."""
@@ -131,13 +144,18 @@ def start_run(spec, folder: str | Path | None = None, progress: bool | None = No
     from .compression import attach_recorders, attach_snapshots
 
     spec = resolve_spec(spec)
-    out = free_folder(Path(folder) if folder is not None else Path(spec.output.folder))
+    requested = Path(folder) if folder is not None else Path(spec.output.folder)
+    existed = requested.is_dir()
+    out = free_folder(requested)
     out.mkdir(parents=True, exist_ok=True)
     rio.write_spec(out, spec_as_toml_dict(spec))
     t_start = time.perf_counter()
     try:
         sim, meta = load_or_prepare(spec, log)
         test = setup_test(sim, spec.test)
+    except SpecError:  # bad input found before the test: the folder claimed for it is given back
+        release_folder(out, created=out != requested or not existed)
+        raise
     except KeyboardInterrupt:
         message = f"interrupted before the test started: no results were written to {out} (only its spec)"
         log(message)
