@@ -90,7 +90,8 @@ def test_the_nodes_spring_and_pressure_forces_are_refreshed_every_update_every_s
     """The slow force of the nodes is computed at the start of every step whose number is a
     multiple of update_every, from the positions then; between refreshes only the contacts change.
     A membrane refreshed every 10 steps encloses the volume of one refreshed every step to 5e-4."""
-    from granulab.engine.kernels.membrane import pressure_loads, region_bounds, slow_forces
+    from granulab.engine.kernels.membrane_geometry import region_bounds
+    from granulab.engine.kernels.membrane_loads import pressure_loads, slow_forces
 
     def setup(every):
         sim = load(sample)

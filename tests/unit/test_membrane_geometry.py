@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from granulab.engine.kernels.membrane import closest_on_triangle, pressure_resultant
+from granulab.engine.kernels.membrane_geometry import closest_on_triangle
+from granulab.engine.kernels.membrane_loads import pressure_resultant
 from granulab.engine.membrane import assemble, planar_sheet, sleeve, strip_mesh
 
 
@@ -133,7 +134,7 @@ def test_follower_load_of_a_closed_deformed_sleeve_has_no_resultant():
 
 def _pressure_on_nodes(m, inward_only, lo, hi):
     """Pressure part of every node's load [N] (springs of zero stiffness, no contacts)."""
-    from granulab.engine.kernels.membrane import node_forces, pressure_loads
+    from granulab.engine.kernels.membrane_loads import node_forces, pressure_loads
 
     tri_force, out = np.zeros((m.triangle_count, 3)), np.zeros((m.node_count, 3))
     pressure_loads(m.node_pos, m.tri, m.tri_dir, m.pressure, m.follower, lo, hi, False, tri_force, m.clip_scratch)
@@ -170,7 +171,7 @@ def test_inward_only_pressure_stops_the_fins_of_a_sleeve_without_changing_the_fa
 def test_cover_plates_hold_the_nodes_outside_the_region_on_a_chamfered_face_plane():
     """A sheet sunk 1 cm into the sample everywhere: inside the region the nodes stay where they
     are; outside it, at a distance u from its border, they come back to a depth of max(0, c − u)."""
-    from granulab.engine.kernels.membrane import move_nodes
+    from granulab.engine.kernels.membrane_nodes import move_nodes
 
     chamfer = 0.003
     m = assemble([planar_sheet("x+", 0.05, (-0.05, -0.04, 0.04, 0.05), (-0.1, -0.08, 0.08, 0.1), 0.004)], 1e-4)
@@ -207,7 +208,7 @@ def test_enclosed_volume_of_sheets_and_sleeve():
 
 def test_candidate_search_finds_exactly_the_pairs_within_reach():
     """The grid search returns the (sphere, triangle) pairs closer than r + the triangle's reach, as all pairs do."""
-    from granulab.engine.kernels.membrane import candidate_pairs
+    from granulab.engine.kernels.membrane_candidates import candidate_pairs
 
     rng = np.random.default_rng(5)
     m = assemble([sleeve(np.array([-0.03, -0.02]), np.array([0.03, 0.02]), (-0.06, -0.05, 0.05, 0.06), 0.006)], 1e-4)
@@ -227,7 +228,7 @@ def test_candidate_search_finds_exactly_the_pairs_within_reach():
 
 
 def test_candidate_search_holds_triangles_with_more_spheres_than_its_single_pass_holds():
-    from granulab.engine.kernels.membrane import CAPACITY, candidate_pairs
+    from granulab.engine.kernels.membrane_candidates import CAPACITY, candidate_pairs
 
     rng = np.random.default_rng(6)
     node_pos = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.1, 0.1, 0.0]])
@@ -242,7 +243,7 @@ def test_candidate_search_holds_triangles_with_more_spheres_than_its_single_pass
 
 def _crossings_brute_force(points, direction, node_pos, tri):
     """The ray-crossing count of every point against every triangle (the half-open rule of
-    kernels.membrane.ray_crossings, without its grid)."""
+    kernels.membrane_geometry.ray_crossings, without its grid)."""
     counts = np.zeros(len(points), dtype=np.int64)
     a, b, e = node_pos[tri[:, 0]], node_pos[tri[:, 1]], node_pos[tri[:, 2]]
     d = (b[:, 1] - a[:, 1]) * (e[:, 2] - a[:, 2]) - (b[:, 2] - a[:, 2]) * (e[:, 1] - a[:, 1])
@@ -258,7 +259,7 @@ def _crossings_brute_force(points, direction, node_pos, tri):
 
 
 def test_ray_crossings_of_a_crumpled_sleeve_equal_brute_force_and_tell_inside_from_outside():
-    from granulab.engine.kernels.membrane import ray_crossings
+    from granulab.engine.kernels.membrane_geometry import ray_crossings
 
     rng = np.random.default_rng(11)
     m = assemble([sleeve(np.array([-0.03, -0.02]), np.array([0.03, 0.02]), (-0.06, -0.05, 0.05, 0.06), 0.006)], 1e-4)

@@ -8,7 +8,7 @@ lateral faces, with a column of nodes on every vertical corner in every row, so 
 cuts a corner of the sample. The triangles are oriented with their normal (b − a) × (c − a)
 pointing out of the sample.
 
-The loads and the contact law are in kernels/membrane.py; this module holds the state, builds the
+The loads and the contact law are in kernels/membrane_*.py; this module holds the state, builds the
 meshes, and keeps the list of (sphere, triangle) candidates with their contact history.
 
 Edge springs: an equilateral triangular lattice of springs of stiffness k [N/m] is an isotropic
@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SpecError
-from .kernels.membrane import candidate_distances, candidate_pairs, index_candidates
+from .kernels.membrane_candidates import candidate_distances, candidate_pairs, index_candidates
 from .neighbors import travel_allowances
 
 
@@ -69,8 +69,8 @@ class MembraneState:
     region: np.ndarray = field(default_factory=lambda: np.array([-1, -1, -1, -1], dtype=np.int64))
     sheets: tuple = ()
     damping: float = 0.95
-    chamfer: float = 0.0  # of the cover plates along the region's border [m] (kernels.membrane.move_nodes)
-    inward_only: bool = False  # the pressure never pushes a node outward (kernels.membrane.node_forces)
+    chamfer: float = 0.0  # of the cover plates along the region's border [m] (kernels.membrane_nodes.move_nodes)
+    inward_only: bool = False  # the pressure never pushes a node outward (kernels.membrane_loads.node_forces)
     # refresh the nodes' spring and pressure forces every this many steps (kernels.step.advance)
     update_every: int = 1
 
@@ -143,7 +143,7 @@ class MembraneState:
 
     def hold_rims(self, axes) -> None:
         """Hold the outermost rows of nodes along each of ``axes`` (e.g. (2,) for the ends, (1, 2)
-        for ends and sides) where they are (see kernels.membrane.move_nodes)."""
+        for ends and sides) where they are (see kernels.membrane_nodes.move_nodes)."""
         for a in axes:
             coord = self.node_pos[:, a]
             rim = (coord == coord.min()) | (coord == coord.max())
@@ -151,8 +151,8 @@ class MembraneState:
             self.node_hold_at[rim] = coord[rim]
 
     def enclosed_volume(self, lo, hi, use_y: bool) -> float:
-        """Volume enclosed with the region's walls [m³] (kernels.membrane.enclosed_volume)."""
-        from .kernels.membrane import enclosed_volume
+        """Volume enclosed with the region's walls [m³] (kernels.membrane_geometry.enclosed_volume)."""
+        from .kernels.membrane_geometry import enclosed_volume
         return float(enclosed_volume(self.node_pos, self.tri, np.asarray(lo, dtype=np.float64),
                                      np.asarray(hi, dtype=np.float64), use_y, self.clip_scratch))
 

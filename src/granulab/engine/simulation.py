@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import SimulationError, SpecError
 from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
-from .kernels.membrane import region_bounds
+from .kernels.membrane_geometry import region_bounds
 from .kernels import step as step_kernel
 from .kernels.step import advance
 from .membrane import MembraneContacts, MembraneState

@@ -214,11 +214,11 @@ class MembraneBoundary(RigidBoundary):
 
 def outside_membrane(sim: Simulation) -> int:
     """How many sphere centres are not enclosed by the membrane: by the parity of the crossings of
-    rays along ±x with the sheets (kernels.membrane.ray_crossings), which holds however the
+    rays along ±x with the sheets (kernels.membrane_geometry.ray_crossings), which holds however the
     membrane folds into the voids between the grains. x-face sheets: the ray along +x must cross
     the x+ sheet, and the ray along −x the x− sheet, an odd number of times; a sleeve: the ray
     along +x must cross it an odd number of times."""
-    from ..engine.kernels.membrane import ray_crossings
+    from ..engine.kernels.membrane_geometry import ray_crossings
 
     m, s = sim.membrane, sim.spheres
     w = sim.walls

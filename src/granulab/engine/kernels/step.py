@@ -13,7 +13,10 @@ from numba import njit, prange
 from . import FASTMATH
 from .contacts import CHUNK, sphere_pair_forces, wall_contact
 from .integrate import leapfrog_clump, leapfrog_sphere
-from .membrane import node_displacements, pressure_loads, region_bounds, slow_forces, sphere_membrane, step_nodes
+from .membrane_contact import sphere_membrane
+from .membrane_geometry import region_bounds
+from .membrane_loads import pressure_loads, slow_forces
+from .membrane_nodes import node_displacements, step_nodes
 
 
 # what a call of ``advance`` leaves to rebuild (engine.simulation.Rebuild names them)
@@ -47,13 +50,13 @@ def advance(nsteps, dt, damping, gravity,
 
     external (N, 3) is a constant force on each sphere [N] (the equivalent-force boundary).
     membrane is the tuple of MembraneState and MembraneContacts arrays (Simulation._membrane_args;
-    no nodes: no membrane); its contacts are computed with the walls', its nodes are moved after
-    the bodies (kernels.membrane). The nodes' slow force (springs and pressure: pressure_loads,
-    slow_forces) is refreshed at the start of every step whose number (step0 + the steps done) is
-    a multiple of mem_update_every, and whenever slow_at[0] < 0 (not computed yet); slow_at[0]
-    holds the step of the last refresh. The nodes' distances from their places at the candidates'
-    build (node_moved, for the contacts' skip test) are computed at the start of the call and kept
-    up to date by step_nodes.
+    no nodes: no membrane); its contacts are computed with the walls' (kernels.membrane_contact),
+    its nodes are moved after the bodies (kernels.membrane_nodes). The nodes' slow force (springs
+    and pressure: kernels.membrane_loads.pressure_loads, slow_forces) is refreshed at the start
+    of every step whose number (step0 + the steps done) is a multiple of mem_update_every, and
+    whenever slow_at[0] < 0 (not computed yet); slow_at[0] holds the step of the last refresh.
+    The nodes' distances from their places at the candidates' build (node_moved, for the
+    contacts' skip test) are computed at the start of the call and kept up to date by step_nodes.
     """
     (node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, node_hold_axis,
      node_hold_at, node_pos_at_build, tri, tri_dir,
