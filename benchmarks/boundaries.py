@@ -23,6 +23,7 @@ import time
 import numba
 
 from granulab.config import TestSpec
+from granulab.engine.threads import use_threads
 from granulab.io.samples import load_sample
 from granulab.lab.compression import setup_test
 
@@ -58,8 +59,7 @@ def main(argv=None) -> None:
     parser.add_argument("--membrane-pressure", choices=["fixed", "follower"], default=None,
                         help="pressure mode of the x-face membrane (default: its default)")
     args = parser.parse_args(argv)
-    if args.threads:
-        numba.set_num_threads(args.threads)
+    use_threads(args.threads if args.threads else "auto")  # a fixed count, else the default policy
     clock = time.process_time if args.clock == "cpu" else time.perf_counter
     if "rigid" not in args.boundaries:
         args.boundaries.insert(0, "rigid")
