@@ -27,7 +27,16 @@ class SpecError(GranulabError, ValueError):
 
 
 class SimulationError(GranulabError, RuntimeError):
-    """A run that cannot go on (unstable, NaN, particles escaping); the message says what happened."""
+    """A run that cannot go on (unstable, NaN, particles escaping); the message says what happened.
+    ``step``: the step it happened at (str() then starts "step N: "), None where the message says
+    it or no step applies."""
+
+    def __init__(self, message: str, step: int | None = None):
+        super().__init__(message if step is None else f"step {step}: {message}")
+        self.message, self.step = message, step
+
+    def __reduce__(self):  # (rebuilt from its fields across process boundaries, as SpecError)
+        return type(self), (self.message, self.step)
 
 
 class RunInterrupted(Exception):

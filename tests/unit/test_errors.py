@@ -99,3 +99,22 @@ def test_spec_error_survives_pickling():
     err = pickle.loads(pickle.dumps(SpecError("cloud.count", 10, "at least 20", where="spec.toml")))
     assert (err.key, err.value, err.allowed, err.where) == ("cloud.count", 10, "at least 20", "spec.toml")
     assert str(err) == "spec.toml: cloud.count = 10 is invalid: at least 20"
+
+
+def test_an_engine_error_reports_the_tests_step_once():
+    """An error raised inside the steps carries the simulation's step; the test reports it as its
+    own step (the preparation's steps taken off) exactly once, and a message without a step is
+    left as it is."""
+    import math
+    import pickle
+    from types import SimpleNamespace
+
+    from granulab.errors import SimulationError
+    from granulab.lab.compression import engine_error
+
+    test = SimpleNamespace(step0=1000, start_stress=math.nan,
+                           spec=SimpleNamespace(confining_stress=200e3, servo="stiffness"))
+    assert str(engine_error(test, SimulationError("a rebuild failed", step=1500))) == "step 500: a rebuild failed"
+    assert str(engine_error(test, SimulationError("no step here"))) == "no step here"
+    again = pickle.loads(pickle.dumps(SimulationError("x", step=7)))
+    assert (str(again), again.step) == ("step 7: x", 7)

@@ -236,7 +236,7 @@ class Simulation:
                 try:
                     self.rebuild()
                 except SimulationError as exc:
-                    raise SimulationError(f"step {self.step}: {exc}") from None
+                    raise SimulationError(str(exc), step=self.step) from None
             tuner.stop(done)  # (the list builds count: they run on the same threads)
             for u in self.updaters:
                 if self.step >= u.next_due:

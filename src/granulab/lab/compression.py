@@ -17,7 +17,6 @@ Each history row is measured from the walls (compression positive, engineering s
 from __future__ import annotations
 
 import math
-import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -286,8 +285,8 @@ def attach_snapshots(test: CompressionTest, path: Path, every_strain: float, res
             write_snapshot(path, sim, counter["index"], sim.step - test.step0, sim.time - test.time0,
                            test.axial_strain())
         except OSError as exc:  # (a full disk, a folder no longer writable): the run stops, its record stays
-            raise SimulationError(f"step {sim.step - test.step0}: {exc.strerror or exc} writing snapshot "
-                                  f"{counter['index']} into {path}; the snapshots before it are kept") from None
+            raise SimulationError(f"{exc.strerror or exc} writing snapshot {counter['index']} into {path}; the "
+                                  f"snapshots before it are kept", step=sim.step) from None  # (engine_error: the test's)
         counter["index"] += 1
         counter["step"] = sim.step
 
@@ -352,30 +351,31 @@ def check_stability(test: CompressionTest) -> None:
     step = sim.step - test.step0
     bad = first_non_finite(sim.spheres)
     if bad is not None:
-        raise SimulationError(f"step {step}: sphere {sim.spheres.ids[bad[1]]} has a non-finite "
-                              f"{bad[0]}: the run is unstable ({advice(test)})")
+        raise SimulationError(f"sphere {sim.spheres.ids[bad[1]]} has a non-finite {bad[0]}: the run is unstable "
+                              f"({advice(test)})", step=step)
     w = sim.walls
     s = sim.spheres
     for k in range(w.count):
         gap = w.side[k] * (s.pos[:, w.axis[k]] - w.pos[k]) + s.radius
         out = np.flatnonzero(gap < 0)
         if out.size:
-            raise SimulationError(f"step {step}: sphere {s.ids[out[0]]} left the sample through wall "
+            raise SimulationError(f"sphere {s.ids[out[0]]} left the sample through wall "
                                   f"{'xyz'[w.axis[k]]}{'-' if w.side[k] > 0 else '+'} (the run is unstable: "
-                                  f"{advice(test, 'or lower test.strain_rate')})")
+                                  f"{advice(test, 'or lower test.strain_rate')})", step=step)
     escaped = test.boundary.escaped(sim)
     if escaped:
-        raise SimulationError(f"step {step}: {escaped} sphere(s) passed through the membrane (the run is unstable: "
-                              f"{advice(test, 'or raise test.membrane.stiffness, or lower test.membrane.edge_length')})")
+        raise SimulationError(f"{escaped} sphere(s) passed through the membrane (the run is unstable: "
+                              f"{advice(test, 'or raise test.membrane.stiffness, or lower test.membrane.edge_length')})",
+                              step=step)
     if len(test.history["step"]) < 2:
         return
     kinetic = sim.kinetic_energy()
     elastic = sim.elastic_energy() if kinetic > 0 else 0.0
     if elastic > 0 and kinetic > 10 * elastic:
         quasi_static = "" if far_from_confining(test) else " or far from quasi-static (lower test.strain_rate)"
-        raise SimulationError(f"step {step}: the kinetic energy ({kinetic:.3g} J) is more than ten times the elastic "
-                              f"energy in the contacts ({elastic:.3g} J): the run is unstable ({advice(test)})"
-                              f"{quasi_static}")
+        raise SimulationError(f"the kinetic energy ({kinetic:.3g} J) is more than ten times the elastic energy in "
+                              f"the contacts ({elastic:.3g} J): the run is unstable ({advice(test)}){quasi_static}",
+                              step=step)
 
 
 def advice(test: CompressionTest, more: str = "") -> str:
@@ -400,12 +400,9 @@ def advice(test: CompressionTest, more: str = "") -> str:
 def engine_error(test: CompressionTest, exc: SimulationError) -> SimulationError:
     """An error of the engine during the test, with the test's step instead of the simulation's
     (which counts the preparation too) and, for a sample far from σ3, what to change."""
-    msg = str(exc)
-    match = re.match(r"step (\d+): ", msg)
-    if match:
-        msg = f"step {int(match.group(1)) - test.step0}: {msg[match.end():]}"
+    step = None if exc.step is None else exc.step - test.step0
     far = far_from_confining(test)
-    return SimulationError(f"{msg} ({far})" if far else msg)
+    return SimulationError(f"{exc.message} ({far})" if far else exc.message, step=step)
 
 
 def run_test(test: CompressionTest, chunk: int, progress: Callable[[dict], None] | None = None,
