@@ -205,7 +205,7 @@ def _prepare(args) -> int:
     sim, meta = prepare(spec, progress=show)
     if tty:
         print(file=sys.stderr)
-    _write_atomically(args.output, lambda path: save_sample(path, sim, meta))
+    save_sample(args.output, sim, meta)  # (atomically: a Ctrl-C leaves no half-written file)
     if args.packing_out:
         from .io.samples import export_packing
 
@@ -216,18 +216,6 @@ def _prepare(args) -> int:
           f"unbalanced force {meta['unbalanced_force']:.3f}, {meta['steps']} steps in {meta['seconds']:.1f} s")
     print(f"written to {args.output}")
     return 0
-
-
-def _write_atomically(path: str, write) -> None:
-    """write(temporary path), then rename it to ``path``: an interrupted write leaves no
-    half-written file (and an older file of that name stays as it was)."""
-    tmp = f"{path}.tmp"
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def _interrupted_note(args) -> str:

@@ -71,13 +71,24 @@ def remove_quietly(path: Path) -> None:
         pass
 
 
-def _atomic_write(path: Path, write) -> None:
+def write_atomically(path: str | Path, write) -> None:
+    """``write(temporary path)``, then rename it over ``path``: on any error or interruption the
+    temporary file is removed, ``path`` is left as it was and the error goes on."""
+    path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     try:
         write(tmp)
         os.replace(tmp, path)
-    except OSError as exc:
+    except BaseException:
         remove_quietly(tmp)
+        raise
+
+
+def _atomic_write(path: Path, write) -> None:
+    """write_atomically for the files of a results folder: an OSError becomes a WriteError."""
+    try:
+        write_atomically(path, write)
+    except OSError as exc:
         raise WriteError(path.name, path.parent, describe(exc)) from None
 
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import zlib
 from pathlib import Path
 
@@ -35,7 +34,7 @@ from ..engine.simulation import Simulation
 from ..engine.state import ClumpState, SphereState, WallState
 from ..errors import SpecError
 from .packing import write_packing
-from .results import h5_image, remove_quietly
+from .results import h5_image, write_atomically
 
 FORMAT = "granulab-sample"
 FORMAT_VERSION = 4  # 2: clumps; 3: per-sphere travel allowances in the neighbour lists; 4: checksums
@@ -140,19 +139,16 @@ def save_state(path: str | Path, sim: Simulation, meta: dict | None = None) -> N
 
 
 def _write_atomically(path: Path, sim: Simulation, meta: dict | None, exact: bool) -> None:
-    """Write to ``path.tmp``, then rename it over ``path``; on any error (an OSError of a full disk
-    or an unwritable folder) the temporary file is removed, ``path`` is left as it was and the
-    error goes on. The file is made in memory first (h5_image): HDF5 itself never writes to
-    the disk, so that a full disk is one OSError of a plain write, not a broken HDF5 file handle."""
+    """Write to ``path`` atomically (results.write_atomically). The file is made in memory first
+    (h5_image): HDF5 itself never writes to the disk, so that a full disk is one OSError of a
+    plain write, not a broken HDF5 file handle."""
     image = h5_image(lambda f: _write(f, sim, meta, exact=exact))
-    tmp = path.with_name(path.name + ".tmp")
-    try:
+
+    def write_image(tmp: Path) -> None:
         with open(tmp, "wb") as out:
             out.write(image)
-        os.replace(tmp, path)
-    except BaseException:
-        remove_quietly(tmp)
-        raise
+
+    write_atomically(path, write_image)
 
 
 def sample_digest(sim: Simulation) -> str:
@@ -173,7 +169,8 @@ def export_packing(path: str | Path, sim: Simulation) -> None:
     w = sim.walls
     lo = np.array([w.pos[w.index(a + "-")] for a in "xyz"])
     hi = np.array([w.pos[w.index(a + "+")] for a in "xyz"])
-    write_packing(path, sim.spheres.by_id("pos"), sim.spheres.by_id("radius"), lo, hi)
+    pos, radius = sim.spheres.by_id("pos"), sim.spheres.by_id("radius")
+    write_atomically(path, lambda tmp: write_packing(tmp, pos, radius, lo, hi))
 
 
 def load_sample(path: str | Path) -> tuple[Simulation, dict]:

@@ -129,8 +129,8 @@ def _stop_check(_info) -> None:
 
 
 def _prepare_one(prepare: dict, path: str, threads: int) -> str | None:
-    """Worker: prepare one sample file (written under a temporary name, then renamed); None when
-    the campaign stopped first."""
+    """Worker: prepare one sample file (save_sample writes it atomically); None when the campaign
+    stopped first."""
     from ..config import preparation_spec
     from ..io.samples import save_sample
     from .preparation import prepare as run_preparation
@@ -142,9 +142,7 @@ def _prepare_one(prepare: dict, path: str, threads: int) -> str | None:
         sim, meta = run_preparation(preparation_spec(prepare), progress=_stop_check)
     except _Stopped:
         return None
-    tmp = Path(path + ".tmp")
-    save_sample(tmp, sim, meta)
-    tmp.replace(path)
+    save_sample(path, sim, meta)  # (atomically: a worker stopped while writing leaves no file)
     return path
 
 
