@@ -37,6 +37,7 @@ from pathlib import Path
 from ..config import CampaignSpec, load_toml, run_spec, spec_as_toml_dict
 from ..engine.threads import available_cores
 from ..errors import SpecError
+from .stopping import SignalCatcher
 
 RESULT_COLUMNS = (("peak_friction_deg", "peak friction angle [°]", 1.0), ("e_modulus", "E modulus [MPa]", 1e-6),
                   ("dilatancy_deg", "dilatancy angle [°]", 1.0), ("peak_strain", "peak strain [%]", 100.0),
@@ -220,25 +221,16 @@ class _Executor:
             self.pool.shutdown(cancel_futures=True)
 
 
-class _CampaignStop:
+class _CampaignStop(SignalCatcher):
     """A stop of the whole campaign: with ``install``, SIGINT / SIGTERM request it (the caller's
     handlers are restored at the end); without, the caller's handlers stay and the campaign
     requests it on a KeyboardInterrupt. A request sets ``event`` (the workers' runs check it
     after every piece of steps)."""
 
     def __init__(self, install: bool):
-        self.install = install
+        super().__init__(install)
         self.reason = None
         self.event = None
-        self.previous = {}
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM) if self.install else ():
-            try:
-                self.previous[sig] = signal.signal(sig, self._handle)
-            except ValueError:  # not the main thread: leave the signals alone
-                pass
-        return self
 
     def _handle(self, signum, frame):
         self.request(signal.Signals(signum).name)
@@ -247,11 +239,6 @@ class _CampaignStop:
         self.reason = self.reason or reason
         if self.event is not None:
             self.event.set()
-
-    def __exit__(self, *exc):
-        for sig, handler in self.previous.items():
-            signal.signal(sig, handler)
-        return False
 
 
 def _gather(futures: dict, stop: _CampaignStop):

@@ -6,7 +6,34 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
-class StopRequest:
+
+class SignalCatcher:
+    """A context in which SIGINT and SIGTERM call ``self._handle(signum, frame)`` (with
+    ``install``; without, the caller's handlers are left as they are); the caller's handlers are
+    put back at the end. Outside the main thread (a Dask worker) the signals are left alone."""
+
+    def __init__(self, install: bool = True):
+        self.install = install
+        self.previous = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM) if self.install else ():
+            try:
+                self.previous[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: leave the signals alone
+                pass
+        return self
+
+    def _handle(self, signum, frame):
+        raise NotImplementedError
+
+    def __exit__(self, *exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
+class StopRequest(SignalCatcher):
     """Why a run should stop at the end of its current piece of steps, if it should.
 
     With ``install``, SIGINT / SIGTERM set the flag instead of raising in the middle of a step
@@ -14,18 +41,9 @@ class StopRequest:
     they are. ``stop_when()`` returning True sets it too (checked by :meth:`requested`)."""
 
     def __init__(self, install: bool = True, stop_when=None):
-        self.install = install
+        super().__init__(install)
         self.stop_when = stop_when
         self.signal = None
-        self.previous = {}
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM) if self.install else ():
-            try:
-                self.previous[sig] = signal.signal(sig, self._handle)
-            except ValueError:  # not the main thread (e.g. a Dask worker): leave the signals alone
-                pass
-        return self
 
     def _handle(self, signum, frame):
         if self.signal is not None:  # a second Ctrl-C: stop at once
@@ -36,11 +54,6 @@ class StopRequest:
         if self.signal is None and self.stop_when is not None and self.stop_when():
             self.signal = "a stop request"
         return self.signal is not None
-
-    def __exit__(self, *exc):
-        for sig, handler in self.previous.items():
-            signal.signal(sig, handler)
-        return False
 
 
 def between_pieces(tb, callbacks) -> bool:
