@@ -22,7 +22,7 @@ import numpy as np
 
 import granulab
 from granulab.analysis.macro import macro_results
-from granulab.bench import set_threads
+from granulab.engine.threads import use_threads
 from granulab.io.plots import overlay_curves
 
 
@@ -46,7 +46,7 @@ def main() -> None:
     ap.add_argument("--servo", choices=["spec", "stiffness"], default="stiffness", help="granulab's lateral servo")
     ap.add_argument("--seeds-from", nargs="*", default=[], help="granulab results folders of other samples")
     args = ap.parse_args()
-    set_threads(args.threads)
+    use_threads(args.threads)
     out = Path(args.out)
     yade = read_yade_curve(Path(args.yade))
     strain = float(yade["axial_strain"][-1])

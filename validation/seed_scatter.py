@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 import granulab
-from granulab.bench import set_threads
+from granulab.engine.threads import use_threads
 from granulab.config import load_toml
 
 KEYS = (("peak friction angle [°]", "peak_friction_deg", 1), ("E modulus [MPa]", "e_modulus", 1e-6),
@@ -30,7 +30,7 @@ def main() -> None:
     ap.add_argument("--out", default="seed_scatter")
     ap.add_argument("--threads", type=int, default=None)
     args = ap.parse_args()
-    set_threads(args.threads)
+    use_threads(args.threads)
     base = load_toml(args.spec)
     rows = []
     for seed in args.seeds:

@@ -39,18 +39,12 @@ def protocol_simulation(packing_path: str | Path, dt: float | None = None, time_
     return sim
 
 
-def set_threads(threads: int | str | None) -> int | str:
-    """Use ``threads`` numba threads, or "auto" / None (the default: measured and picked while
-    the loop runs, engine.threads); returns the setting."""
-    return use_threads(threads)
-
-
 def run_benchmark(packing_path: str | Path, steps: int, threads: int | str | None = None,
                   skin: float | None = None) -> dict:
     """Time ``steps`` steps of the protocol (compilation excluded) and return the figures."""
     if not (isinstance(steps, int) and steps >= 1):
         raise SpecError("steps", steps, "a whole number of steps >= 1")
-    threads = set_threads(threads)
+    use_threads(threads)
     sim = protocol_simulation(packing_path, skin=skin)
     sim._advance(0)  # compile (or load from cache) before timing
     POLICY.tuner_for_run().reset_counts()

@@ -101,9 +101,9 @@ def _print_summary(res) -> None:
 
 def _run(args) -> int:
     from . import api
-    from .bench import set_threads
+    from .engine.threads import use_threads
 
-    set_threads(args.threads)
+    use_threads(args.threads)
     progress = False if args.no_progress else None
     try:
         if args.resume is not None:
@@ -183,7 +183,7 @@ def _bench(args) -> int:
 
 
 def _prepare(args) -> int:
-    from .bench import set_threads
+    from .engine.threads import use_threads
     from .config import load_preparation_spec
     from .io.samples import save_sample
     from .lab.preparation import prepare
@@ -194,7 +194,7 @@ def _prepare(args) -> int:
 
         raise SpecError("--packing-out", args.packing_out, "particles.shape = 'A': the 'x y z r' format holds "
                                                             "spheres only, not clumps (the sample file has them)")
-    set_threads(args.threads)
+    use_threads(args.threads)
     tty = sys.stderr is not None and sys.stderr.isatty()
 
     def show(info):

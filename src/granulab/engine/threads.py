@@ -2,15 +2,17 @@
 
 Why "auto": the step loop opens several parallel regions per step, and each ends at a barrier
 where every thread waits for the slowest. When another process keeps one of two cores busy, the
-thread that shares its core runs at half speed and the other waits for it at every barrier, so
-two threads can run at half the speed of one. No setting chosen before the run knows what the
-machine will be doing during it, so "auto" measures: it starts at one thread, runs the loop at
-each candidate count for a short window (a tenth of a second), keeps the fastest, and measures again from time to time (after 3 s of
+thread that shares its core gets only part of it and the other spins at every barrier waiting
+for it: two threads then ran at a tenth of one thread's speed on the benchmark packing. No
+setting chosen before the run knows what the machine will be doing during it, so "auto"
+measures: it starts at one thread, runs the loop at each candidate count for a short window (a
+tenth of a second), keeps the fastest, and measures again from time to time (after 3 s of
 running, then at doubling intervals up to a minute while the choice holds; back to 3 s when it
-changes). A later measurement is skipped while the chosen count is the most and its threads have
-their cores to themselves (CPU time per thread at least FULL_USE of the wall time), so an idle
-machine pays for the first one only. Results do not depend on the thread count (each pair row belongs to one thread, and
-every sum is taken in a fixed order), so switching counts mid-run changes no result.
+changes). A later measurement is skipped while the chosen count is the most and its threads
+have their cores to themselves (CPU time per thread at least FULL_USE of the wall time), so an
+idle machine pays for the first one only. Results do not depend on the thread count (each pair
+row belongs to one thread, and every sum is taken in a fixed order), so switching counts mid-run
+changes no result.
 
     from granulab.engine.threads import use_threads, thread_report
     use_threads(1)          # a fixed count, as `--threads 1`

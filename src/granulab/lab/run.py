@@ -146,8 +146,7 @@ def start_run(spec, folder: str | Path | None = None, progress: bool | None = No
     spec = resolve_spec(spec)
     requested = Path(folder) if folder is not None else Path(spec.output.folder)
     existed = requested.is_dir()
-    out = free_folder(requested)
-    out.mkdir(parents=True, exist_ok=True)
+    out = free_folder(requested)  # (created and claimed)
     rio.write_spec(out, spec_as_toml_dict(spec))
     t_start = time.perf_counter()
     try:
@@ -180,7 +179,7 @@ def start_run(spec, folder: str | Path | None = None, progress: bool | None = No
 def resume_run(folder: str | Path, progress: bool | None = None, log=print, handle_signals: bool = False,
                stop_when=None) -> Results:
     """Continue the run of a results folder from its checkpoint; the history it ends with is bit
-    for bit the one an uninterrupted run gives. Stopping it: as :func:`run`."""
+    for bit the one an uninterrupted run gives. Stopping it: as :func:`granulab.api.run`."""
     from ..io.samples import load_state
     from .compression import attach_snapshots, resume_test
 
@@ -220,13 +219,13 @@ def _check_checkpoint(folder: Path, sim, meta: dict, snapshots: bool) -> None:
 
     if not isinstance(meta.get("test"), dict) or not isinstance(meta.get("facts"), dict):
         refuse("this checkpoint.h5 is not a checkpoint of a test (a sample file?)")
-    saved, here = meta.get("fingerprint"), rio.read_fingerprint(folder)
-    if here is not None and here.get("spec_sha256") != rio.spec_digest(folder):
+    saved, here, spec_sha256 = meta.get("fingerprint"), rio.read_fingerprint(folder), rio.spec_digest(folder)
+    if here is not None and here.get("spec_sha256") != spec_sha256:
         refuse(f"its spec.resolved.toml was changed after the run started ({rio.FINGERPRINT} holds another hash)")
     if saved is None and here is not None:
         refuse("this checkpoint has no fingerprint (written for another folder or by an older granulab)")
     if saved is not None:
-        if saved.get("spec_sha256") != rio.spec_digest(folder):
+        if saved.get("spec_sha256") != spec_sha256:
             refuse("this checkpoint was written by a run of another spec (its fingerprint differs from the hash "
                    "of spec.resolved.toml)")
         if here is not None and saved.get("sample_sha256") != here.get("sample_sha256"):
@@ -262,7 +261,7 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, progress, log, handle_sig
     the last piece of steps; a KeyboardInterrupt in the middle of a step keeps the last
     checkpoint instead, since that state is half-way through a step."""
     from ..io.samples import save_state
-    from .compression import check_stability, steps_per_strain, checkpoint_state
+    from .compression import check_stability, checkpoint_state, steps_per_strain
 
     sim = test.sim
     tty = sys.stderr is not None and sys.stderr.isatty()
@@ -272,6 +271,7 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, progress, log, handle_sig
     last = dict(step=sim.step, time=time.perf_counter())
     THREADS.tuner_for_run().reset_counts()  # the summary counts this run's steps per thread count
     resume_command = f"granulab run --resume {shlex.quote(str(out))}"
+    fingerprint = rio.read_fingerprint(out)  # (stored in every checkpoint)
 
     def checkpoint():
         # a write that fails (full disk, folder no longer writable) stops the run; what is on
@@ -279,7 +279,7 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, progress, log, handle_sig
         kept = last.get("checkpoint", last["step"] if (out / "checkpoint.h5").is_file() else None)
         try:
             save_state(out / "checkpoint.h5", sim, meta=dict(test=checkpoint_state(test), facts=facts,
-                                                             fingerprint=rio.read_fingerprint(out)))
+                                                             fingerprint=fingerprint))
         except OSError as exc:
             raise SimulationError(_write_failed(rio.describe(exc), "checkpoint.h5", out, sim.step - test.step0,
                                                 kept if kept is None else kept - test.step0, resume_command)) from None
