@@ -189,7 +189,7 @@ def test_a_sample_far_from_the_confining_stress_gets_a_warning_and_the_right_adv
     test = setup_test(sim_factory(), TSpec(confining_stress=20e3))
     assert len(test.warnings) == 1 and "times above test.confining_stress (20 kPa)" in test.warnings[0]
     # an engine error carries the simulation's step: the test's step is reported, with the advice
-    err = engine_error(test, SimulationError(f"step {test.step0 + 7}: sphere 3 has a non-finite position"))
+    err = engine_error(test, SimulationError("sphere 3 has a non-finite position", step=test.step0 + 7))
     assert str(err).startswith("step 7: sphere 3") and "prepare the sample at the test's stress" in str(err)
     assert "test.servo = 'spec'" in str(err)
     assert setup_test(sim_factory(), TSpec(confining_stress=150e3)).warnings == []
