@@ -24,7 +24,7 @@ def test_no_sphere_passes_through_a_soft_membrane_up_to_15_percent(sample, bound
     assert len(counts) > 30 and max(counts) == 0
     # and the sample kept its confinement: the membrane's stress is σ3; a sleeve's y faces are the
     # membrane too, the rigid y walls' servo holds σ3 within 2 % on the median row (single rows of
-    # this 966-grain sample stray up to about 8 %)
+    # this 331-grain sample stray up to about 8 %)
     assert np.allclose(test.history["stress_x"][1:], 200e3, rtol=1e-4)
     stray = np.abs(np.array(test.history["stress_y"][1:]) / 200e3 - 1)
     assert np.median(stray) < 0.02 and np.max(stray) < 0.12

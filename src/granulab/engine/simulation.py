@@ -100,6 +100,8 @@ class Simulation:
         if not np.all(np.isfinite(self.gravity)):
             raise SpecError("gravity", gravity, "three finite components in m/s²")
         check_inside_walls(spheres, walls)
+        self.step = 0
+        self.clock = (0.0, 0)
         self.dt = float(dt)
         self.damping = float(damping)
         if skin is None:
@@ -115,9 +117,29 @@ class Simulation:
             self.neighbors = neighbors
             self.clumps.refresh_members(spheres)
             self._build_membrane_candidates()
-        self.step = 0
-        self.time = 0.0
         self.updaters: list[Updater] = []
+
+    # --- the clock: time = t0 + (step − s0)·dt with clock = (t0, s0) set where dt or time is set, so
+    # that the time of a step does not depend on how the run was cut into calls of the loop
+    @property
+    def dt(self) -> float:
+        """Time step [s]."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        self.clock = (self.time, self.step) if hasattr(self, "_dt") else self.clock
+        self._dt = float(value)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        t0, s0 = self.clock
+        return t0 + (self.step - s0) * self._dt
+
+    @time.setter
+    def time(self, value: float) -> None:
+        self.clock = (float(value), self.step)
 
     # --- wall-contact history arrays (per sphere slot and wall), reordered with the spheres
     @property
@@ -229,7 +251,6 @@ class Simulation:
                 self._build_membrane_candidates()
             done, what = self._advance(chunk, limits)
             self.step += done
-            self.time += done * self.dt
             if what == Rebuild.MEMBRANE_CANDIDATES:
                 self._build_membrane_candidates()
             elif what == Rebuild.LISTS:

@@ -52,7 +52,7 @@ NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "reach", "wall_start", "wa
 # content checks of _check_contents only)
 CHECKSUM = "crc32"
 ROOT_ATTRS = ("format", "format_version", "granulab_version", "dt", "damping", "step", "time", "dt_critical", "skin",
-              "reorder", "gravity", "meta", "exact")
+              "reorder", "gravity", "meta", "exact", "clock_time", "clock_step")
 
 
 def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> None:
@@ -61,6 +61,7 @@ def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> Non
     f.attrs["granulab_version"] = __version__
     for key in ("dt", "damping", "step", "time", "dt_critical"):
         f.attrs[key] = getattr(sim, key)
+    f.attrs["clock_time"], f.attrs["clock_step"] = sim.clock  # time = clock_time + (step − clock_step)·dt
     f.attrs["skin"] = sim.neighbors.skin
     f.attrs["reorder"] = sim.neighbors.reorder
     f.attrs["gravity"] = sim.gravity
@@ -382,6 +383,12 @@ def _check_scalars(attrs: dict, path: Path) -> None:
     step = np.asarray(attrs["step"])
     if step.shape != () or step.dtype.kind not in "iu" or step < 0:
         raise _damaged(path, f"the attribute step = {attrs['step']!r} is not a step count")
+    if "clock_time" in attrs:
+        t0, s0 = np.asarray(attrs["clock_time"]), np.asarray(attrs.get("clock_step", -1))
+        if not (t0.shape == () and t0.dtype.kind == "f" and np.isfinite(t0) and s0.shape == () and s0.dtype.kind in "iu"
+                and 0 <= s0 <= step):
+            raise _damaged(path, f"the clock (clock_time = {attrs['clock_time']!r}, clock_step = "
+                                 f"{attrs.get('clock_step')!r}) is not a time and a step at most the file's")
     if np.asarray(attrs["gravity"]).shape != (3,):
         raise _damaged(path, f"the attribute gravity = {attrs['gravity']!r} is not three components")
     try:
@@ -425,6 +432,8 @@ def _build(data: dict, attrs: dict, path: Path) -> tuple[Simulation, dict]:
         arr[...] = data["wall_history"][name]
     sim.step = int(root["step"])
     sim.time = float(root["time"])
+    if "clock_time" in root:  # the clock of the run that wrote it: the same time at every later step
+        sim.clock = (float(root["clock_time"]), int(root["clock_step"]))
     if "dt_critical" in root:
         sim.dt_critical = float(root["dt_critical"])
     return sim, json.loads(root["meta"])

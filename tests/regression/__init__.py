@@ -1,0 +1,1 @@
+"""Regression against stored results: runs recorded before a refactoring must come out the same after it."""
