@@ -1,8 +1,11 @@
 """The recorded runs (tests/regression/cases.py) against reference.json: the demo, the triaxial
 test on each of the four lateral boundaries, a clump sample and a checkpoint-and-resume.
 
-Everywhere: each array's fingerprint within 1e-7 of its scale (another CPU's round-off over these
-400 steps stays below 1e-9). On a machine with a recorded signature: every array bit for bit.
+Everywhere: each array's fingerprint within 1e-7 of its scale (a generic x86-64 build's round-off
+over these 400 steps stays below that). Not for the demo, whose preparation ends where the
+unbalanced force crosses a threshold, nor for the equivalent-force boundary, whose choice of the
+outermost grains a round-off can flip: another CPU changes both by more than round-off, so they
+are compared by digest only. On a machine with a recorded signature: every array bit for bit.
 """
 
 import json
@@ -29,7 +32,7 @@ def test_every_case_and_array_is_recorded(outcomes, reference):
     assert {c: sorted(a) for c, a in outcomes.items()} == {c: sorted(a) for c, a in reference["fingerprints"].items()}
 
 
-@pytest.mark.parametrize("case", ["rigid", "membrane", "sleeve", "equivalent_force", "clumps", "resume"])
+@pytest.mark.parametrize("case", ["rigid", "membrane", "sleeve", "clumps", "resume"])
 def test_fingerprints_match_the_record(outcomes, reference, case):
     for name, values in outcomes[case].items():
         got, want = np.array(fingerprint(values)), np.array(reference["fingerprints"][case][name])

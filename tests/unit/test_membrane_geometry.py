@@ -135,14 +135,16 @@ def test_follower_load_of_a_closed_deformed_sleeve_has_no_resultant():
 def _pressure_on_nodes(m, inward_only, lo, hi):
     """Pressure part of every node's load [N] (springs of zero stiffness, no contacts)."""
     from granulab.engine.kernels.membrane_loads import node_forces, pressure_loads
+    from granulab.engine.membrane import MembraneContacts
 
-    tri_force, out = np.zeros((m.triangle_count, 3)), np.zeros((m.node_count, 3))
-    pressure_loads(m.node_pos, m.tri, m.tri_dir, m.pressure, m.follower, lo, hi, False, tri_force, m.clip_scratch)
-    none = np.zeros(0, dtype=np.int64)
-    node_forces(m.node_pos, 0.0, False, m.edge_start, m.edge_other, m.edge_rest_of, m.tri_start, m.tri_list, tri_force,
-                np.zeros(m.node_count + 1, dtype=np.int64), none, none, np.zeros((0, 3, 3)), out, m.node_normal,
-                inward_only)
-    return out
+    pressure_loads(m.node_pos, m.tri, m.tri_dir, m.pressure, m.follower, lo, hi, False, m.tri_force, m.clip_scratch)
+    m.stiffness, m.inward_only = 0.0, inward_only
+    law, sheet = m.kernel_arrays()
+    none = MembraneContacts()
+    none._empty(0, m.node_count)
+    none._allocate(0)
+    node_forces(law, sheet, none.kernel_arrays())
+    return m.node_force.copy()
 
 
 def test_inward_only_pressure_stops_the_fins_of_a_sleeve_without_changing_the_faces():
@@ -179,9 +181,10 @@ def test_cover_plates_hold_the_nodes_outside_the_region_on_a_chamfered_face_plan
     lo, hi = _region(-0.04, 0.04, -0.08, 0.08)
     y, z = m.node_pos[:, 1], m.node_pos[:, 2]
     u = np.maximum.reduce([-0.08 - z, z - 0.08, -0.04 - y, y - 0.04])
-    zero = np.zeros_like(m.node_pos)
-    move_nodes(1e-9, 0.0, m.node_pos, m.node_vel, zero, m.node_inv_mass, m.node_normal, m.node_plane, chamfer,
-               m.node_hold_axis, m.node_hold_at, lo, hi, True, m.node_pos.copy(), np.ones(m.node_count))
+    m.node_force[:] = 0.0
+    m.damping, m.chamfer = 0.0, chamfer
+    law, sheet = m.kernel_arrays()
+    move_nodes(1e-9, law, sheet, lo, hi, True, m.node_pos.copy(), np.ones(m.node_count))
     depth = 0.05 - m.node_pos[:, 0]
     assert np.all(depth[u <= 0] == pytest.approx(0.01, abs=1e-12))
     outside = u > 0

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SpecError
+from .kernels import bundles
 from .kernels.membrane_candidates import candidate_distances, candidate_pairs, index_candidates
 from .neighbors import travel_allowances
 
@@ -135,6 +136,17 @@ class MembraneState:
         return cls(node_pos=z3, node_vel=z3.copy(), node_mass=np.zeros(0), node_normal=z3.copy(),
                    node_plane=np.zeros(0), tri=np.zeros((0, 3), dtype=np.int64), tri_dir=z3.copy(),
                    tri_sheet=np.zeros(0, dtype=np.int64))
+
+    def kernel_arrays(self) -> tuple[bundles.MembraneLaw, bundles.MembraneSheet]:
+        """The membrane's scalars and arrays for the step loop (no nodes: no membrane)."""
+        law = bundles.MembraneLaw(float(self.stiffness), bool(self.tension_only), float(self.pressure),
+                                  bool(self.follower), int(self.material), float(self.damping), float(self.chamfer),
+                                  bool(self.inward_only))
+        sheet = bundles.MembraneSheet(self.node_inv_mass, self.node_normal, self.node_plane, self.node_hold_axis,
+                                      self.node_hold_at, self.tri, self.tri_dir, self.edge_start, self.edge_other,
+                                      self.edge_rest_of, self.tri_start, self.tri_list, self.region, self.node_pos,
+                                      self.node_vel, self.node_force, self.node_slow, self.slow_at, self.tri_force)
+        return law, sheet
 
     def area_vectors(self) -> np.ndarray:
         """Outward area vector ½·(b − a) × (c − a) of every triangle [m²]."""
@@ -385,6 +397,12 @@ class MembraneContacts:
         self.node_pos_at_build = membrane.node_pos.copy()
         self.node_moved = np.zeros(m)
         self.dist[:] = candidate_distances(sphere_pos_at_build, membrane.node_pos, membrane.tri, first, second)
+
+    def kernel_arrays(self) -> bundles.MembraneContacts:
+        """The candidates and their contact history for the step loop (node_moved: bundles.Scratch)."""
+        return bundles.MembraneContacts(self.node_pos_at_build, self.start, self.tri, self.dist, self.region,
+                                        self.node_start, self.node_slot, self.node_corner, self.geom, self.shear,
+                                        self.normal, self.active, self.react)
 
     def contact_count(self) -> int:
         return int(np.count_nonzero(self.active))

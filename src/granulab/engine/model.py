@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SpecError
+from .kernels import bundles
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,9 @@ class MaterialTable:
 
     def __len__(self) -> int:
         return len(self.materials)
+
+    def kernel_arrays(self) -> bundles.Materials:
+        return bundles.Materials(self.young, self.poisson, self.tan_friction)
 
     def set_friction(self, index: int, friction_deg: float) -> None:
         """Change one material's friction angle; every contact uses the new value from the next step."""

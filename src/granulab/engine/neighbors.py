@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from ..errors import SimulationError
+from .kernels import bundles
 from .kernels.cells import bounds, build_half_list, carry_history, cell_sort, transpose_list, wall_candidates
 from .state import SphereState, WallState, first_non_finite
 
@@ -72,6 +73,12 @@ class PairList:
         return sum(a.nbytes for a in (self.row_start, self.neighbor, self.first, self.col_start, self.col_slot, self.col_owner, self.shear,
                                       self.normal, self.active, self.stiffness, self.force, self.overlap, self.col_force, self.col_torque,
                                       self.touching))
+
+    def kernel_arrays(self) -> bundles.Pairs:
+        """The pairs' arrays for the step loop (the scratch ``touching`` goes into bundles.Scratch)."""
+        return bundles.Pairs(self.row_start, self.neighbor, self.first, self.col_start, self.col_slot, self.col_owner,
+                             self.stiffness, self.shear, self.normal, self.active, self.force, self.overlap,
+                             self.col_force, self.col_torque)
 
     def first_of_pair(self) -> np.ndarray:
         """Slot of the first sphere of every pair."""
@@ -134,10 +141,7 @@ class NeighborList:
         if old is not None:
             new_slot = np.empty_like(order)
             new_slot[order] = np.arange(order.shape[0])
-            carry_history(new_slot, old.row_start, old.neighbor, old.shear, old.normal, old.active, old.stiffness,
-                          old.force, old.overlap,
-                          new.row_start, new.neighbor, new.shear, new.normal, new.active, new.stiffness,
-                          new.force, new.overlap)
+            carry_history(new_slot, old.kernel_arrays(), new.kernel_arrays())
         self.pairs = new
         self.pos_at_build = spheres.pos.copy()
         self.radius_at_build = spheres.radius.copy()
@@ -173,6 +177,19 @@ class NeighborList:
         it is ≤ 0 when growth alone has used up the skin."""
         growth = max(float(np.max(spheres.radius - self.radius_at_build)), 0.0)
         return self.reach - growth, 0.5 * self.skin - growth
+
+    def wall_arrays(self, walls: WallState, wall_history: list[np.ndarray]) -> bundles.Walls:
+        """The walls, their (sphere, wall) candidates of the last build and the contacts' history
+        (shear, active, force per sphere and wall) for the step loop."""
+        shear, active, contact_force = wall_history
+        return bundles.Walls(walls.axis, walls.side, walls.material, self.wall_start, self.wall_list, self.wall_owner,
+                             walls.pos, walls.vel, walls.force, walls.contacts, shear, active, contact_force)
+
+    def travel(self, limits: tuple[np.ndarray, float], node_reach: np.ndarray) -> bundles.Travel:
+        """The squared travel allowances (travel_limits; node_reach: the membrane nodes' [m]) for the step loop."""
+        sphere_limit, wall_limit = limits
+        return bundles.Travel(self.pos_at_build, np.square(np.maximum(sphere_limit, 0.0)), self.wall_pos_at_build,
+                              max(wall_limit, 0.0) ** 2, node_reach ** 2)
 
     def moved_beyond(self, spheres: SphereState, walls: WallState, limits: tuple[np.ndarray, float]) -> bool:
         """True if a sphere or a wall is farther than its limit (travel_limits) from its place at the last build."""

@@ -1,21 +1,22 @@
-"""Simulation: owns the state, the neighbour list and the updaters, and runs the step loop.
+"""Simulation: owns the state, the neighbour list, the updaters and the writers, and runs the step loop.
 
 Each call to :meth:`Simulation.run` advances the compiled loop by as many steps as it can (until
-the next updater is due, a neighbour-list rebuild is needed, or the run ends). Updaters are plain
-Python callables ``fn(sim)`` run after every ``every``-th step: wall servos set ``sim.walls.vel``
-or ``sim.walls.pos``; recorders read ``sim.walls.force``, ``sim.unbalanced_force()`` and so on.
+an updater or a writer is due, a neighbour-list rebuild is needed, or the run ends). Updaters and
+writers are Python callables ``fn(sim)`` with a trigger (engine.operations): at a step where
+they are due, the updaters run first (wall servos set ``sim.walls.vel`` or ``sim.walls.pos``),
+then the writers, which only read (``sim.walls.force``, ``sim.unbalanced_force()`` and so on).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from enum import IntEnum
 from typing import Callable
 
 import numpy as np
 
 from ..errors import SimulationError, SpecError
+from .kernels.bundles import Scratch, StepControl
 from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
 from .kernels.membrane_geometry import region_bounds
 from .kernels import step as step_kernel
@@ -23,6 +24,7 @@ from .kernels.step import advance
 from .membrane import MembraneContacts, MembraneState
 from .model import MaterialTable, pair_stiffness
 from .neighbors import NeighborList
+from .operations import Operation, Periodic
 from .threads import POLICY as THREADS
 from .state import ClumpState, SphereState, WallState, check_inside_walls, first_non_finite
 
@@ -41,16 +43,6 @@ def critical_time_step(spheres: SphereState, materials: MaterialTable) -> float:
     density = spheres.mass / volume
     young = materials.young[spheres.material]
     return float(np.min(spheres.radius / np.sqrt(young / density)))
-
-
-@dataclass
-class Updater:
-    """A Python callback ``fn(sim)`` run after every ``every``-th step."""
-
-    fn: Callable[["Simulation"], None]
-    every: int
-    next_due: int
-    name: str = ""
 
 
 class Simulation:
@@ -117,7 +109,8 @@ class Simulation:
             self.neighbors = neighbors
             self.clumps.refresh_members(spheres)
             self._build_membrane_candidates()
-        self.updaters: list[Updater] = []
+        self.updaters: list[Operation] = []  # change the state, run first
+        self.writers: list[Operation] = []   # only read it, run after the updaters
 
     # --- the clock: time = t0 + (step − s0)·dt with clock = (t0, s0) set where dt or time is set, so
     # that the time of a step does not depend on how the run was cut into calls of the loop
@@ -155,13 +148,22 @@ class Simulation:
         """Force of each sphere on each wall in the last step [N] (0 where not in contact)."""
         return self.wall_history[2]
 
-    def add_updater(self, fn: Callable[["Simulation"], None], every: int = 1, name: str = "") -> Updater:
-        """Run ``fn(sim)`` after every ``every``-th step from now on."""
-        if not (isinstance(every, (int, np.integer)) and every >= 1):
-            raise SpecError("every", every, "an interval of at least 1 step")
-        u = Updater(fn, int(every), self.step + int(every), name or getattr(fn, "__name__", "updater"))
-        self.updaters.append(u)
-        return u
+    def add_updater(self, fn: Callable[["Simulation"], None], every: int = 1, name: str = "") -> Operation:
+        """Run ``fn(sim)``, which may change the state, after every ``every``-th step from now on."""
+        op = Operation(fn, Periodic(every, start=self.step), name or getattr(fn, "__name__", "updater"), "updater")
+        self.updaters.append(op)
+        return op
+
+    def add_writer(self, fn: Callable[["Simulation"], None], *every: int, name: str = "") -> Operation:
+        """Run ``fn(sim)``, which only reads, after every ``every[k]``-th step from now on (for each
+        k; once at a step where two fall), after the updaters."""
+        op = Operation(fn, Periodic(*every, start=self.step), name or getattr(fn, "__name__", "writer"), "writer")
+        self.writers.append(op)
+        return op
+
+    def operations(self) -> list[Operation]:
+        """The updaters, then the writers, in the order they run."""
+        return self.updaters + self.writers
 
     def _check_clumps(self) -> None:
         c, s = self.clumps, self.spheres
@@ -232,7 +234,7 @@ class Simulation:
         self.dt_critical = critical_time_step(s, self.materials)
 
     def run(self, nsteps: int) -> None:
-        """Advance ``nsteps`` steps, calling the updaters when they are due."""
+        """Advance ``nsteps`` steps, calling the updaters and then the writers when they are due."""
         if not (isinstance(nsteps, (int, np.integer)) and nsteps >= 0):
             raise SpecError("nsteps", nsteps, "a whole number of steps >= 0")
         target = self.step + int(nsteps)
@@ -240,8 +242,8 @@ class Simulation:
         while self.step < target:
             chunk = min(target - self.step, tuner.piece_steps())
             tuner.start()
-            for u in self.updaters:
-                chunk = min(chunk, u.next_due - self.step)
+            for op in self.operations():
+                chunk = min(chunk, op.next_due - self.step)
             # an updater may have moved a wall by position, or grown the spheres
             limits = self.neighbors.travel_limits(self.spheres)
             if self.neighbors.moved_beyond(self.spheres, self.walls, limits):
@@ -259,43 +261,28 @@ class Simulation:
                 except SimulationError as exc:
                     raise SimulationError(str(exc), step=self.step) from None
             tuner.stop(done)  # (the list builds count: they run on the same threads)
-            for u in self.updaters:
-                if self.step >= u.next_due:
-                    u.fn(self)
-                    u.next_due += u.every
+            for op in self.operations():
+                if op.trigger.fire(self.step):
+                    op.fn(self)
 
     def _advance(self, nsteps: int, limits: tuple[np.ndarray, float] | None = None) -> tuple[int, int]:
         """Run the compiled loop; it stops early when a sphere or wall travelled beyond its limit
         (by default NeighborList.travel_limits). Returns (steps done, what to rebuild: a Rebuild)."""
-        sphere_limit, wall_limit = self.neighbors.travel_limits(self.spheres) if limits is None else limits
-        s, w, p, (wshear, wactive, wbuf) = self.spheres, self.walls, self.neighbors.pairs, self.wall_history
-        nb = self.neighbors
-        m = self.materials
-        c = self.clumps
-        return advance(nsteps, self.dt, self.damping, self.gravity,
-                       s.pos, s.vel, s.angvel, s.ori, s.radius, 1.0 / s.mass, 1.0 / s.inertia, s.material, s.fixed,
-                       s.force, s.torque, nb.pos_at_build, np.square(np.maximum(sphere_limit, 0.0)), max(wall_limit, 0.0) ** 2,
-                       m.young, m.poisson, m.tan_friction,
-                       p.row_start, p.neighbor, p.first, p.col_start, p.col_slot, p.col_owner, p.shear, p.normal,
-                       p.active,
-                       p.stiffness, p.force, p.overlap, p.col_force, p.col_torque, p.touching,
-                       w.axis, w.side, w.pos, w.vel, w.material, w.force, w.contacts,
-                       wshear, wactive, wbuf, nb.wall_start, nb.wall_list, nb.wall_owner,
-                       nb.wall_pos_at_build,
-                       s.clump, s.offset, c.member_start, c.members, c.pos, c.vel, c.angvel, c.angmom, c.ori,
-                       1.0 / c.mass, c.inertia, c.fixed, c.force, c.torque, s.external, self._membrane_args(),
-                       float(self.membrane.stiffness), bool(self.membrane.tension_only), float(self.membrane.pressure),
-                       bool(self.membrane.follower), int(self.membrane.material), float(self.membrane.damping),
-                       float(self.membrane.chamfer), bool(self.membrane.inward_only), self.membrane_contacts.node_reach ** 2, int(self.step),
-                       int(self.membrane.update_every))
+        return advance(*self.kernel_arrays(nsteps, limits))
 
-    def _membrane_args(self) -> tuple:
-        m, k = self.membrane, self.membrane_contacts
-        return (m.node_pos, m.node_vel, m.node_force, m.node_inv_mass, m.node_normal,
-                m.node_plane, m.node_hold_axis, m.node_hold_at, k.node_pos_at_build, m.tri, m.tri_dir, m.tri_force, m.edge_start, m.edge_other,
-                m.edge_rest_of, m.tri_start, m.tri_list, m.region, k.start, k.tri, k.dist, k.region, k.geom, k.shear,
-                k.normal, k.active, k.react, k.node_start, k.node_slot, k.node_corner, k.node_moved, m.clip_scratch,
-                m.node_slow, m.slow_at)
+    def kernel_arrays(self, nsteps: int, limits: tuple[np.ndarray, float] | None = None) -> tuple:
+        """The arguments of kernels.step.advance for ``nsteps`` steps: the bundles of kernels.bundles,
+        each made by the object that owns its arrays."""
+        nb, m, k = self.neighbors, self.membrane, self.membrane_contacts
+        if limits is None:
+            limits = nb.travel_limits(self.spheres)
+        g = self.gravity
+        control = StepControl(int(nsteps), int(self.step), self.dt, self.damping, float(g[0]), float(g[1]),
+                              float(g[2]), int(m.update_every))
+        law, sheet = m.kernel_arrays()
+        return (control, self.materials.kernel_arrays(), self.spheres.kernel_arrays(), self.clumps.kernel_arrays(),
+                nb.wall_arrays(self.walls, self.wall_history), nb.pairs.kernel_arrays(), nb.travel(limits, k.node_reach),
+                law, sheet, k.kernel_arrays(), Scratch(nb.pairs.touching, m.clip_scratch, k.node_moved))
 
     # --- measures
     def unbalanced_force(self) -> float:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SpecError
+from .kernels import bundles
 from .model import Material, MaterialTable
 
 AXES = "xyz"
@@ -76,6 +77,12 @@ class SphereState:
 
     PER_SPHERE = ("pos", "vel", "angvel", "ori", "radius", "mass", "inertia", "material", "fixed", "ids",
                   "force", "torque", "clump", "offset", "external")
+
+    def kernel_arrays(self) -> bundles.Spheres:
+        """The spheres' arrays for the step loop (the reciprocals 1/m, 1/I made fresh)."""
+        return bundles.Spheres(self.radius, 1.0 / self.mass, 1.0 / self.inertia, self.material, self.fixed, self.clump,
+                               self.offset, self.external, self.pos, self.vel, self.angvel, self.ori, self.force,
+                               self.torque)
 
     def permute(self, order: np.ndarray) -> None:
         """Reorder every per-sphere array: new slot k holds old slot order[k]."""
@@ -180,6 +187,11 @@ class ClumpState:
         return cls(pos=z3, vel=z3.copy(), angvel=z3.copy(), angmom=z3.copy(), ori=np.zeros((0, 4)),
                    mass=np.zeros(0), inertia=z3.copy(), volume=np.zeros(0), fixed=np.zeros(0, dtype=np.bool_),
                    member_start=np.zeros(1, dtype=np.int64), members=np.zeros(0, dtype=np.int64))
+
+    def kernel_arrays(self) -> bundles.Clumps:
+        """The clumps' arrays for the step loop (1/M made fresh)."""
+        return bundles.Clumps(self.member_start, self.members, 1.0 / self.mass, self.inertia, self.fixed, self.pos,
+                              self.vel, self.angvel, self.angmom, self.ori, self.force, self.torque)
 
     def refresh_members(self, spheres: "SphereState") -> None:
         """Rebuild the member CSR from ``spheres.clump`` (after the spheres were reordered)."""

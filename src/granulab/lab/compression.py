@@ -113,8 +113,9 @@ class CompressionTest:
                     unbalanced_force=sim.unbalanced_force(), kinetic_energy=sim.kinetic_energy())
 
     def record(self, sim: Simulation | None = None) -> None:
+        """Append a history row (once per step: the final row may fall on a recording step)."""
         if self.history["step"] and self.history["step"][-1] == self.sim.step - self.step0:
-            return  # both triggers fell on the same step: measured already
+            return
         for key, value in self.measure().items():
             self.history[key].append(float(value))
 
@@ -265,8 +266,14 @@ def attach_recorders(test: CompressionTest, every_steps: int, every_strain: floa
     if not np.any(sim.walls.force) or (sim.membrane.node_count and not np.any(sim.membrane.tri_force)):
         sim.run(1)  # a sample loaded without forces (a packing file): measure after the first step
     test.record()
-    sim.add_updater(test.record, every=every_steps, name="recorder (steps)")
-    sim.add_updater(test.record, every=steps_per_strain(test, every_strain), name="recorder (strain)")
+    _add_recorder(test, every_steps, every_strain)
+
+
+def _add_recorder(test: CompressionTest, every_steps: int, every_strain: float) -> None:
+    test.sim.add_writer(test.record, every_steps, steps_per_strain(test, every_strain), name=HISTORY_WRITER)
+
+
+HISTORY_WRITER = "history"  # the name of the recorder, which keys its trigger in checkpoints
 
 
 def attach_snapshots(test: CompressionTest, path: Path, every_strain: float, resume_step: int | None = None,
@@ -300,11 +307,13 @@ def attach_snapshots(test: CompressionTest, path: Path, every_strain: float, res
     if resume_step is None:
         path.unlink(missing_ok=True)
         snapshot()
-        sim.add_updater(snapshot, every=every, name="snapshots")
+        sim.add_writer(snapshot, every, name=SNAPSHOT_WRITER)
     else:
         counter["index"] = drop_snapshots_after(path, resume_step)
-        u = sim.add_updater(snapshot, every=every, name="snapshots")
-        u.next_due = int(next_due)
+        sim.add_writer(snapshot, every, name=SNAPSHOT_WRITER).trigger.restore(next_due)
+
+
+SNAPSHOT_WRITER = "snapshots"
 
 
 def checkpoint_state(test: CompressionTest) -> dict:
@@ -315,7 +324,18 @@ def checkpoint_state(test: CompressionTest) -> dict:
         servo_state = dict(integral={str(w): v for w, v in servo.integral.items()}, last_time=servo.last_time)
     return dict(size0=test.size0.tolist(), platen_speed=test.platen_speed, step0=test.step0, time0=test.time0,
                 start_stress=test.start_stress, history=test.history, servo=servo_state, boundary=test.boundary.state(),
-                updaters={u.name: u.next_due for u in test.sim.updaters})
+                operations={op.name: op.trigger.state() for op in test.sim.operations()})
+
+
+def operation_states(state: dict) -> dict:
+    """The triggers' states of a checkpoint_state by operation name (those of a checkpoint written
+    before the recorder was one writer: its two updaters' steps as the history writer's)."""
+    if "operations" in state:
+        return state["operations"]
+    old = dict(state.get("updaters", {}))
+    if "recorder (steps)" in old and "recorder (strain)" in old:
+        old[HISTORY_WRITER] = [old.pop("recorder (steps)"), old.pop("recorder (strain)")]
+    return old
 
 
 def resume_test(sim: Simulation, spec: TestSpec, state: dict, every_steps: int, every_strain: float) -> CompressionTest:
@@ -334,11 +354,11 @@ def resume_test(sim: Simulation, spec: TestSpec, state: dict, every_steps: int, 
                            start_stress=float(state.get("start_stress", math.nan)))
     if servo is not None:
         sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
-    sim.add_updater(test.record, every=every_steps, name="recorder (steps)")
-    sim.add_updater(test.record, every=steps_per_strain(test, every_strain), name="recorder (strain)")
-    for u in sim.updaters:  # when each is next due comes from the checkpoint
-        if u.name in state["updaters"]:
-            u.next_due = int(state["updaters"][u.name])
+    _add_recorder(test, every_steps, every_strain)
+    saved = operation_states(state)
+    for op in sim.operations():  # when each is next due comes from the checkpoint
+        if op.name in saved:
+            op.trigger.restore(saved[op.name])
     return test
 
 

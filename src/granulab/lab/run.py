@@ -24,7 +24,7 @@ from ..engine.threads import POLICY as THREADS, thread_report
 from ..errors import RunInterrupted, SimulationError, SpecError
 from ..io import results as rio
 from ..io.results import Results
-from .compression import HISTORY_COLUMNS, run_test, setup_test
+from .compression import HISTORY_COLUMNS, SNAPSHOT_WRITER, operation_states, run_test, setup_test
 from .stopping import StopRequest, between_pieces, interrupted_status, trim_history
 
 UNITS = {name: unit for name, unit, _ in HISTORY_COLUMNS}
@@ -201,7 +201,7 @@ def resume_run(folder: str | Path, progress: bool | None = None, log=print, hand
     test = resume_test(sim, spec.test, meta["test"], spec.record.every_steps, spec.record.every_strain)
     if spec.record.snapshots:
         attach_snapshots(test, folder / "snapshots.h5", spec.record.snapshot_every_strain,
-                         resume_step=sim.step - test.step0, next_due=meta["test"]["updaters"]["snapshots"])
+                         resume_step=sim.step - test.step0, next_due=operation_states(meta["test"])[SNAPSHOT_WRITER])
     log(f"resuming {folder} at step {sim.step - test.step0} (axial strain {100 * test.axial_strain():.2f} %)")
     facts = dict(meta["facts"], resumed_at_step=sim.step - test.step0)
     return drive(spec, folder, test, facts, progress, log, handle_signals, stop_when)

@@ -175,9 +175,7 @@ def transpose_list(n, row_start, neighbor):
 
 
 @njit(cache=True, error_model="numpy")
-def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, old_active, old_stiffness,
-                  old_force, old_overlap,
-                  row_start, neighbor, shear, normal, active, stiffness, force, overlap):
+def carry_history(new_slot, old, new):
     """Move each active contact of the old list to its new place: its history (shear force, normal,
     stiffness) and its last force and overlap, so that measures read after a rebuild still see the
     contact forces of the last step (the torque buffer is recomputed before it is read).
@@ -185,7 +183,12 @@ def carry_history(new_slot, old_row_start, old_neighbor, old_shear, old_normal, 
     ``new_slot[old]`` maps old slots to new ones. When the order of a pair flips, its normal, shear
     force and force flip sign (exactly). Returns the number of active contacts that found no place
     (they can only be pairs that separated beyond the cut-off, so this is 0 in practice).
+    old, new: the lists' bundles.Pairs.
     """
+    old_row_start, old_neighbor, old_shear, old_normal = old.row_start, old.neighbor, old.shear, old.normal
+    old_active, old_stiffness, old_force, old_overlap = old.active, old.stiffness, old.force, old.overlap
+    row_start, neighbor, shear, normal = new.row_start, new.neighbor, new.shear, new.normal
+    active, stiffness, force, overlap = new.active, new.stiffness, new.force, new.overlap
     lost = 0
     for i in range(old_row_start.shape[0] - 1):
         for k in range(old_row_start[i], old_row_start[i + 1]):

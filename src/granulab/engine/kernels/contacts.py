@@ -47,10 +47,8 @@ CHUNK = 128  # spheres per chunk of work; fixed, so that the sums do not depend 
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
-                       row_start, neighbor, pair_first, shear, normal, active, stiffness, pair_force, pair_overlap,
-                       col_slot, col_force, col_torque, touching, force, torque):
-    """Forces of every candidate pair (i < j) of the half list.
+def pair_forces(dt, materials, spheres, pairs, touching):
+    """Forces of every candidate pair (i < j) of the half list (bundles.Pairs).
 
     The work is cut into chunks of CHUNK rows; a chunk belongs to one thread, which sets force[i],
     torque[i] of its rows' first spheres to the sums over their pairs. pair_force[k] is the force F
@@ -62,8 +60,16 @@ def sphere_pair_forces(dt, pos, vel, angvel, radius, material, young, poisson, t
     and are updated; ``touching`` (uint32, one per pair) is scratch space.
 
     Both passes run over a chunk's pairs as one flat loop, not row by row: rows hold only a few
-    pairs, and the mispredicted end of every short loop cost more than the contact law.
+    pairs, and the mispredicted end of every short loop cost more than the contact law. (The
+    kernel is long because its two passes share the chunk's packed list: split into functions,
+    the passes would cost a second parallel region per step.)
     """
+    pos, vel, angvel, radius, material = spheres.pos, spheres.vel, spheres.angvel, spheres.radius, spheres.material
+    force, torque = spheres.force, spheres.torque
+    young, poisson, tan_friction = materials.young, materials.poisson, materials.tan_friction
+    row_start, neighbor, pair_first, col_slot = pairs.row_start, pairs.neighbor, pairs.first, pairs.col_slot
+    shear, normal, active, stiffness = pairs.shear, pairs.normal, pairs.active, pairs.stiffness
+    pair_force, pair_overlap, col_force, col_torque = pairs.force, pairs.overlap, pairs.col_force, pairs.col_torque
     n = pos.shape[0]
     half_dt = dt * 0.5
     for chunk in prange((n + CHUNK - 1) // CHUNK):
@@ -155,6 +161,7 @@ def wall_contact(i, w, dt, pos, vel, angvel, radius, material, young, poisson, t
     """Contact of sphere i with wall w; updates its history and returns (on, F, T).
 
     F is the force on the wall (the sphere gets −F) and T the torque on the sphere [N·m].
+    (Arrays, not bundles: it runs inside a prange loop; see kernels.bundles.)
     """
     a = wall_axis[w]
     s = wall_side[w]

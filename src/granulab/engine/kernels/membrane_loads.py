@@ -115,11 +115,16 @@ def slow_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def node_forces(node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest,
-                tri_start, tri_list, tri_force, cand_start, cand_slot, cand_corner, cand_react, node_force,
-                node_normal, inward_only):
-    """Force on every node [N] into node_force: springs, pressure, then the sphere contacts'
-    reactions (the sum step_nodes makes with the slow part refreshed every step)."""
+def node_forces(law, sheet, contacts):
+    """Force on every node [N] into sheet.node_force: springs, pressure (sheet.tri_force), then the
+    sphere contacts' reactions (the sum node_motion makes with the slow part refreshed every step).
+    law, sheet, contacts: bundles.MembraneLaw, MembraneSheet, MembraneContacts."""
+    stiffness, tension_only, inward_only = law.stiffness, law.tension_only, law.inward_only
+    node_pos, node_normal, node_force, tri_force = sheet.node_pos, sheet.node_normal, sheet.node_force, sheet.tri_force
+    edge_start, edge_other, edge_rest = sheet.edge_start, sheet.edge_other, sheet.edge_rest
+    tri_start, tri_list = sheet.tri_start, sheet.tri_list
+    cand_start, cand_slot, cand_corner, cand_react = contacts.node_start, contacts.node_slot, contacts.node_corner, \
+        contacts.react
     for n in prange(node_pos.shape[0]):
         fx, fy, fz = _slow_force(n, node_pos, stiffness, tension_only, edge_start, edge_other, edge_rest, tri_start,
                                  tri_list, tri_force, node_normal, inward_only)

@@ -44,7 +44,8 @@ def _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, no
     plane, chamfered at 45° over c along the region's border: a node sunk into the sample's surface
     voids by up to c is pushed out gradually as a platen sweeps past it, not in one jump, and the
     border nodes rest on the sample whichever side of the border round-off puts them. Returns
-    the squared distance of the node from its place at the last candidate build [m²]."""
+    the squared distance of the node from its place at the last candidate build [m²]. (Arrays,
+    not bundles: it runs inside a prange loop; see kernels.bundles.)"""
     im = node_inv_mass[n]
     node_vel[n, 0] += dt * damp(fx * im, node_vel[n, 0], dt, damping)
     node_vel[n, 1] += dt * damp(fy * im, node_vel[n, 1], dt, damping)
@@ -77,37 +78,46 @@ def _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, no
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def move_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, chamfer,
-               node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_sq):
-    """Move every node under node_force (_move_node, in place). Returns how many nodes moved
-    beyond their travel limits (travel_sq (M,) [m²])."""
+def move_nodes(dt, law, sheet, lo, hi, use_y, node_pos_at_build, travel_sq):
+    """Move every node under sheet.node_force (_move_node, in place; law: bundles.MembraneLaw,
+    sheet: bundles.MembraneSheet). Returns how many nodes moved beyond their travel limits
+    (travel_sq (M,) [m²])."""
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
+    damping, chamfer = law.damping, law.chamfer
+    node_pos, node_vel, node_force, node_inv_mass = sheet.node_pos, sheet.node_vel, sheet.node_force, sheet.node_inv_mass
+    node_normal, node_plane, hold_axis, hold_at = sheet.node_normal, sheet.node_plane, sheet.node_hold_axis, \
+        sheet.node_hold_at
     for n in prange(node_pos.shape[0]):
-        moved_sq = _move_node(n, dt, damping, node_force[n, 0], node_force[n, 1], node_force[n, 2], node_pos,
-                              node_vel, node_inv_mass, node_normal, node_plane, chamfer, node_hold_axis, node_hold_at,
-                              ylo, yhi, zlo, zhi, node_pos_at_build)
+        moved_sq = _move_node(n, dt, damping, node_force[n, 0], node_force[n, 1], node_force[n, 2], node_pos, node_vel,
+                              node_inv_mass, node_normal, node_plane, chamfer, hold_axis, hold_at, ylo, yhi, zlo, zhi,
+                              node_pos_at_build)
         far += 0 if moved_sq <= travel_sq[n] else 1
     return far
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def step_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane,
-               chamfer, node_hold_axis, node_hold_at, lo, hi, use_y, node_pos_at_build, travel_sq, node_moved,
-               node_slow, cand_start, cand_slot, cand_corner, cand_react):
-    """Move every node under its slow force (node_slow: springs and pressure, slow_forces) plus the
-    reactions of its sphere contacts, in one parallel loop, in place (every force of the step is
-    known before the loop: a node's move reads only its own state). node_moved[n] is set to the
-    node's distance from its place at the last candidate build [m]. Returns how many nodes moved
-    beyond their travel limits (travel_sq (M,) [m²])."""
+def node_motion(dt, law, sheet, contacts, travel_sq, node_moved, lo, hi, use_y):
+    """Move every node under its slow force (sheet.node_slow: springs and pressure, slow_forces)
+    plus the reactions of its sphere contacts (bundles.MembraneContacts), in one parallel loop, in
+    place (every force of the step is known before the loop: a node's move reads only its own
+    state). node_moved[n] is set to the node's distance from its place at the last candidate
+    build [m]. Returns how many nodes moved beyond their travel limits (travel_sq (M,) [m²])."""
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
+    damping, chamfer = law.damping, law.chamfer
+    node_pos, node_vel, node_force, node_inv_mass = sheet.node_pos, sheet.node_vel, sheet.node_force, sheet.node_inv_mass
+    node_normal, node_plane, hold_axis, hold_at = sheet.node_normal, sheet.node_plane, sheet.node_hold_axis, \
+        sheet.node_hold_at
+    node_slow, at_build = sheet.node_slow, contacts.node_pos_at_build
+    cand_start, cand_slot, cand_corner, cand_react = (contacts.node_start, contacts.node_slot, contacts.node_corner,
+                                                      contacts.react)
     for n in prange(node_pos.shape[0]):
         fx, fy, fz = _add_reactions(n, node_slow[n, 0], node_slow[n, 1], node_slow[n, 2], cand_start, cand_slot,
                                     cand_corner, cand_react)
         node_force[n, 0], node_force[n, 1], node_force[n, 2] = fx, fy, fz
-        moved_sq = _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, node_normal,
-                              node_plane, chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build)
+        moved_sq = _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, node_normal, node_plane,
+                              chamfer, hold_axis, hold_at, ylo, yhi, zlo, zhi, at_build)
         node_moved[n] = math.sqrt(moved_sq)
         far += 0 if moved_sq <= travel_sq[n] else 1
     return far
@@ -115,7 +125,7 @@ def step_nodes(dt, damping, node_pos, node_vel, node_force, node_inv_mass, node_
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def node_displacements(node_pos, node_pos_at_build, node_moved):
-    """node_moved[n] = |node_pos[n] − node_pos_at_build[n]| [m] (what step_nodes keeps up to date)."""
+    """node_moved[n] = |node_pos[n] − node_pos_at_build[n]| [m] (what node_motion keeps up to date)."""
     for n in prange(node_pos.shape[0]):
         ex = node_pos[n, 0] - node_pos_at_build[n, 0]
         ey = node_pos[n, 1] - node_pos_at_build[n, 1]
