@@ -86,3 +86,34 @@ def test_checkpoint_does_not_disturb_the_run_and_resumes_bit_for_bit(tmp_path):
         for name in ("pos", "vel", "angvel", "ori"):
             assert np.array_equal(reference.spheres.by_id(name), other.spheres.by_id(name)), name
         assert np.array_equal(reference.walls.force, other.walls.force)
+
+
+def test_a_file_of_a_newer_format_says_so_rather_than_damaged(tmp_path):
+    import h5py
+
+    from granulab.io.samples import FORMAT_VERSION
+
+    path = tmp_path / "newer.h5"
+    save_sample(path, sheared_sim())
+    with h5py.File(path, "r+") as f:
+        f.attrs["format_version"] = FORMAT_VERSION + 1
+    with pytest.raises(SpecError, match="newer granulab"):
+        load_sample(path)
+
+
+def test_time_after_a_checkpoint_is_the_uninterrupted_runs_bit_for_bit(tmp_path):
+    """The clock (time = t0 + (step − s0)·dt) is kept in the file: however the run is cut into
+    pieces, and across a checkpoint, the time of a step is the same number."""
+    from granulab.io.samples import load_state, save_state
+
+    sim = sheared_sim()
+    for n in (7, 13, 1, 29):  # pieces of odd sizes
+        sim.run(n)
+    save_state(tmp_path / "c.h5", sim)
+    again, _ = load_state(tmp_path / "c.h5")
+    sim.run(31)
+    again.run(31)
+    assert again.time == sim.time == sim.clock[0] + (sim.step - sim.clock[1]) * sim.dt
+    one = sheared_sim()
+    one.run(50 + 31)
+    assert one.time == sim.time

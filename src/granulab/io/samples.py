@@ -37,7 +37,7 @@ from .packing import write_packing
 from .results import h5_image, write_atomically
 
 FORMAT = "granulab-sample"
-FORMAT_VERSION = 4  # 2: clumps; 3: per-sphere travel allowances in the neighbour lists; 4: checksums
+FORMAT_VERSION = 5  # 2: clumps; 3: per-sphere travel allowances in the neighbour lists; 4: checksums; 5: the clock
 WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
 
@@ -223,6 +223,9 @@ def _read_verified(f: h5py.File, path: Path) -> tuple[dict, dict]:
     version = np.asarray(f.attrs.get("format_version", 1))
     if version.shape != () or version.dtype.kind not in "iu":
         raise _damaged(path, f"the attribute format_version = {version!r} is not a version number")
+    if int(version) > FORMAT_VERSION:
+        raise SpecError("sample", str(path), f"a sample file of format version {FORMAT_VERSION} or older (this one "
+                                             f"is version {int(version)}, written by a newer granulab: upgrade it)")
     verify = int(version) >= 4
     want = f.attrs.get(CHECKSUM) if verify else None
     if want is not None and _attrs_checksum(f.attrs) != int(want):
