@@ -172,7 +172,10 @@ def test_a_run_piped_into_head_or_with_closed_output_finishes_without_a_tracebac
 def test_ctrl_c_in_prepare_says_nothing_was_written(tmp_path):
     import tomli_w
 
-    (tmp_path / "prep.toml").write_text(tomli_w.dumps({**PREPARE, "compaction": {"friction_deg": 30.0}}))
+    # a cloud large enough (about 2,600 spheres) that the compaction is still running when the
+    # signal comes, however fast the machine: the small one can finish in between
+    cloud = {**PREPARE["cloud"], "box": [0.07, 0.07, 0.14]}
+    (tmp_path / "prep.toml").write_text(tomli_w.dumps({**PREPARE, "cloud": cloud, "compaction": {"friction_deg": 30.0}}))
     proc = subprocess.Popen([sys.executable, "-m", "granulab.cli", "prepare", "prep.toml", "-o", "my sample.h5"],
                             cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = proc.stderr.readline()  # the first progress line: the compaction runs
