@@ -64,12 +64,7 @@ class Operation:
     fn: Callable
     trigger: Periodic
     name: str = ""
-    kind: str = "updater"  # or "writer"
 
     @property
     def next_due(self) -> int:
         return self.trigger.due_at()
-
-    @property
-    def every(self) -> int:
-        return min(self.trigger.periods)

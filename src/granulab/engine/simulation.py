@@ -94,7 +94,7 @@ class Simulation:
         check_inside_walls(spheres, walls)
         self.step = 0
         self.clock = (0.0, 0)
-        self.dt = float(dt)
+        self._dt = float(dt)
         self.damping = float(damping)
         if skin is None:
             skin = 0.1 * float(spheres.radius.mean())
@@ -121,7 +121,7 @@ class Simulation:
 
     @dt.setter
     def dt(self, value: float) -> None:
-        self.clock = (self.time, self.step) if hasattr(self, "_dt") else self.clock
+        self.clock = (self.time, self.step)
         self._dt = float(value)
 
     @property
@@ -150,14 +150,14 @@ class Simulation:
 
     def add_updater(self, fn: Callable[["Simulation"], None], every: int = 1, name: str = "") -> Operation:
         """Run ``fn(sim)``, which may change the state, after every ``every``-th step from now on."""
-        op = Operation(fn, Periodic(every, start=self.step), name or getattr(fn, "__name__", "updater"), "updater")
+        op = Operation(fn, Periodic(every, start=self.step), name or getattr(fn, "__name__", "updater"))
         self.updaters.append(op)
         return op
 
     def add_writer(self, fn: Callable[["Simulation"], None], *every: int, name: str = "") -> Operation:
         """Run ``fn(sim)``, which only reads, after every ``every[k]``-th step from now on (for each
         k; once at a step where two fall), after the updaters."""
-        op = Operation(fn, Periodic(*every, start=self.step), name or getattr(fn, "__name__", "writer"), "writer")
+        op = Operation(fn, Periodic(*every, start=self.step), name or getattr(fn, "__name__", "writer"))
         self.writers.append(op)
         return op
 

@@ -77,6 +77,14 @@ def _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, no
     return ex * ex + ey * ey + ez * ez
 
 
+@njit(cache=True, inline="always")
+def _node_arrays(sheet):
+    """The node arrays _move_node reads and writes, out of the sheet's bundle (before a prange loop:
+    see kernels.bundles)."""
+    return (sheet.node_pos, sheet.node_vel, sheet.node_force, sheet.node_inv_mass, sheet.node_normal, sheet.node_plane,
+            sheet.node_hold_axis, sheet.node_hold_at)
+
+
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def move_nodes(dt, law, sheet, lo, hi, use_y, node_pos_at_build, travel_sq):
     """Move every node under sheet.node_force (_move_node, in place; law: bundles.MembraneLaw,
@@ -85,9 +93,7 @@ def move_nodes(dt, law, sheet, lo, hi, use_y, node_pos_at_build, travel_sq):
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     damping, chamfer = law.damping, law.chamfer
-    node_pos, node_vel, node_force, node_inv_mass = sheet.node_pos, sheet.node_vel, sheet.node_force, sheet.node_inv_mass
-    node_normal, node_plane, hold_axis, hold_at = sheet.node_normal, sheet.node_plane, sheet.node_hold_axis, \
-        sheet.node_hold_at
+    node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, hold_axis, hold_at = _node_arrays(sheet)
     for n in prange(node_pos.shape[0]):
         moved_sq = _move_node(n, dt, damping, node_force[n, 0], node_force[n, 1], node_force[n, 2], node_pos, node_vel,
                               node_inv_mass, node_normal, node_plane, chamfer, hold_axis, hold_at, ylo, yhi, zlo, zhi,
@@ -106,9 +112,7 @@ def node_motion(dt, law, sheet, contacts, travel_sq, node_moved, lo, hi, use_y):
     far = 0
     ylo, yhi, zlo, zhi = _scalar_bounds(lo, hi, use_y)
     damping, chamfer = law.damping, law.chamfer
-    node_pos, node_vel, node_force, node_inv_mass = sheet.node_pos, sheet.node_vel, sheet.node_force, sheet.node_inv_mass
-    node_normal, node_plane, hold_axis, hold_at = sheet.node_normal, sheet.node_plane, sheet.node_hold_axis, \
-        sheet.node_hold_at
+    node_pos, node_vel, node_force, node_inv_mass, node_normal, node_plane, hold_axis, hold_at = _node_arrays(sheet)
     node_slow, at_build = sheet.node_slow, contacts.node_pos_at_build
     cand_start, cand_slot, cand_corner, cand_react = (contacts.node_start, contacts.node_slot, contacts.node_corner,
                                                       contacts.react)
