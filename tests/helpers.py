@@ -57,6 +57,16 @@ def lattice_packing(nx, ny, nz, radius=0.01, spread=0.05, overlap=0.002, seed=0)
     return pos, radii, lo, hi
 
 
+def yade_reference_packing(path) -> None:
+    """Write the packing of the Yade comparison (tests/physics/test_yade_reference.py) to ``path``:
+    6 × 6 × 8 spheres of radius 3 mm·(1 ± 0.05) on a jittered lattice, the largest neighbours and
+    the walls overlapping by up to 4 % of a radius (about 320 contacts)."""
+    from granulab.io.packing import write_packing
+
+    pos, radii, lo, hi = lattice_packing(6, 6, 8, radius=0.003, spread=0.05, overlap=0.04, seed=7)
+    write_packing(path, pos, radii, lo, hi)
+
+
 def brute_force_pairs(pos, radii, cut=0.0, strict=True):
     """Set of (i, j), i < j, with |xi − xj| < ri + rj + cut (or <= when strict is False)."""
     d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)

@@ -1,24 +1,28 @@
-"""Regenerate the small Yade reference of tests/physics/test_yade_reference.py (not run by pytest).
+"""Regenerate the small Yade reference of tests/physics/test_yade_reference.py (not run by pytest;
+needs Yade)::
 
-    python tests/data/make_yade_reference.py /path/to/reference/packing.txt
-    PACKING=tests/data/yade_small_packing.txt STEPS=100 RECORD=1 OUT=tests/data/yade_small_wall_forces.txt \
-        yade -j1 -n -x validation/yade_wall_forces.py
+    python tests/data/make_yade_reference.py
 
-The sub-packing keeps the spheres of the big reference packing that lie inside
-[0, 0.035] x [0, 0.035] x [0, 0.05] m up to an overlap of 0.3 mm with the new walls, so that
-every wall has contacts from the first step.
+It writes the test's packing (tests.helpers.yade_reference_packing: spheres on a jittered
+lattice, made from a seed, so that the test makes the same packing itself) to a temporary file,
+runs validation/yade_wall_forces.py in Yade on it for 100 steps, and keeps Yade's wall forces in
+tests/data/yade_small_wall_forces.txt.
 """
-import sys
+import os
+import subprocess
+import tempfile
+from pathlib import Path
 
-import numpy as np
+from tests.helpers import yade_reference_packing
 
-from granulab.io.packing import read_packing, write_packing
-
-HI = np.array([0.035, 0.035, 0.05])
-OVERLAP = 3e-4
+ROOT = Path(__file__).resolve().parents[2]
+OUT = ROOT / "tests" / "data" / "yade_small_wall_forces.txt"
 
 if __name__ == "__main__":
-    big = read_packing(sys.argv[1])
-    keep = np.all(big.positions + big.radii[:, None] <= HI + OVERLAP, axis=1)
-    write_packing("tests/data/yade_small_packing.txt", big.positions[keep], big.radii[keep], big.lo, HI)
-    print(int(keep.sum()), "spheres")
+    with tempfile.TemporaryDirectory() as tmp:
+        packing = Path(tmp) / "packing.txt"
+        yade_reference_packing(packing)
+        env = dict(os.environ, PACKING=str(packing), STEPS="100", RECORD="1", OUT=str(OUT))
+        subprocess.run(["yade", "-j1", "-n", "-x", str(ROOT / "validation" / "yade_wall_forces.py")], env=env,
+                       check=True)
+    print("wrote", OUT)

@@ -1,8 +1,8 @@
-"""granulab against Yade 2023.02a on the benchmark protocol (213 spheres, 100 steps).
+"""granulab against Yade 2023.02a on the benchmark protocol (288 spheres, 100 steps).
 
-Reference data: tests/data/yade_small_packing.txt (spheres of the big reference packing inside a
-0.035 × 0.035 × 0.05 m box) and tests/data/yade_small_wall_forces.txt, written by
-validation/yade_wall_forces.py with RECORD=1 (see tests/data/make_yade_reference.py).
+Reference data: tests/data/yade_small_wall_forces.txt, Yade's wall forces for the packing of
+tests.helpers.yade_reference_packing (which the test makes itself), written by
+tests/data/make_yade_reference.py.
 """
 
 from pathlib import Path
@@ -10,23 +10,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.helpers import yade_reference_packing
 from granulab.bench import protocol_simulation
 
-DATA = Path(__file__).resolve().parent.parent / "data"
-PACKING = DATA / "yade_small_packing.txt"
-YADE = DATA / "yade_small_wall_forces.txt"
+YADE = Path(__file__).resolve().parent.parent / "data" / "yade_small_wall_forces.txt"
 NAMES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
 
 @pytest.fixture(scope="module")
-def runs():
+def runs(tmp_path_factory):
     with open(YADE) as f:
         header = f.readline().split()
     dt = float(header[header.index("dt") + 1])
     data = np.loadtxt(YADE, comments="#")
     assert data.shape == (100, 20)
     yade, yade_contacts = data[:, 1:19].reshape(-1, 6, 3), data[:, 19].astype(int)
-    sim = protocol_simulation(PACKING, dt=dt)
+    packing = tmp_path_factory.mktemp("yade_reference") / "packing.txt"
+    yade_reference_packing(packing)
+    sim = protocol_simulation(packing, dt=dt)
     order = [sim.walls.index(n) for n in NAMES]
     ours = np.empty_like(yade)
     contacts = np.empty(len(yade), dtype=int)
