@@ -268,6 +268,28 @@ def test_a_full_disk_at_a_checkpoint_stops_the_run_and_keeps_the_last_one(sample
     assert (folder / "history.csv").read_text() == (reference.folder / "history.csv").read_text()
 
 
+def test_a_checkpoint_that_fails_after_a_ctrl_c_keeps_the_history_and_summary(sample, tmp_path, monkeypatch):
+    """A Ctrl-C between two pieces of steps writes a checkpoint; when that write fails, the run
+    still writes what it recorded and stops with the write's error."""
+    calls = {"n": 0}
+
+    def ctrl_c_after_the_first_piece():
+        calls["n"] += 1
+        if calls["n"] == 1:  # (before the first periodic checkpoint, at step 200)
+            raise KeyboardInterrupt
+        return False
+
+    folder = tmp_path / "run"
+    fail_checkpoints_after(monkeypatch, 0, errno.ENOSPC)
+    with pytest.raises(SimulationError, match=r"no space left on device writing checkpoint\.h5 .* no checkpoint was "
+                                              r"written yet"):
+        granulab.run(spec_of(sample), folder=folder, progress=False, log=lambda m: None,
+                     stop_when=ctrl_c_after_the_first_piece)
+    assert len(rio.read_history(folder)["step"]) >= 2
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["status"].startswith("stopped: SimulationError: no space left on device")
+
+
 def test_a_folder_made_read_only_mid_run_is_one_error_line(sample, tmp_path, monkeypatch, capsys):
     read_only = {"on": False}
     atomic_write = rio._atomic_write

@@ -161,7 +161,7 @@ def start_run(spec, folder: str | Path | None = None, progress: bool | None = No
         if handle_signals:
             raise RunInterrupted(message) from None
         raise
-    rio.write_fingerprint(out, sim)  # what a resume checks the checkpoint against
+    fingerprint = rio.write_fingerprint(out, sim)  # what a resume checks the checkpoint against
     facts = dict(granulab_version=__version__, test_type=spec.test.type, status="running",
                  particles=sim.body_count(), spheres=sim.spheres.count, clumps=sim.clumps.count,
                  seed=meta.get("seed"), sample_porosity=meta.get("porosity"), dt=sim.dt, dt_critical=sim.dt_critical,
@@ -173,7 +173,7 @@ def start_run(spec, folder: str | Path | None = None, progress: bool | None = No
     attach_recorders(test, spec.record.every_steps, spec.record.every_strain)
     if spec.record.snapshots:
         attach_snapshots(test, out / "snapshots.h5", spec.record.snapshot_every_strain)
-    return drive(spec, out, test, facts, progress, log, handle_signals, stop_when)
+    return drive(spec, out, test, facts, fingerprint, progress, log, handle_signals, stop_when)
 
 
 def resume_run(folder: str | Path, progress: bool | None = None, log=print, handle_signals: bool = False,
@@ -197,21 +197,21 @@ def resume_run(folder: str | Path, progress: bool | None = None, log=print, hand
         raise SpecError("--resume", str(folder), f"a folder with an intact checkpoint.h5 (here "
                                                  f"{getattr(exc, 'what', exc.allowed)}); run the test again: "
                                                  f"granulab run {folder / 'spec.resolved.toml'}") from None
-    _check_checkpoint(folder, sim, meta, spec.record.snapshots)
+    fingerprint = _check_checkpoint(folder, sim, meta, spec.record.snapshots)
     test = resume_test(sim, spec.test, meta["test"], spec.record.every_steps, spec.record.every_strain)
     if spec.record.snapshots:
         attach_snapshots(test, folder / "snapshots.h5", spec.record.snapshot_every_strain,
                          resume_step=sim.step - test.step0, next_due=operation_states(meta["test"])[SNAPSHOT_WRITER])
     log(f"resuming {folder} at step {sim.step - test.step0} (axial strain {100 * test.axial_strain():.2f} %)")
     facts = dict(meta["facts"], resumed_at_step=sim.step - test.step0)
-    return drive(spec, folder, test, facts, progress, log, handle_signals, stop_when)
+    return drive(spec, folder, test, facts, fingerprint, progress, log, handle_signals, stop_when)
 
 
-def _check_checkpoint(folder: Path, sim, meta: dict, snapshots: bool) -> None:
+def _check_checkpoint(folder: Path, sim, meta: dict, snapshots: bool) -> dict | None:
     """SpecError on --resume unless the checkpoint of ``folder`` (its ``sim`` and ``meta``) was
     written by the run of this folder: the same fingerprint (hash of spec.resolved.toml and of the
     sample the test started from) in fingerprint.json and in the checkpoint, and snapshots.h5 of
-    the same spheres."""
+    the same spheres. Returns the folder's fingerprint (None: a folder of an older version)."""
     def refuse(why: str):
         raise SpecError("--resume", str(folder), f"a folder whose checkpoint.h5 was written by its own run, and {why}; "
                                                  f"do not copy checkpoints between folders: resume each run in its "
@@ -237,6 +237,7 @@ def _check_checkpoint(folder: Path, sim, meta: dict, snapshots: bool) -> None:
     if counts - {sim.spheres.count}:
         refuse(f"snapshots.h5 holds snapshots of {', '.join(map(str, sorted(counts)))} spheres, the checkpoint "
                f"{sim.spheres.count}")
+    return here
 
 
 def _snapshot_sphere_counts(path: Path) -> set:
@@ -252,9 +253,10 @@ def _snapshot_sphere_counts(path: Path) -> set:
         raise SpecError("--resume", str(path.parent), f"a folder with a readable snapshots.h5 ({exc})") from None
 
 
-def drive(spec: RunSpec, out: Path, test, facts: dict, progress, log, handle_signals: bool = False,
-           stop_when=None) -> Results:
+def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None, progress, log,
+          handle_signals: bool = False, stop_when=None) -> Results:
     """Run ``test`` to its end with checkpoints, then write history, summary and plots.
+    ``fingerprint``: the folder's (io.results.write_fingerprint), stored in every checkpoint.
 
     A stop (a signal with ``handle_signals``, ``stop_when``, a KeyboardInterrupt) writes the
     history, the summary (status "interrupted ...") and a checkpoint of the state at the end of
@@ -271,7 +273,6 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, progress, log, handle_sig
     last = dict(step=sim.step, time=time.perf_counter())
     THREADS.tuner_for_run().reset_counts()  # the summary counts this run's steps per thread count
     resume_command = f"granulab run --resume {shlex.quote(str(out))}"
-    fingerprint = rio.read_fingerprint(out)  # (stored in every checkpoint)
 
     def checkpoint():
         # a write that fails (full disk, folder no longer writable) stops the run; what is on
@@ -317,7 +318,10 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, progress, log, handle_sig
             if mid_step:  # that state cannot be saved: the last checkpoint stays
                 trim_history(test.history)
             else:
-                checkpoint()
+                try:
+                    checkpoint()
+                except SimulationError as exc:  # (a failed write): history and summary are still written
+                    error = exc
         finally:
             show.close()
         seconds = time.perf_counter() - t0
