@@ -153,6 +153,26 @@ class ParticlesSpec(_Spec):
         return self
 
 
+def mean_sphere_volume(r_mean: float, fuzz: float) -> float:
+    """E[4/3·π·r³] for r uniform in [r_mean(1 − fuzz), r_mean(1 + fuzz)] [m³]."""
+    a, b = r_mean * (1 - fuzz), r_mean * (1 + fuzz)
+    mean_r3 = r_mean ** 3 if b == a else (b ** 4 - a ** 4) / (4 * (b - a))
+    return 4.0 / 3.0 * math.pi * mean_r3
+
+
+def count_for_porosity(porosity: float, volume: float, r_mean: float, fuzz: float) -> int:
+    """Bodies of the mean sphere volume that give a cloud of ``porosity`` in ``volume`` [m³]:
+    round((1 − porosity)·volume / E[4/3·π·r³])."""
+    return int(round((1 - porosity) * volume / mean_sphere_volume(r_mean, fuzz)))
+
+
+def cell_capacity(cell: float, r_min: float) -> int:
+    """Most centres a cubic cell of side ``cell`` [m] of a placement grid can hold: non-overlapping
+    spheres of radius ``r_min`` filling the cell grown by r_min on every side at the densest
+    packing fraction (0.7405), plus one."""
+    return int(math.ceil(0.7405 * (cell + 2 * r_min) ** 3 / (4.0 / 3.0 * math.pi * r_min ** 3))) + 1
+
+
 def cloud_memory(count: int, spheres_per_body: float, box, r_mean: float, fuzz: float) -> float:
     """Estimated memory of a prepared sample of ``count`` bodies [bytes]: BYTES_PER_SPHERE per
     sphere, the cloud's placement grid (cells of the largest diameter, room for the centres of the
@@ -160,7 +180,7 @@ def cloud_memory(count: int, spheres_per_body: float, box, r_mean: float, fuzz: 
     r_max, r_min = r_mean * (1 + fuzz), r_mean * (1 - fuzz)
     cell = 2 * r_max
     cells = math.prod(max(math.floor(b / cell), 1) for b in box)
-    capacity = math.ceil(0.7405 * (cell + 2 * r_min) ** 3 / (4 / 3 * math.pi * r_min ** 3)) + 1
+    capacity = cell_capacity(cell, r_min)
     return count * spheres_per_body * BYTES_PER_SPHERE + cells * capacity * spheres_per_body * 8 + CLOUD_FIXED_BYTES
 
 
@@ -226,15 +246,13 @@ class CloudSpec(_Spec):
 
     def mean_body_volume(self) -> float:
         """E[4/3·π·r³] of the radii uniform in r_mean·(1 ± fuzz) [m³] (a clump has its sphere's volume)."""
-        a, b = self.r_mean * (1 - self.r_rel_fuzz), self.r_mean * (1 + self.r_rel_fuzz)
-        mean_r3 = self.r_mean ** 3 if b == a else (b ** 4 - a ** 4) / (4 * (b - a))
-        return 4.0 / 3.0 * math.pi * mean_r3
+        return mean_sphere_volume(self.r_mean, self.r_rel_fuzz)
 
     def body_count(self) -> int:
         """The number of bodies: count, or the porosity's (1 − porosity)·box volume / mean body volume."""
         if self.count is not None:
             return self.count
-        return int(round((1 - self.porosity) * math.prod(self.box) / self.mean_body_volume()))
+        return count_for_porosity(self.porosity, math.prod(self.box), self.r_mean, self.r_rel_fuzz)
 
     def cloud_porosity(self) -> float:
         """The porosity of the cloud (as given, or that of count bodies of the mean volume) [-]."""

@@ -7,7 +7,8 @@ import pytest
 
 from tests.helpers import brute_force_pairs
 from granulab.errors import SpecError
-from granulab.lab.cloud import make_cloud, mean_sphere_volume
+from granulab.config import mean_sphere_volume
+from granulab.lab.cloud import make_cloud
 
 LO, HI = np.zeros(3), np.array([0.03, 0.03, 0.06])
 

@@ -13,16 +13,10 @@ import math
 import numpy as np
 from numba import njit
 
+from ..config import cell_capacity, count_for_porosity
 from ..errors import SpecError
 
 ATTEMPTS_PER_SPHERE = 2000
-
-
-def mean_sphere_volume(r_mean: float, fuzz: float) -> float:
-    """E[4/3·π·r³] for r uniform in [r_mean(1 − fuzz), r_mean(1 + fuzz)] [m³]."""
-    a, b = r_mean * (1 - fuzz), r_mean * (1 + fuzz)
-    mean_r3 = r_mean ** 3 if b == a else (b ** 4 - a ** 4) / (4 * (b - a))
-    return 4.0 / 3.0 * math.pi * mean_r3
 
 
 def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = None,
@@ -46,7 +40,7 @@ def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = Non
     if porosity is not None:
         if not (math.isfinite(porosity) and 0 < porosity < 1):
             raise SpecError("porosity", porosity, "a cloud porosity in (0, 1)")
-        count = int(round((1 - porosity) * volume / mean_sphere_volume(r_mean, fuzz)))
+        count = count_for_porosity(porosity, volume, r_mean, fuzz)
     if not (isinstance(count, (int, np.integer)) and count >= 1):
         raise SpecError("count", count, "a whole number of spheres >= 1")
     rng = np.random.default_rng(seed)
@@ -55,10 +49,7 @@ def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = Non
         raise SpecError("box", (lo.tolist(), hi.tolist()), f"a box wider than the largest sphere ({2 * radii[0]:g} m)")
     cell = 2.0 * radii[0]
     dims = np.maximum(np.floor((hi - lo) / cell).astype(np.int64), 1)
-    # most centres one cell can hold: non-overlapping spheres of the smallest radius filling the
-    # cell grown by that radius on every side at the densest packing fraction (0.7405)
-    rmin = radii[-1]
-    capacity = int(math.ceil(0.7405 * (cell + 2 * rmin) ** 3 / (4.0 / 3.0 * math.pi * rmin ** 3))) + 1
+    capacity = cell_capacity(cell, radii[-1])  # (the smallest radius)
     grid = np.full((int(np.prod(dims)), capacity), -1, dtype=np.int64)
     positions = np.zeros((count, 3))
     placed = 0

@@ -16,7 +16,8 @@ from numba import njit
 
 from ..engine.templates import ClumpTemplate
 from ..errors import SpecError
-from .cloud import grid_insert, mean_sphere_volume, overlaps_none
+from ..config import cell_capacity, count_for_porosity
+from .cloud import grid_insert, overlaps_none
 
 ATTEMPTS_PER_BODY = 2000
 
@@ -41,7 +42,7 @@ def make_clump_cloud(lo, hi, r_mean: float, fuzz: float, templates: list[ClumpTe
     if (count is None) == (porosity is None):
         raise SpecError("count / porosity", (count, porosity), "exactly one of the two")
     if porosity is not None:
-        count = int(round((1 - porosity) * volume / mean_sphere_volume(r_mean, fuzz)))
+        count = count_for_porosity(porosity, volume, r_mean, fuzz)
     if not (isinstance(count, (int, np.integer)) and count >= 1):
         raise SpecError("count", count, "a whole number of bodies >= 1")
     rng = np.random.default_rng(seed)
@@ -61,8 +62,7 @@ def make_clump_cloud(lo, hi, r_mean: float, fuzz: float, templates: list[ClumpTe
     r_min = float(np.min(scales * np.array([t_radius[t_start[k]:t_start[k + 1]].min() for k in kind])))
     # members of one clump overlap, so a cell holds up to (largest member count) × the centres of
     # non-overlapping spheres of the smallest member radius at the densest packing fraction
-    capacity = max(t.count for t in templates) * (
-        int(math.ceil(0.7405 * (cell + 2 * r_min) ** 3 / (4.0 / 3.0 * math.pi * r_min ** 3))) + 1)
+    capacity = max(t.count for t in templates) * cell_capacity(cell, r_min)
     grid = np.full((int(np.prod(dims)), capacity), -1, dtype=np.int64)
     members_total = int(sum(templates[k].count for k in kind))
     m_pos = np.zeros((members_total, 3))
