@@ -293,6 +293,18 @@ def _stress_below_young(key: str, stress: float, young: float, young_key: str) -
                                      f"their radius")
 
 
+def check_test_steps(max_axial_strain: float, strain_rate: float, dt: float, at: str, hint: str = "") -> None:
+    """A SpecError on test.strain_rate unless the test reaches ``max_axial_strain`` in at most
+    MAX_TEST_STEPS steps of ``dt`` [s]: steps = ε_max / (ε̇·dt). ``at`` says which time step it is,
+    ``hint`` what else would help."""
+    steps = max_axial_strain / (strain_rate * dt)
+    if steps > MAX_TEST_STEPS:
+        raise SpecError("test.strain_rate", strain_rate,
+                        f"a rate that reaches test.max_axial_strain = {max_axial_strain:g} in at most "
+                        f"{MAX_TEST_STEPS:,.0f} steps: {at} it takes {steps:.3g} steps; at least "
+                        f"{max_axial_strain / (MAX_TEST_STEPS * dt):.3g} 1/s{hint}")
+
+
 class PreparationSpec(_Spec):
     """A sample preparation: material, cloud, compaction."""
 
@@ -535,12 +547,8 @@ class RunSpec(_Spec):
         dt = self.test.dt if self.test.dt is not None else self._largest_time_step()
         if dt is None:
             return self
-        steps = self.test.max_axial_strain / (self.test.strain_rate * dt)
-        if steps > MAX_TEST_STEPS:
-            at = f"at test.dt = {dt:.4g} s" if self.test.dt is not None else f"at a time step of {dt:.4g} s or less"
-            raise SpecError("test.strain_rate", self.test.strain_rate,
-                            f"a rate that reaches test.max_axial_strain = {self.test.max_axial_strain:g} in at most "
-                            f"{MAX_TEST_STEPS:,.0f} steps: {at} it takes {steps:.3g} steps; at least {self.test.max_axial_strain / (MAX_TEST_STEPS * dt):.3g} 1/s")
+        at = f"at test.dt = {dt:.4g} s" if self.test.dt is not None else f"at a time step of {dt:.4g} s or less"
+        check_test_steps(self.test.max_axial_strain, self.test.strain_rate, dt, at)
         return self
 
     def _largest_time_step(self) -> float | None:

@@ -24,7 +24,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..config import MAX_TEST_STEPS, STRESS_PER_YOUNG, TestSpec
+from ..config import STRESS_PER_YOUNG, TestSpec
+from ..config import check_test_steps as check_steps
 from ..engine.model import Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import first_non_finite
@@ -204,13 +205,8 @@ def check_test_steps(test: CompressionTest) -> None:
     """Refuse (SpecError on test.strain_rate) a test that needs more than MAX_TEST_STEPS steps to
     reach test.max_axial_strain at its strain rate and time step."""
     spec, dt = test.spec, test.sim.dt
-    steps = spec.max_axial_strain / (spec.strain_rate * dt)
-    if steps > MAX_TEST_STEPS:
-        slowest = spec.max_axial_strain / (MAX_TEST_STEPS * dt)
-        raise SpecError("test.strain_rate", spec.strain_rate,
-                        f"a rate that reaches test.max_axial_strain = {spec.max_axial_strain:g} in at most "
-                        f"{MAX_TEST_STEPS:,.0f} steps: at the time step {dt:.4g} s it takes {steps:.3g} steps; at least "
-                        f"{slowest:.3g} 1/s (or a larger test.density_scaling, which raises the time step)")
+    check_steps(spec.max_axial_strain, spec.strain_rate, dt, f"at the time step {dt:.4g} s",
+                " (or a larger test.density_scaling, which raises the time step)")
 
 
 def time_step_warnings(sim: Simulation, spec: TestSpec) -> list[str]:
