@@ -304,13 +304,13 @@ def _read_summary(folder: Path) -> dict:
     return json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").is_file() else {}
 
 
-def resumable(folder: Path, data: dict) -> bool:
+def resumable(folder: Path, data: dict, summary: dict) -> bool:
     """Whether ``folder`` holds an interrupted run of the spec ``data`` to go on from: a
-    checkpoint.h5, a summary that says interrupted (or none: the process was killed) and the
-    same resolved spec (a changed campaign starts its runs over)."""
+    checkpoint.h5, a ``summary`` (the folder's summary.json) that says interrupted (or none: the
+    process was killed) and the same resolved spec (a changed campaign starts its runs over)."""
     if not (folder / "checkpoint.h5").is_file():
         return False
-    if not str(_read_summary(folder).get("status", "interrupted")).startswith("interrupted"):
+    if not str(summary.get("status", "interrupted")).startswith("interrupted"):
         return False
     try:
         stored = run_spec(load_toml(folder / "spec.resolved.toml"))
@@ -329,7 +329,7 @@ def _plan(runs: list[dict], out: Path) -> list[dict]:
         if summary.get("status") == "finished":
             r["summary"] = summary
             continue
-        r["resume"] = resumable(folder, r["spec"])
+        r["resume"] = resumable(folder, r["spec"], summary)
         if folder.exists() and not r["resume"]:  # a failed run: keep it aside and run again
             previous = folder.with_name(folder.name + ".previous")
             shutil.rmtree(previous, ignore_errors=True)
