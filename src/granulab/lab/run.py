@@ -277,14 +277,13 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None,
     def checkpoint():
         # a write that fails (full disk, folder no longer writable) stops the run; what is on
         # disk stays consistent: the last checkpoint and the history written with it
-        kept = last.get("checkpoint", last["step"] if (out / "checkpoint.h5").is_file() else None)
         try:
             save_state(out / "checkpoint.h5", sim, meta=dict(test=checkpoint_state(test), facts=facts,
                                                              fingerprint=fingerprint))
-        except OSError as exc:
+        except OSError as exc:  # the checkpoint kept, if any, is the one of last["step"]
+            kept = last["step"] - test.step0 if (out / "checkpoint.h5").is_file() else None
             raise SimulationError(_write_failed(rio.describe(exc), "checkpoint.h5", out, sim.step - test.step0,
-                                                kept if kept is None else kept - test.step0, resume_command)) from None
-        last.update(checkpoint=sim.step)
+                                                kept, resume_command)) from None
         try:
             rio.write_history(out, test.history_arrays(), UNITS)
         except rio.WriteError as exc:
@@ -333,7 +332,7 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None,
             who = stop.signal if interrupt is None else \
                 "KeyboardInterrupt" if stop.signal is None else f"a second {stop.signal}"
             resumable = not mid_step or (out / "checkpoint.h5").is_file()
-            kept = last.get("checkpoint", last["step"]) - test.step0 if mid_step else None
+            kept = last["step"] - test.step0 if mid_step else None
             status, message = interrupted_status(who, out, kept, resume_command if resumable else None)
         else:
             status = "finished"
