@@ -108,12 +108,13 @@ def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> Non
     f.attrs[CHECKSUM] = _attrs_checksum(f.attrs)
 
 
-def _bytes(values: np.ndarray) -> bytes:
-    """The bytes a checksum covers: the array's raw bytes (strings: UTF-8, NUL-separated)."""
+def _bytes(values: np.ndarray):
+    """The bytes a checksum covers: the array's raw bytes, as a contiguous buffer (no copy where it
+    is one already; strings: UTF-8, NUL-separated)."""
     values = np.asarray(values)
     if values.dtype.kind in "OSU":
         return b"\0".join(v.encode() if isinstance(v, str) else bytes(v) for v in values.reshape(-1))
-    return np.ascontiguousarray(values).tobytes()
+    return np.ascontiguousarray(values)
 
 
 def _put(g: h5py.Group, name: str, values) -> None:
