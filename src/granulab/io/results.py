@@ -108,7 +108,7 @@ def _json_safe(value):
 def _write_at_start(path: Path, text: str) -> None:
     """Write one of the files a run writes before it starts: failing is a SpecError on output.folder."""
     try:
-        _atomic_write(path, lambda p: p.write_text(text))
+        _atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))  # (the spec is read back as UTF-8)
     except WriteError as exc:
         raise SpecError("output.folder", str(path.parent), f"a folder this run can write ({exc.reason} writing "
                                                            f"{path.name}); free space or choose another with -o") from None
