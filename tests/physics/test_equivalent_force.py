@@ -10,11 +10,11 @@ import pytest
 from tests.helpers import lattice_packing, load_sim as load, make_sim, run_and_resume
 from granulab.config import TestSpec, run_spec
 from granulab.engine.bodies import solid_volume
-from granulab.engine.kernels.equivalent_force import cell_reach, tapered_loads
+from granulab.lab.boundaries.face_grid import cell_reach, tapered_loads
 from granulab.engine.threads import use_threads
 from granulab.errors import SpecError
 from granulab.lab.compression import attach_recorders, setup_test
-from granulab.lab.equivalent_force import EquivalentForceBoundary
+from granulab.lab.boundaries import EquivalentForceBoundary
 
 BOX = np.array([0.06, 0.05, 0.1])
 
@@ -221,8 +221,8 @@ def test_the_column_volume_of_a_cubic_lattice_is_its_box(kind, cell):
         assert size == pytest.approx(box, rel=1e-12)
     boundary.apply(sim)  # the free faces now at the median outermost surfaces: the same planes
     lateral = boundary.lateral(sim)
-    assert lateral["size"] == pytest.approx(box, rel=1e-12)
-    assert lateral["volume"] == pytest.approx(np.prod(box), rel=1e-12)
+    assert lateral.size == pytest.approx(box, rel=1e-12)
+    assert lateral.volume == pytest.approx(np.prod(box), rel=1e-12)
     assert boundary.volume0 == pytest.approx(np.prod(box), rel=1e-12)
 
 
@@ -298,7 +298,7 @@ def test_the_volume_at_the_start_of_the_test_is_the_seated_samples(sample):
     row = {k: v[0] for k, v in test.history.items()}
     assert row["volumetric_strain"] == pytest.approx(0.0, abs=1e-12)
     # V0 is the seated sample's, not the walls' box
-    volume = test.boundary.lateral(sim)["volume"]
+    volume = test.boundary.lateral(sim).volume
     assert test.boundary.volume0 == pytest.approx(volume, rel=1e-12) and abs(volume / np.prod(box) - 1) > 1e-3
     assert row["porosity"] == pytest.approx(1 - solid_volume(sim.spheres, sim.clumps) / volume, rel=1e-12)
     assert row["stress_x"] == row["stress_y"] == 200e3

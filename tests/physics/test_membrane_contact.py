@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from granulab.engine.kernels.laws import pair_stiffness
+from granulab.engine.model import pair_stiffness
 from granulab.engine.membrane import Sheet, assemble, planar_sheet, sleeve, strip_mesh
 from granulab.engine.model import Material, MaterialTable
 from granulab.engine.simulation import Simulation

@@ -7,3 +7,7 @@ import numba
 # numba has it; the user's own NUMBA_THREADING_LAYER still wins.
 if numba.config.THREADING_LAYER == "default":
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
+from .kernels import FASTMATH  # noqa: E402  (the floating-point rules of every kernel, for kernels outside the engine)
+
+__all__ = ["FASTMATH"]

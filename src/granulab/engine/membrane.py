@@ -168,6 +168,24 @@ class MembraneState:
         return float(enclosed_volume(self.node_pos, self.tri, np.asarray(lo, dtype=np.float64),
                                      np.asarray(hi, dtype=np.float64), use_y, self.clip_scratch))
 
+    def encloses(self, points: np.ndarray) -> np.ndarray:
+        """Which of ``points`` (N, 3) [m] the sheets enclose (bool (N,)), by the parity of the
+        crossings of rays along ±x with them (kernels.membrane_geometry.ray_crossings), which holds
+        however the membrane folds into the voids between the grains. x-face sheets: the ray along
+        +x must cross the x+ sheet, and the ray along −x the x− sheet, an odd number of times; a
+        sleeve: the ray along +x must cross it an odd number of times. The sheets must extend
+        beyond the points along y and z."""
+        from .kernels.membrane_geometry import ray_crossings
+
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        counts = np.zeros(len(points), dtype=np.int64)
+        inside = np.ones(len(points), dtype=bool)
+        for k, name in enumerate(self.sheets):
+            direction = -1.0 if name == "x-" else 1.0
+            ray_crossings(points, direction, self.node_pos, self.tri, self.tri_sheet == k, counts)
+            inside &= counts % 2 == 1
+        return inside
+
     def edge_lengths(self) -> np.ndarray:
         return np.linalg.norm(self.node_pos[self.edges[:, 1]] - self.node_pos[self.edges[:, 0]], axis=1)
 

@@ -17,9 +17,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..errors import SpecError
-from .kernels import bundles
+from .kernels import FASTMATH, bundles, laws
 
 
 @dataclass(frozen=True)
@@ -87,11 +88,27 @@ class MaterialTable:
             self.tan_friction[b, index] = t
 
 
-def pair_stiffness(young1: float, radius1: float, poisson1: float,
-                   young2: float, radius2: float, poisson2: float) -> tuple[float, float]:
-    """(kn, ks) of a contact by the FrictPhys rule [N/m] (scalars or arrays); twin of the kernel's."""
-    kna, knb = young1 * radius1, young2 * radius2
-    ksa, ksb = kna * poisson1, knb * poisson2
-    den = ksa + ksb
-    ks = 2 * ksa * ksb / np.where(den > 0, den, 1.0) if np.ndim(den) else (2 * ksa * ksb / den if den > 0 else 0.0)
-    return 2 * kna * knb / (kna + knb), ks
+def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
+    """(kn, ks) of a contact [N/m] by the FrictPhys rule, the contact law's own (kernels.laws):
+
+        kn = 2·E1·r1·E2·r2 / (E1·r1 + E2·r2),   ks = 2·ks1·ks2 / (ks1 + ks2),  ksi = νi·Ei·ri
+
+    (ks = 0 where both ν are 0). Scalars give floats; arrays are broadcast against each other."""
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
+                                 for a in (young1, radius1, poisson1, young2, radius2, poisson2)))
+    if args[0].ndim == 0:
+        kn, ks = laws.pair_stiffness(*(float(a) for a in args))
+        return float(kn), float(ks)
+    shape = args[0].shape
+    kn, ks = _pair_stiffness_each(*(np.ascontiguousarray(a).reshape(-1) for a in args))
+    return kn.reshape(shape), ks.reshape(shape)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _pair_stiffness_each(young1, radius1, poisson1, young2, radius2, poisson2):
+    """pair_stiffness of each element of six equal-length arrays."""
+    n = young1.shape[0]
+    kn, ks = np.empty(n), np.empty(n)
+    for i in range(n):
+        kn[i], ks[i] = laws.pair_stiffness(young1[i], radius1[i], poisson1[i], young2[i], radius2[i], poisson2[i])
+    return kn, ks

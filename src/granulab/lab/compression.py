@@ -31,7 +31,7 @@ from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import first_non_finite
 from ..errors import SimulationError, SpecError
 from ..engine.bodies import solid_volume
-from .boundaries import RigidBoundary, make_boundary
+from .boundaries import Boundary, RigidBoundary, make_boundary
 from .compaction import wall_stresses
 from .servo import StiffnessServo, WallStressServo
 
@@ -72,11 +72,11 @@ class CompressionTest:
     spec: TestSpec
     size0: np.ndarray          # (w0, d0, h0) [m]
     platen_speed: float        # v = ε̇·h0 [m/s]
-    servo: object
+    servo: StiffnessServo | WallStressServo | None
     step0: int
     time0: float
     history: dict = field(default_factory=lambda: {name: [] for name, _, _ in HISTORY_COLUMNS})
-    boundary: object = field(default_factory=RigidBoundary)
+    boundary: Boundary = field(default_factory=RigidBoundary)
     at_end: list = field(default_factory=list)  # callables run when the test reaches its end
     start_stress: float = math.nan  # mean stress on the x walls when the test was set up [Pa] (0: no forces)
     warnings: list = field(default_factory=list)  # legal but doubtful settings, for the summary
@@ -94,18 +94,18 @@ class CompressionTest:
         """One history row (see the module doc)."""
         sim, w = self.sim, self.walls
         lateral = self.boundary.lateral(sim)
-        size = lateral["size"]
+        size = lateral.size
         s = wall_stresses(sim, size)
         top, bottom = s[w.index("z+")], s[w.index("z-")]
-        sx, sy = lateral["stress_x"], lateral["stress_y"]
+        sx, sy = lateral.stress_x, lateral.stress_y
         s1 = 0.5 * (top + bottom)
         s3 = 0.5 * (sx + sy) if self.spec.type == "triaxial" else sx
         strains = (self.size0 - size) / self.size0
-        porosity = 1.0 - solid_volume(sim.spheres, sim.clumps) / lateral["volume"]
+        porosity = 1.0 - solid_volume(sim.spheres, sim.clumps) / lateral.volume
         ratio = (s1 - s3) / (s1 + s3) if s1 + s3 > 0 else math.nan
         return dict(step=sim.step - self.step0, time=sim.time - self.time0, axial_strain=strains[2],
                     strain_x=strains[0], strain_y=strains[1],
-                    volumetric_strain=1.0 - lateral["volume"] / self.boundary.volume0,
+                    volumetric_strain=1.0 - lateral.volume / self.boundary.volume0,
                     stress_top=top, stress_bottom=bottom, stress_axial=s1, platen_difference=top - bottom,
                     stress_x=sx, stress_y=sy, sigma3=s3, q=s1 - s3, p=(s1 + sx + sy) / 3,
                     friction_mobilized=math.degrees(math.asin(max(-1.0, min(1.0, ratio)))) if math.isfinite(ratio) else math.nan,
@@ -239,7 +239,7 @@ def far_from_confining(test: CompressionTest) -> str:
             f"{'unload' if s0 > s3 else 'load'} it{servo}")
 
 
-def _servo(sim: Simulation, spec: TestSpec, platen_speed: float, boundary):
+def _servo(sim: Simulation, spec: TestSpec, platen_speed: float, boundary: Boundary):
     """The servo of the walls the boundary leaves to it (its reference speed is the platen
     speed), or None when no wall is servo-controlled."""
     targets = boundary.servo_targets(sim, spec)

@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from ..engine.model import pair_stiffness
 from ..engine.simulation import Simulation
 from ..errors import SimulationError, SpecError
 from .compaction import wall_stresses
@@ -83,8 +84,6 @@ class StiffnessServo:
         self.last_time = None
 
     def __call__(self, sim: Simulation) -> None:
-        from ..engine.model import pair_stiffness
-
         period = sim.dt if self.last_time is None else max(sim.time - self.last_time, sim.dt)
         self.last_time = sim.time
         size = self.extent(sim)  # (a membrane's extent comes from its enclosed volume: computed once)

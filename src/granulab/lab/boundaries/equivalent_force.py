@@ -19,7 +19,7 @@ equally by its occupied cells (an empty cell's share goes to the others of its r
 the cell by the weights w_i = max(0, ρ_i − (R_c − δ))·e_i (δ = ``depth_diameters`` mean grain
 diameters): the spheres within δ of the outermost surface, more the farther out. e_i tapers from 1 to 0 as the
 sphere lies from as deep to δ deeper behind face a than behind the nearer b face
-(engine.kernels.equivalent_force.tapered_loads): at a rounded corner the outermost sphere of an
+(face_grid.tapered_loads): at a rounded corner the outermost sphere of an
 edge cell can be a grain of the b face far inside face a, which a's load would push along the b
 face. The weights are continuous in the positions, so the load does not jump when another sphere
 becomes the outermost.
@@ -46,12 +46,10 @@ import math
 
 import numpy as np
 
-from ..config import TestSpec
-from ..engine.kernels.equivalent_force import (cell_reach, column_volume, face_cells, face_median, row_medians,
-                                               tapered_loads)
-from ..engine.simulation import Simulation
-from .boundaries import MembraneBoundary, RigidBoundary, mean_diameter, park_walls
-from .compaction import wall_stresses
+from ...config import TestSpec
+from ...engine.simulation import Simulation
+from .common import Lateral, mean_diameter, mean_wall_stress, park_walls, seat
+from .face_grid import cell_reach, column_volume, face_cells, face_median, row_medians, tapered_loads
 
 # the volume's columns are this many face cells wide and high: with one-grain columns the
 # farthest grain of a column stands back from the walls more as the sample dilates (in the
@@ -60,12 +58,11 @@ from .compaction import wall_stresses
 COLUMN = 2
 
 
-class EquivalentForceBoundary(RigidBoundary):
+class EquivalentForceBoundary:
     """σ3 shared by the outer particles of each cell of the free lateral faces, every k steps."""
 
     name = "equivalent_force"
-
-    servo_faces = ()  # the y walls of a plane-strain test stay fixed
+    volume0 = math.nan  # V at the start of the test [m³]: set by install and restore
 
     def _configure(self, sim: Simulation, spec: TestSpec) -> None:
         """The axes it loads, their stresses, the cell size, the depth δ and the update interval."""
@@ -95,7 +92,7 @@ class EquivalentForceBoundary(RigidBoundary):
         self.scale = box[:2] / self.raw_size(sim)[:2]
         self.apply(sim)
         sim.add_updater(self.apply, every=self.every, name="equivalent-force boundary")
-        MembraneBoundary.seat(sim, self.seating_steps)
+        seat(sim, self.seating_steps)
         self.volume0 = float(np.prod(self.extent(sim)))
 
     def across(self, sim: Simulation, axis: int, rows: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -169,15 +166,16 @@ class EquivalentForceBoundary(RigidBoundary):
         size[:2] *= self.scale
         return size
 
-    def lateral(self, sim: Simulation) -> dict:
+    def servo_targets(self, sim: Simulation, spec: TestSpec) -> dict[int, float]:
+        return {}  # no lateral walls but the fixed y walls of a plane-strain test
+
+    def lateral(self, sim: Simulation) -> Lateral:
         size = self.extent(sim)
-        w = sim.walls
-        if len(self.axes) == 2:
-            stress_y = self.stress[1]
-        else:
-            s = wall_stresses(sim, size)
-            stress_y = 0.5 * (s[w.index("y-")] + s[w.index("y+")])
-        return dict(size=size, volume=float(np.prod(size)), stress_x=self.stress[0], stress_y=stress_y)
+        stress_y = self.stress[1] if len(self.axes) == 2 else mean_wall_stress(sim, size, "y")
+        return Lateral(size=size, volume=float(np.prod(size)), stress_x=self.stress[0], stress_y=stress_y)
+
+    def escaped(self, sim: Simulation) -> int:
+        return 0  # no boundary bodies to leave: a particle that flies off shows in the stability check
 
     def state(self) -> dict:
         # the lengths as well: the mean diameter summed in another sphere order may differ in its last bit

@@ -1,4 +1,4 @@
-"""The equivalent-force boundary's grid work (numba only): face cells, the outermost surface of
+"""The equivalent-force boundary's grid work (numba kernels): face cells, the outermost surface of
 each cell, the tapered loads, the faces' positions and the column volume.
 
 A face grid lies on the plane of the lateral axis b and z; it is shared by the two faces of the
@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from . import FASTMATH
+from ...engine import FASTMATH
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
