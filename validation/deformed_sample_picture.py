@@ -24,21 +24,21 @@ from granulab.io.snapshots import read_snapshots  # noqa: E402
 def draw_one(ax, folder: Path, title: str | None = None):
     snaps = read_snapshots(folder / "snapshots.h5", keys=("sphere_pos", "sphere_radius", "wall_pos", "membrane_pos"))
     first, last = snaps[0], snaps[-1]
-    pos, radius = last["sphere_pos"], last["sphere_radius"]
+    pos, radius = last.sphere_pos, last.sphere_radius
     y0 = np.median(pos[:, 1])
     slab = np.abs(pos[:, 1] - y0) < radius  # spheres the plane y = y0 cuts
     cut = np.sqrt(np.maximum(radius[slab] ** 2 - (pos[slab, 1] - y0) ** 2, 0.0))
-    moved = np.linalg.norm(pos - first["sphere_pos"], axis=1)[slab] * 1000.0
+    moved = np.linalg.norm(pos - first.sphere_pos, axis=1)[slab] * 1000.0
     circles = PatchCollection([Circle((x, z), r) for (x, _, z), r in zip(pos[slab], cut)], cmap="viridis")
     circles.set_array(moved)
     circles.set_clim(0, 12)
     ax.add_collection(circles)
-    if "membrane_pos" in last:
-        nodes = last["membrane_pos"]
+    if last.membrane_pos is not None:
+        nodes = last.membrane_pos
         near = np.abs(nodes[:, 1] - y0) < np.median(radius)
         ax.plot(nodes[near, 0], nodes[near, 2], ".", color="crimson", ms=2, label="membrane nodes")
         ax.legend(loc="upper right", fontsize=7)
-    w = last["wall_pos"]
+    w = last.wall_pos
     for z in (w[4], w[5]):
         ax.axhline(z, color="k", lw=1)
     ax.set_xlim(pos[:, 0].min() - 0.012, pos[:, 0].max() + 0.012)
@@ -46,7 +46,7 @@ def draw_one(ax, folder: Path, title: str | None = None):
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("z [m]")
-    ax.set_title(title or f"{folder.name}: ε1 = {100 * float(last['axial_strain']):.1f} %", fontsize=9)
+    ax.set_title(title or f"{folder.name}: ε1 = {100 * last.axial_strain:.1f} %", fontsize=9)
     return circles
 
 

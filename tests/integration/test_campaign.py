@@ -119,6 +119,6 @@ def test_interrupted_run_resumes_to_the_same_history(tmp_path):
     full, cut = read_snapshots(tmp_path / "full" / "snapshots.h5"), read_snapshots(tmp_path / "cut" / "snapshots.h5")
     assert len(full) == len(cut) > 20
     for a, b in zip(full, cut):
-        assert a["step"] == b["step"] and np.array_equal(a["sphere_pos"], b["sphere_pos"])
-        assert np.array_equal(a["contact_normal_force"], b["contact_normal_force"])
+        assert a.step == b.step and np.array_equal(a.sphere_pos, b.sphere_pos)
+        assert np.array_equal(a.contact_normal_force, b.contact_normal_force)
     assert not (tmp_path / "cut" / "checkpoint.h5").exists()  # finished: nothing left to resume

@@ -53,14 +53,14 @@ def test_triaxial_holds_the_confining_stress_and_peaks(sample_file, tmp_path):
     from granulab.io.snapshots import read_snapshots
 
     snaps = read_snapshots(res.folder / "snapshots.h5")
-    strains = np.array([s["axial_strain"] for s in snaps])
+    strains = np.array([s.axial_strain for s in snaps])
     assert len(snaps) in (17, 18) and strains[0] == 0.0  # every 0.25 %, and at the end
     assert np.allclose(np.diff(strains[:17]), 0.0025, rtol=0.02)
     assert strains[-1] == pytest.approx(h["axial_strain"][-1], abs=1e-12)
     last = snaps[-1]
-    assert last["sphere_pos"].shape == (len(last["sphere_radius"]), 3)
-    walls_touching = last["sphere_contacts"].sum() - 2 * len(last["contact_pair"])
-    assert walls_touching > 0 and np.all(last["contact_normal_force"] > 0)
+    assert last.sphere_pos.shape == (last.count, 3)
+    walls_touching = last.sphere_contacts.sum() - 2 * len(last.contact_pair)
+    assert walls_touching > 0 and np.all(last.contact_normal_force > 0)
 
 
 def test_plane_strain_keeps_y_fixed_and_top_loading_keeps_the_bottom(sample_file, tmp_path):

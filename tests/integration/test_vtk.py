@@ -57,10 +57,10 @@ def test_run_writes_vtk_series_that_vtk_reads(tmp_path):
     from vtk.util.numpy_support import vtk_to_numpy
 
     maps = read_fields(tmp_path / "r" / "fields.h5")  # the local porosity, also in the particles' files
-    assert len(maps) == snapshots and maps[4]["porosity"].shape == tuple(res.summary["porosity_cells"])
-    assert np.allclose(vtk_to_numpy(particles.GetPointData().GetArray("local_porosity")), maps[4]["particle"],
+    assert len(maps) == snapshots and maps[4].porosity.shape == tuple(res.summary["porosity_cells"])
+    assert np.allclose(vtk_to_numpy(particles.GetPointData().GetArray("local_porosity")), maps[4].particle,
                        rtol=1e-6)
-    assert 0.2 < np.mean(maps[4]["porosity"]) < 0.6
+    assert 0.2 < np.mean(maps[4].porosity) < 0.6
     contacts = read(out / "contacts_00004.vtu")
     assert contacts.GetNumberOfCells() > n  # a dense packing: more contacts than particles
     assert set(cell_types(contacts)) == {vtk.VTK_LINE}

@@ -102,11 +102,11 @@ def test_bad_particle_specs_name_the_key(particles, key):
 
 
 def test_snapshot_grain_diameter_uses_the_clump_volume(compacted_b, tmp_path):
-    from granulab.io.snapshots import mean_grain_diameter, read_snapshots, write_snapshot
+    from granulab.io.snapshots import read_snapshots, write_snapshot
 
     sim, _ = compacted_b
     write_snapshot(tmp_path / "s.h5", sim, 0, 0, 0.0, 0.0)
     snap = read_snapshots(tmp_path / "s.h5")[0]
     equivalent = 2 * (3 * sim.clumps.volume / (4 * math.pi)) ** (1 / 3)
-    assert mean_grain_diameter(snap) == pytest.approx(equivalent.mean(), rel=1e-12)
-    assert mean_grain_diameter(snap) > 2 * sim.spheres.radius.mean()  # members are smaller than the grain
+    assert snap.mean_grain_diameter() == pytest.approx(equivalent.mean(), rel=1e-12)
+    assert snap.mean_grain_diameter() > 2 * sim.spheres.radius.mean()  # members are smaller than the grain

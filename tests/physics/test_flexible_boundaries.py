@@ -77,8 +77,8 @@ def test_a_membrane_run_writes_the_deformed_membrane_for_paraview(sample, tmp_pa
     from granulab.io.snapshots import read_snapshots
 
     last = read_snapshots(tmp_path / "out" / "snapshots.h5")[-1]
-    assert grid.GetNumberOfCells() == len(last["membrane_tri"])
-    assert np.allclose(vtk_to_numpy(grid.GetPoints().GetData()), last["membrane_pos"])
+    assert grid.GetNumberOfCells() == len(last.membrane_tri)
+    assert np.allclose(vtk_to_numpy(grid.GetPoints().GetData()), last.membrane_pos)
     # the walls' box is drawn round the sample, not round the parked x walls
     reader.SetFileName(str(vtk_dir / "walls_00002.vtu"))
     reader.Update()

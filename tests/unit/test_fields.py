@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from granulab.analysis.fields import local_porosity, rotation_angle, voxel_porosity
+from granulab.analysis.fields import rotation_angle
+from granulab.analysis.porosity import local_porosity, voxel_porosity
+from granulab.analysis.snapshot import Snapshot
 
 
 def quat(axis, angle):
@@ -61,11 +63,11 @@ def lattice_snapshot(r, n, stretch=(1.0, 1.0, 1.0), walls=True):
     pos = (idx + 0.5) * spacing
     hi = n * spacing
     wall = np.array([0, hi[0], 0, hi[1], 0, hi[2]]) if walls else np.array([-1, 1, -1, 1, -1, 1.0])
-    return {"sphere_pos": pos, "sphere_radius": np.full(len(pos), r), "wall_pos": wall}
+    return Snapshot(sphere_pos=pos, sphere_radius=np.full(len(pos), r), wall_pos=wall)
 
 
 def test_porosity_maps_of_a_lattice_give_the_analytic_value_and_follow_a_stretched_sample():
-    from granulab.analysis.fields import porosity_maps
+    from granulab.analysis.porosity import LocalPorosity
 
     r = 0.005
     voxel = r / 5  # the voxel error of one cell of 2 × 2 × 2 spheres is below 3/r · h · 0.1 (as above)
@@ -73,40 +75,39 @@ def test_porosity_maps_of_a_lattice_give_the_analytic_value_and_follow_a_stretch
     start = lattice_snapshot(r, 6)
     stretched = lattice_snapshot(r, 6, stretch=(1.0, 1.0, 1.25))   # the walls and the spheres moved apart in z
     free = lattice_snapshot(r, 6, walls=False)                     # far walls: the spheres bound the sample
-    maps = porosity_maps([start, stretched, free], cells=(3, 3, 3), voxel=voxel)
+    maps = LocalPorosity(cells=(3, 3, 3), voxel=voxel).compute([start, stretched, free]).maps
     for m, expected, height in ((maps[0], 1 - math.pi / 6, 12 * r), (maps[1], 1 - math.pi / (6 * 1.25), 15 * r),
                                 (maps[2], 1 - math.pi / 6, 12 * r)):
-        assert m["porosity"].shape == (3, 3, 3)
-        assert np.allclose(m["lo"], 0, atol=1e-15) and np.allclose(m["hi"], [12 * r, 12 * r, height])
-        assert np.max(np.abs(m["porosity"] - expected)) < tol
-        assert np.allclose(m["particle"], m["porosity"].ravel()[0], atol=tol)  # each sphere gets its cell's value
+        assert m.porosity.shape == (3, 3, 3)
+        assert np.allclose(m.lo, 0, atol=1e-15) and np.allclose(m.hi, [12 * r, 12 * r, height])
+        assert np.max(np.abs(m.porosity - expected)) < tol
+        assert np.allclose(m.particle, m.porosity.ravel()[0], atol=tol)  # each sphere gets its cell's value
     # the porosity of each cell is its own: a lattice that is stretched in its top half only
     top = lattice_snapshot(r, 6)
-    pos = top["sphere_pos"].copy()
+    pos = top.sphere_pos.copy()
     high = pos[:, 2] > 6 * r
     pos[high, 2] = 6 * r + (pos[high, 2] - 6 * r) * 1.5
-    top.update(sphere_pos=pos, wall_pos=np.array([0, 12 * r, 0, 12 * r, 0, 15 * r]))
-    m = porosity_maps([top], cells=(1, 1, 2), voxel=voxel)[0]
+    top = Snapshot(sphere_pos=pos, sphere_radius=top.sphere_radius, wall_pos=np.array([0, 12 * r, 0, 12 * r, 0, 15 * r]))
+    m = LocalPorosity(cells=(1, 1, 2), voxel=voxel).compute([top]).maps[0]
     cell_height = 7.5 * r  # the bottom cell: 3 layers (6r) and 1.5 r of the next layer's gap and sphere
-    assert m["porosity"][0, 0, 0] < m["porosity"][0, 0, 1]
-    assert np.array_equal(m["particle"] == m["porosity"][0, 0, 1], pos[:, 2] >= cell_height)
+    assert m.porosity[0, 0, 0] < m.porosity[0, 0, 1]
+    assert np.array_equal(m.particle == m.porosity[0, 0, 1], pos[:, 2] >= cell_height)
 
 
 def test_slab_and_pictures_follow_the_sample_not_walls_parked_away():
     """With a membrane the x (and a sleeve's y) walls are parked far from the sample: the slab's
     middle, the pictures' view and the band search's box are the spheres' extent there, and the
     walls where they bound the sample."""
-    from granulab.analysis.fields import slab_mask
     from granulab.io.field_plots import view_box
 
     rng = np.random.default_rng(3)
     r = np.full(400, 0.002)
     pos = rng.uniform([0.01, 0.004, 0.002], [0.09, 0.016, 0.198], size=(400, 3))
     walls = np.array([-25.0, 25.0, -30.0, 10.0, 0.0, 0.2])  # x and y parked, off-centre in y; platens at z
-    snap = dict(sphere_pos=pos, sphere_radius=r, wall_pos=walls)
+    snap = Snapshot(sphere_pos=pos, sphere_radius=r, wall_pos=walls)
     x0, x1, z0, z1 = view_box(snap)
     assert (x0, x1) == pytest.approx(((pos[:, 0] - r).min(), (pos[:, 0] + r).max()))
     assert (z0, z1) == (0.0, 0.2)
     middle = 0.5 * ((pos[:, 1] - r).min() + (pos[:, 1] + r).max())
-    assert np.array_equal(slab_mask(snap, 0.004), np.abs(pos[:, 1] - middle) <= 0.002)
-    assert slab_mask(snap, 0.004).sum() > 50  # (the parked walls' middle, y = −10, holds no sphere)
+    assert np.array_equal(snap.slab(0.004), np.abs(pos[:, 1] - middle) <= 0.002)
+    assert snap.slab(0.004).sum() > 50  # (the parked walls' middle, y = −10, holds no sphere)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from granulab.analysis.snapshot import Snapshot
 from granulab.config import run_spec
 from granulab.errors import SpecError
 from granulab.io import field_plots
@@ -11,8 +12,8 @@ from granulab.io import field_plots
 def tiny_series(n=3):
     rng = np.random.default_rng(0)
     pos = rng.uniform(0, 0.05, (40, 3))
-    snaps = [{"sphere_pos": pos, "sphere_radius": np.full(40, 0.003), "wall_pos": np.array([0, 0.05, 0, 0.05, 0, 0.05]),
-              "axial_strain": 0.0025 * k} for k in range(n)]
+    snaps = [Snapshot(sphere_pos=pos, sphere_radius=np.full(40, 0.003), wall_pos=np.array([0, 0.05, 0, 0.05, 0, 0.05]),
+                      axial_strain=0.0025 * k) for k in range(n)]
     fields = [{"shear_strain_increment": rng.uniform(0, 1, 40)} for _ in range(n)]
     masks = [np.ones(40, dtype=bool)] * n
     return snaps, fields, masks, [[] for _ in range(n)]

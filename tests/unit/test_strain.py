@@ -49,14 +49,18 @@ def clump_snapshot(centres, free, offsets, rotations):
     pos = np.vstack([free, np.array(members)])
     clump = np.concatenate([np.full(n_free, -1), np.repeat(np.arange(len(centres)), 2)])
     n = len(pos)
-    return {"sphere_pos": pos, "sphere_radius": np.full(n, 0.002), "sphere_clump": clump,
-            "sphere_ori": np.tile([1.0, 0, 0, 0], (n, 1)), "sphere_vel": np.zeros((n, 3)),
-            "sphere_contacts": np.zeros(n), "clump_pos": centres, "clump_volume": np.full(len(centres), 4e-8),
-            "wall_pos": np.array([0, 0.1, 0, 0.1, 0, 0.1])}
+    from granulab.analysis.snapshot import Snapshot
+
+    return Snapshot(sphere_pos=pos, sphere_radius=np.full(n, 0.002), sphere_clump=clump,
+                    sphere_ori=np.tile([1.0, 0, 0, 0], (n, 1)), sphere_vel=np.zeros((n, 3)),
+                    sphere_contacts=np.zeros(n), clump_pos=centres, clump_volume=np.full(len(centres), 4e-8),
+                    wall_pos=np.array([0, 0.1, 0, 0.1, 0, 0.1]))
 
 
 def test_clump_strain_is_that_of_the_bodies_and_members_carry_it():
-    from granulab.analysis.fields import body_points, particle_fields
+    import dataclasses
+
+    from granulab.analysis.fields import ParticleFields
 
     rng = np.random.default_rng(3)
     centres, free = rng.uniform(0, 0.1, (500, 3)), rng.uniform(0, 0.1, (100, 3))
@@ -66,9 +70,9 @@ def test_clump_strain_is_that_of_the_bodies_and_members_carry_it():
     # the bodies move affinely; each clump also turns by its own random rotation (its members do
     # not follow the affine map: a strain of the member centres would be wrong)
     after = clump_snapshot(centres @ A.T, free @ A.T, offsets, [random_rotation(rng) for _ in range(500)])
-    points, body = body_points(before)
+    points, body = before.bodies()
     assert len(points) == 600 and np.array_equal(body[100:], 100 + np.repeat(np.arange(500), 2))
-    f = particle_fields([before, after])[1]
+    f = ParticleFields().compute([before, after]).frames[1]
     expected = -(0.5 * (A + A.T) - np.eye(3))
     inside = np.isfinite(f["shear_strain_increment"])
     assert inside.mean() > 0.95
@@ -77,5 +81,5 @@ def test_clump_strain_is_that_of_the_bodies_and_members_carry_it():
     members = f["shear_strain"][100:].reshape(500, 2)
     assert np.array_equal(members[:, 0], members[:, 1], equal_nan=True)  # both members: their clump's value
     # without clump positions: the volume-weighted mean of the members (equal members: the midpoint)
-    old = {k: v for k, v in before.items() if k != "clump_pos"}
-    assert np.allclose(body_points(old)[0][100:], centres, atol=1e-15)
+    old = dataclasses.replace(before, clump_pos=None)
+    assert np.allclose(old.bodies()[0][100:], centres, atol=1e-15)

@@ -22,15 +22,15 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     """Particle fields of a results folder from its snapshots.h5: the local porosity maps
     (fields.h5), the vtk/ files, the shear bands (analysis.shearband on the incremental shear
     strain of the central x–z slab at every snapshot, less BAND_MARGIN along the walls and the
-    platens; a band counts when found in two snapshots in a row: shearband.confirmed, and the
-    onset is shearband.onset_index) and, with ``pictures``, plots/fields/ (with
-    an ``animation``: "gif", "mp4" or "none"). Only what is written is computed: with none of
+    platens; a band counts when found in two snapshots in a row: shearband.ShearBands) and,
+    with ``pictures``, plots/fields/ (with an ``animation``: "gif", "mp4" or "none"). Only what is written is computed: with none of
     vtk, pictures and bands, nothing. ``porosity_cells`` (nx, ny, nz) of the porosity grid
     (default: cells of about POROSITY_CELL grain diameters); ``timings`` gets the seconds of each
     part. Returns the results for summary.json."""
-    from .fields import default_cells, particle_fields, porosity_maps, sample_box, slab_mask
-    from .shearband import confirmed, find_bands, onset_index
-    from ..io.snapshots import FIELD_KEYS, mean_grain_diameter, read_snapshots, write_fields
+    from ..io.snapshots import FIELD_KEYS, read_snapshots, write_fields
+    from .fields import ParticleFields
+    from .porosity import LocalPorosity, default_cells
+    from .shearband import BandSearch, ShearBands
 
     clock = {} if timings is None else timings
     t = time.perf_counter()
@@ -43,41 +43,26 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
 
     folder = Path(folder)
     snaps = read_snapshots(folder / "snapshots.h5", keys=FIELD_KEYS)
-    diameter = mean_grain_diameter(snaps[0])
-    lo, hi = sample_box(snaps[0])  # (walls moved away from the sample, as with a membrane, do not count)
+    diameter = snaps[0].mean_grain_diameter()
+    lo, hi = snaps[0].box()  # (walls moved away from the sample, as with a membrane, do not count)
     thickness = slab_thickness if slab_thickness is not None else min(hi[1] - lo[1], 6 * diameter)
     out = dict(slab_thickness=thickness, mean_grain_diameter=diameter)
     lap("read")
     if not (vtk or pictures or bands):
         return out
-    fields = particle_fields(snaps)
+    fields = ParticleFields().compute(snaps)
     lap("strain and fields")
     cells = tuple(int(c) for c in porosity_cells) if porosity_cells is not None else \
         default_cells(hi - lo, diameter, POROSITY_CELL)
-    voxel = POROSITY_VOXEL * diameter
-    porosity = porosity_maps(snaps, cells, voxel)
-    write_fields(folder / "fields.h5", snaps, porosity, cells, voxel)
+    porosity = LocalPorosity(cells, POROSITY_VOXEL * diameter).compute(snaps)
+    write_fields(folder / "fields.h5", snaps, porosity.maps, porosity.cells, porosity.voxel)
     out.update(porosity_cells=list(cells))
     lap("porosity")
-    found = []  # the bands of each snapshot
-    for k, (snap, f) in enumerate(zip(snaps, fields)):
-        if k == 0 or not bands:
-            found.append([])
-            continue
-        # the slab, less a boundary layer of BAND_MARGIN grain diameters along its sides, where
-        # the tessellation's hull tetrahedra give large spurious strains
-        pos = snap["sphere_pos"]
-        box_lo, box_hi = sample_box(snap)
-        margin = BAND_MARGIN * diameter
-        m = slab_mask(snap, thickness) & (pos[:, 0] > box_lo[0] + margin) & (pos[:, 0] < box_hi[0] - margin) & \
-            (pos[:, 2] > box_lo[2] + margin) & (pos[:, 2] < box_hi[2] - margin)
-        found.append(find_bands(pos[m, 0], pos[m, 2], f["shear_strain_increment"][m], diameter,
-                                min_thickness=BAND_MIN_THICKNESS))
-    # a band counts when it persists over two snapshots in a row (analysis.shearband.confirmed)
-    found = confirmed(found)
-    k_onset = onset_index(found)
-    onset = float(snaps[k_onset]["axial_strain"]) if k_onset is not None else None
-    last = next((b for b in reversed(found) if b), [])
+    search = ShearBands(thickness, margin=BAND_MARGIN, search=BandSearch(min_thickness=BAND_MIN_THICKNESS))
+    if bands:
+        search.compute(snaps, fields, diameter)
+    else:
+        search.found = [[] for _ in snaps]
     lap("bands")
     if vtk:
         from ..io.vtk import write_series
@@ -87,9 +72,9 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     if pictures:
         from ..io.field_plots import plot_fields
 
-        plot_fields(snaps, fields, found, folder / "plots" / "fields", thickness, porosity=porosity,
+        plot_fields(snaps, fields, search, folder / "plots" / "fields", thickness, porosity=porosity,
                     animation=animation)
         lap("pictures")
     if bands:
-        out.update(shear_bands=[b.as_dict() for b in last], band_onset_strain=onset)
+        out.update(shear_bands=[b.as_dict() for b in search.last], band_onset_strain=search.onset_strain)
     return out

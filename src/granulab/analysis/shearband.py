@@ -89,7 +89,7 @@ def _best_direction(x, z, v, h, step_deg, exclude=None, separation=10.0):
     return float((a0 + max(-1.0, min(1.0, shift)) * step_deg) % 180.0)
 
 
-def _measure(x, z, v, theta_deg, h, diameter, threshold, min_thickness, min_length, segments, min_segments):
+def _measure(x, z, v, theta_deg, h, diameter, search: "BandSearch"):
     centres, prof, counts = _profile(x, z, v, math.radians(theta_deg), h)
     ok = np.isfinite(prof)
     m = float(np.median(prof[ok]))
@@ -99,7 +99,7 @@ def _measure(x, z, v, theta_deg, h, diameter, threshold, min_thickness, min_leng
     k = int(np.nanargmax(prof))
     peak = float(prof[k])
     contrast = (peak - m) / sigma if sigma > 0 else math.inf
-    if not contrast > threshold:
+    if not contrast > search.threshold:
         return None
     half = m + 0.5 * (peak - m)
     i = k
@@ -118,9 +118,10 @@ def _measure(x, z, v, theta_deg, h, diameter, threshold, min_thickness, min_leng
     left, right = edge(i - 1, i), edge(j + 1, j)
     s_mid = 0.5 * (left + right)
     thickness = float(right - left)
-    if thickness < min_thickness * diameter:
+    if thickness < search.min_thickness * diameter:
         return None  # a spike of one bin is noise, not a band
-    if not _continuous(x, z, v, theta_deg, left, right, half, min_length, segments, min_segments):
+    if not _continuous(x, z, v, theta_deg, left, right, half, search.min_length, search.segments,
+                       search.min_segments):
         return None  # a cluster, not a band across the sample
     # centre line relative to the centre of the points
     cx, cz = float(np.mean(x)), float(np.mean(z))
@@ -168,31 +169,48 @@ def _continuous(x, z, v, theta_deg, left, right, half, min_length, segments, min
     return int(np.count_nonzero((counts >= 3) & (means > half))) >= min_segments
 
 
-def find_bands(x, z, value, diameter: float, max_bands: int = 2, threshold: float = 8.0, bin_diameters: float = 0.5,
-               step_deg: float = 0.5, separation: float = 10.0, min_thickness: float = 1.0, min_length: float = 0.5,
-               segments: int = 4, min_segments: int = 3) -> list[Band]:
-    """The shear bands of a field (see the module doc), strongest first; [] for none."""
-    x, z, v = (np.asarray(a, dtype=np.float64) for a in (x, z, value))
-    ok = np.isfinite(x) & np.isfinite(z) & np.isfinite(v)
-    x, z, v = x[ok], z[ok], v[ok] - np.median(v[ok])
-    h = bin_diameters * diameter
-    bands: list[Band] = []
-    keep = np.ones(len(v), dtype=bool)
-    exclude = None
-    for _ in range(max_bands):
-        if np.count_nonzero(keep) < 50:
-            break
-        theta = _best_direction(x[keep], z[keep], v[keep], h, step_deg, exclude, separation)
-        band = _measure(x[keep], z[keep], v[keep], theta, h, diameter, threshold, min_thickness, min_length, segments,
-                        min_segments)
-        if band is None:
-            break
-        bands.append(band)
-        t = math.radians(theta)
-        s = -(x - x.mean()) * math.sin(t) + (z - z.mean()) * math.cos(t)
-        keep &= np.abs(s - band.position) > 1.5 * band.thickness + h  # the next band is looked for well outside this one
-        exclude = theta
-    return bands
+@dataclass(frozen=True)
+class BandSearch:
+    """The criteria of the band search in one field (see the module doc): ``threshold`` on the
+    peak's contrast, profile bins of ``bin_diameters`` grain diameters, trial directions every
+    ``step_deg`` degrees, a second band at least ``separation`` degrees from the first, bands at
+    least ``min_thickness`` grain diameters thick, centre lines at least ``min_length`` of the
+    line through the points' centre, above half level in ``min_segments`` of ``segments``
+    pieces; at most ``max_bands``."""
+
+    max_bands: int = 2
+    threshold: float = 8.0
+    bin_diameters: float = 0.5
+    step_deg: float = 0.5
+    separation: float = 10.0
+    min_thickness: float = 1.0
+    min_length: float = 0.5
+    segments: int = 4
+    min_segments: int = 3
+
+    def find(self, x, z, value, diameter: float) -> list[Band]:
+        """The shear bands of the field ``value`` at the points (x, z) [m], grain diameter
+        ``diameter`` [m], strongest first; [] for none."""
+        x, z, v = (np.asarray(a, dtype=np.float64) for a in (x, z, value))
+        ok = np.isfinite(x) & np.isfinite(z) & np.isfinite(v)
+        x, z, v = x[ok], z[ok], v[ok] - np.median(v[ok])
+        h = self.bin_diameters * diameter
+        bands: list[Band] = []
+        keep = np.ones(len(v), dtype=bool)
+        exclude = None
+        for _ in range(self.max_bands):
+            if np.count_nonzero(keep) < 50:
+                break
+            theta = _best_direction(x[keep], z[keep], v[keep], h, self.step_deg, exclude, self.separation)
+            band = _measure(x[keep], z[keep], v[keep], theta, h, diameter, self)
+            if band is None:
+                break
+            bands.append(band)
+            t = math.radians(theta)
+            s = -(x - x.mean()) * math.sin(t) + (z - z.mean()) * math.cos(t)
+            keep &= np.abs(s - band.position) > 1.5 * band.thickness + h  # the next band is looked for well outside this one
+            exclude = theta
+        return bands
 
 
 def same_band(a: Band, b: Band, max_turn_deg: float = 10.0) -> bool:
@@ -219,7 +237,7 @@ def _runs(found: list[list[Band]], max_turn_deg: float):
 
 
 def confirmed(found: list[list[Band]], persist: int = 2, max_turn_deg: float = 10.0) -> list[list[Band]]:
-    """The bands of each snapshot (find_bands of a series) that are found, as the same band
+    """The bands of each snapshot (BandSearch.find of a series) that are found, as the same band
     (same_band), in at least ``persist`` snapshots in a row, this one among them: a band in a
     single snapshot is taken for noise."""
     back, ahead = _runs(found, max_turn_deg)
@@ -228,7 +246,7 @@ def confirmed(found: list[list[Band]], persist: int = 2, max_turn_deg: float = 1
 
 
 def onset_index(found: list[list[Band]], persist: int = 2, max_turn_deg: float = 10.0) -> int | None:
-    """The onset of localisation in a series of snapshots (the bands find_bands found in each):
+    """The onset of localisation in a series of snapshots (the bands BandSearch.find found in each):
     the first snapshot k whose band is found again, the same band (same_band), in the snapshots
     k + 1 … k + persist − 1 (default: in the next one), or None. A band in one snapshot alone,
     or that only the last snapshot has, does not start localisation."""
@@ -236,10 +254,59 @@ def onset_index(found: list[list[Band]], persist: int = 2, max_turn_deg: float =
     return next((k for k in range(len(found)) if any(a >= persist for a in ahead[k])), None)
 
 
-def onset(strains, fields, diameter: float, persist: int = 2, max_turn_deg: float = 10.0, **options) -> float:
+def onset(strains, fields, diameter: float, persist: int = 2, max_turn_deg: float = 10.0,
+          search: BandSearch | None = None) -> float:
     """The onset strain of a snapshot series of fields (x, z, value): the axial strain of the
     snapshot onset_index gives (the first with a band that holds for ``persist`` snapshots in a
-    row), or NaN. ``options`` go to find_bands."""
-    found = [find_bands(x, z, value, diameter, max_bands=1, **options) for x, z, value in fields]
+    row), or NaN. ``search``: the criteria (default BandSearch(), one band per snapshot)."""
+    search = search or BandSearch(max_bands=1)
+    found = [search.find(x, z, value, diameter) for x, z, value in fields]
     k = onset_index(found, persist, max_turn_deg)
     return float(strains[k]) if k is not None else math.nan
+
+
+class ShearBands:
+    """The shear bands of a test: ``search`` in the incremental shear strain of the central x–z
+    slab (``thickness`` [m]) at every snapshot after the first, less a layer of ``margin`` grain
+    diameters along the walls and the platens (where the tessellation's hull tetrahedra give
+    large spurious strains); a band counts when it is found, the same band, in ``persist``
+    snapshots in a row (confirmed), and the onset is onset_index.
+
+    ``compute(snapshots, fields, diameter)`` → self; the result: ``found`` (the confirmed bands of
+    each snapshot), ``onset_index`` and ``onset_strain`` (None without an onset) and ``last``
+    (the bands of the last snapshot that has any).
+    """
+
+    def __init__(self, thickness: float, margin: float = 2.5, search: BandSearch = BandSearch(min_thickness=2.0),
+                 persist: int = 2, max_turn_deg: float = 10.0):
+        self.thickness, self.margin, self.search = float(thickness), float(margin), search
+        self.persist, self.max_turn_deg = persist, max_turn_deg
+        self.found: list[list[Band]] = []
+        self.onset_index: int | None = None
+        self.onset_strain: float | None = None
+
+    def compute(self, snapshots, fields, diameter: float) -> "ShearBands":
+        """``snapshots``: analysis.snapshot.Snapshot list; ``fields``: their ParticleFields;
+        ``diameter``: the mean grain diameter [m]."""
+        found: list[list[Band]] = [[]]
+        margin = self.margin * diameter
+        for snap, f in zip(snapshots[1:], fields.frames[1:]):
+            pos = snap.sphere_pos
+            lo, hi = snap.box()
+            m = snap.slab(self.thickness) & (pos[:, 0] > lo[0] + margin) & (pos[:, 0] < hi[0] - margin) & \
+                (pos[:, 2] > lo[2] + margin) & (pos[:, 2] < hi[2] - margin)
+            found.append(self.search.find(pos[m, 0], pos[m, 2], f["shear_strain_increment"][m], diameter))
+        self.found = confirmed(found[:len(snapshots)], self.persist, self.max_turn_deg)
+        self.onset_index = onset_index(self.found, self.persist, self.max_turn_deg)
+        self.onset_strain = float(snapshots[self.onset_index].axial_strain) if self.onset_index is not None else None
+        return self
+
+    @property
+    def last(self) -> list[Band]:
+        return next((b for b in reversed(self.found) if b), [])
+
+    def plot(self, ax, index: int, snapshot) -> None:
+        """The bands of snapshot ``index`` on ``ax`` (a picture of its x–z slab): their edges."""
+        from ..io.field_plots import draw_bands
+
+        draw_bands(ax, self.found[index], snapshot)

@@ -13,7 +13,7 @@ The deviatoric (shear) strain is ε_q = sqrt(2/3 · e:e) with e = ε − tr(ε)/
 the tetrahedra that share the particle. Flat tetrahedra (reference volume below ``min_quality``
 of the regular one with the same mean edge length, over its six edges; at the hull mostly) are
 left out. The points are the particles' centres; for clumps, the bodies' centres of mass
-(analysis.fields.body_points), each member then carries its body's strain.
+(analysis.snapshot.Snapshot.bodies), each member then carries its body's strain.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ are drawn at (x, z), coloured by a field, with one colour scale per field for th
 accumulated rotation, contact-number change, incremental shear strain; the force chains are the
 contacts with both spheres in the slab, drawn with a width proportional to the normal force. The
 measured shear bands (analysis.shearband) are drawn over the incremental fields. The local
-porosity (analysis.fields.porosity_maps) is drawn as the x–z map of the grid cells that cross the
+porosity (analysis.porosity.LocalPorosity) is drawn as the x–z map of the grid cells that cross the
 slab (their mean in y), over the grid's current box. At the end: the pathlines of the slab's
 spheres, and an animation of the incremental shear strain over the test (output.animation: a GIF,
 an MP4 made by ffmpeg, from the imageio-ffmpeg package or the PATH, or none).
@@ -24,7 +24,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from ..analysis.fields import sample_box, slab_mask  # noqa: E402,F401  (the slab of the pictures)
 from ..errors import SpecError  # noqa: E402
 
 ANIMATIONS = ("gif", "mp4", "none")
@@ -36,6 +35,8 @@ FIELDS = (("rotation_increment", "incremental rotation [rad]", "viridis", False)
 
 
 def colour_limits(values: list[np.ndarray], signed: bool) -> tuple[float, float]:
+    """The colour scale of a field over pictures: 0 to the 99th percentile of ``values``, or ±
+    the 99th percentile of |values| for a ``signed`` field."""
     data = np.concatenate([v[np.isfinite(v)] for v in values]) if values else np.zeros(1)
     if data.size == 0:
         return 0.0, 1.0
@@ -44,16 +45,17 @@ def colour_limits(values: list[np.ndarray], signed: bool) -> tuple[float, float]
 
 
 def view_box(snapshot) -> tuple[float, float, float, float]:
-    """(x0, x1, z0, z1) [m] of the x–z pictures: the sample's box (analysis.fields.sample_box:
-    the walls that bound it, else the spheres' extent; a membrane's x walls are parked away)."""
-    lo, hi = sample_box(snapshot)
+    """(x0, x1, z0, z1) [m] of the x–z pictures: the sample's box (Snapshot.box: the walls that
+    bound it, else the spheres' extent; a membrane's x walls are parked away)."""
+    lo, hi = snapshot.box()
     return float(lo[0]), float(hi[0]), float(lo[2]), float(hi[2])
 
 
-def _band_lines(ax, bands, snapshot):
+def draw_bands(ax, bands, snapshot):
+    """The edges of ``bands`` (analysis.shearband.Band) on a picture of the snapshot's x–z slab."""
     x0, x1, z0, z1 = view_box(snapshot)
-    x = snapshot["sphere_pos"][:, 0]
-    z = snapshot["sphere_pos"][:, 2]
+    x = snapshot.sphere_pos[:, 0]
+    z = snapshot.sphere_pos[:, 2]
     cx, cz = float(np.mean(x)), float(np.mean(z))
     for b in bands:
         t = math.radians(b.direction_deg)
@@ -68,8 +70,9 @@ def _band_lines(ax, bands, snapshot):
     ax.set_ylim(z0, z1)
 
 
-def _scatter(ax, snapshot, mask, values, limits, cmap, title):
-    pos, r = snapshot["sphere_pos"][mask], snapshot["sphere_radius"][mask]
+def draw_slab(ax, snapshot, mask, values, limits, cmap, title):
+    """The spheres ``mask`` of the snapshot at their (x, z), to scale, coloured by ``values`` (N,)."""
+    pos, r = snapshot.sphere_pos[mask], snapshot.sphere_radius[mask]
     x0, x1, z0, z1 = view_box(snapshot)
     ax.set_xlim(x0, x1)
     ax.set_ylim(z0, z1)
@@ -85,12 +88,12 @@ def _scatter(ax, snapshot, mask, values, limits, cmap, title):
     return sc
 
 
-def plot_porosity(ax, snapshot: dict, porosity: dict, thickness: float, limits, title: str):
-    """The local porosity of the grid cells that cross the slab, averaged over them in y, as an
-    x–z map over the grid's current box."""
-    grid, lo, hi = porosity["porosity"], porosity["lo"], porosity["hi"]
+def plot_porosity(ax, snapshot, porosity, thickness: float, limits, title: str):
+    """The local porosity (an analysis.porosity.PorosityMap) of the grid cells that cross the
+    slab, averaged over them in y, as an x–z map over the grid's current box."""
+    grid, lo, hi = porosity.porosity, porosity.lo, porosity.hi
     ny = grid.shape[1]
-    box_lo, box_hi = sample_box(snapshot)
+    box_lo, box_hi = snapshot.box()
     middle = 0.5 * (box_lo[1] + box_hi[1])
     edges = np.linspace(lo[1], hi[1], ny + 1)
     cross = (edges[1:] >= middle - 0.5 * thickness) & (edges[:-1] <= middle + 0.5 * thickness)
@@ -110,10 +113,12 @@ def plot_porosity(ax, snapshot: dict, porosity: dict, thickness: float, limits, 
     return mesh
 
 
-def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], folder: Path,
-                thickness: float, porosity: list[dict] | None = None, animation: str = "gif") -> list[Path]:
+def plot_fields(snapshots, fields, bands, folder: Path, thickness: float, porosity=None,
+                animation: str = "gif") -> list[Path]:
     """All field pictures of a test into ``folder`` (plots/fields/); returns their paths.
-    ``porosity``: the local porosity maps (analysis.fields.porosity_maps), drawn for the slab;
+    ``snapshots``: analysis.snapshot.Snapshot list; ``fields``: their analysis.fields.ParticleFields;
+    ``bands``: their analysis.shearband.ShearBands (drawn over the incremental fields);
+    ``porosity``: their analysis.porosity.LocalPorosity, drawn for the slab;
     ``animation``: "gif", "mp4" (needs ffmpeg: the imageio-ffmpeg package or one on the PATH)
     or "none"."""
     if animation not in ANIMATIONS:
@@ -121,18 +126,19 @@ def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], fo
     if animation == "mp4" and ffmpeg_path() is None:
         raise _no_ffmpeg()  # before drawing anything
     folder.mkdir(parents=True, exist_ok=True)
-    masks = [slab_mask(s, thickness) for s in snapshots]
+    masks = [s.slab(thickness) for s in snapshots]
+    frames, found = fields.frames, bands.found
     written = []
     for key, label, cmap, signed in FIELDS:
-        limits = colour_limits([f[key][m] for f, m in zip(fields[1:], masks[1:])] or [fields[0][key]], signed)
-        for k, (snap, f, mask) in enumerate(zip(snapshots, fields, masks)):
+        limits = colour_limits([f[key][m] for f, m in zip(frames[1:], masks[1:])] or [frames[0][key]], signed)
+        for k, (snap, f, mask) in enumerate(zip(snapshots, frames, masks)):
             if k == 0 and key != "rotation_accumulated":
                 continue  # no increment at the first snapshot
             fig, ax = plt.subplots(figsize=(4.2, 7.0))
-            sc = _scatter(ax, snap, mask, f[key], limits, cmap, f"{label}\nε1 = {100 * snap['axial_strain']:.2f} %")
+            sc = draw_slab(ax, snap, mask, f[key], limits, cmap, f"{label}\nε1 = {100 * snap.axial_strain:.2f} %")
             fig.colorbar(sc, ax=ax, shrink=0.7)
-            if key in ("shear_strain_increment", "rotation_increment") and bands[k]:
-                _band_lines(ax, bands[k], snap)
+            if key in ("shear_strain_increment", "rotation_increment") and found[k]:
+                draw_bands(ax, found[k], snap)
             path = folder / f"{key}_{k:05d}.png"
             fig.savefig(path, dpi=100, bbox_inches="tight")
             plt.close(fig)
@@ -141,10 +147,10 @@ def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], fo
         ids = np.flatnonzero(mask)
         inside = np.zeros(len(mask), dtype=bool)
         inside[ids] = True
-        pairs = snap["contact_pair"]
+        pairs = snap.contact_pair
         keep = inside[pairs[:, 0]] & inside[pairs[:, 1]]
-        fn = snap["contact_normal_force"][keep]
-        p = snap["sphere_pos"]
+        fn = snap.contact_normal_force[keep]
+        p = snap.sphere_pos
         segs = np.stack([p[pairs[keep, 0]][:, [0, 2]], p[pairs[keep, 1]][:, [0, 2]]], axis=1)
         fig, ax = plt.subplots(figsize=(4.2, 7.0))
         top = float(np.percentile(fn, 99)) if fn.size else 1.0
@@ -153,14 +159,14 @@ def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], fo
         ax.set_xlim(x0, x1)
         ax.set_ylim(z0, z1)
         ax.set_aspect("equal")
-        ax.set_title(f"force chains (width ∝ normal force)\nε1 = {100 * snap['axial_strain']:.2f} %", fontsize=9)
+        ax.set_title(f"force chains (width ∝ normal force)\nε1 = {100 * snap.axial_strain:.2f} %", fontsize=9)
         path = folder / f"force_chains_{k:05d}.png"
         fig.savefig(path, dpi=100, bbox_inches="tight")
         plt.close(fig)
         written.append(path)
     # pathlines of the slab's spheres over the whole test
     mask = masks[0]
-    tracks = np.stack([s["sphere_pos"][mask][:, [0, 2]] for s in snapshots], axis=1)
+    tracks = np.stack([s.sphere_pos[mask][:, [0, 2]] for s in snapshots], axis=1)
     fig, ax = plt.subplots(figsize=(4.2, 7.0))
     ax.add_collection(LineCollection(tracks, linewidths=0.6, colors="C0"))
     x0, x1, z0, z1 = view_box(snapshots[0])
@@ -173,23 +179,17 @@ def plot_fields(snapshots: list[dict], fields: list[dict], bands: list[list], fo
     plt.close(fig)
     written.append(path)
     if porosity is not None:
-        values = [p["porosity"].ravel() for p in porosity]
-        data = np.concatenate(values)
-        limits = (float(np.percentile(data, 1)), float(np.percentile(data, 99)))
-        if not limits[1] > limits[0]:
-            limits = (limits[0] - 0.01, limits[1] + 0.01)
-        for k, (snap, p) in enumerate(zip(snapshots, porosity)):
+        limits = porosity.limits()
+        for k, snap in enumerate(snapshots):
             fig, ax = plt.subplots(figsize=(4.2, 7.0))
-            mesh = plot_porosity(ax, snap, p, thickness, limits,
-                                 f"local porosity (cells {'×'.join(str(c) for c in p['porosity'].shape)})\n"
-                                 f"ε1 = {100 * snap['axial_strain']:.2f} %")
+            mesh = porosity.plot(ax, k, snap, thickness, limits)
             fig.colorbar(mesh, ax=ax, shrink=0.7)
             path = folder / f"local_porosity_{k:05d}.png"
             fig.savefig(path, dpi=100, bbox_inches="tight")
             plt.close(fig)
             written.append(path)
     if animation != "none":
-        written.append(animate(snapshots, fields, masks, bands, folder / f"shear_strain_increment.{animation}"))
+        written.append(animate(snapshots, frames, masks, found, folder / f"shear_strain_increment.{animation}"))
     return written
 
 
@@ -210,9 +210,10 @@ def ffmpeg_path() -> str | None:
         return shutil.which("ffmpeg")
 
 
-def animate(snapshots, fields, masks, bands, path: Path, key: str = "shear_strain_increment") -> Path:
+def animate(snapshots, frames, masks, bands, path: Path, key: str = "shear_strain_increment") -> Path:
     """An animation of one incremental field over the test (one frame per snapshot after the
-    first): a GIF, or an MP4 (H.264 by ffmpeg) when ``path`` ends in .mp4."""
+    first): a GIF, or an MP4 (H.264 by ffmpeg) when ``path`` ends in .mp4. ``frames``: the
+    ParticleFields frames; ``masks``: the slab of each snapshot; ``bands``: the bands of each."""
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
 
     path = Path(path)
@@ -226,16 +227,16 @@ def animate(snapshots, fields, masks, bands, path: Path, key: str = "shear_strai
     else:
         writer = PillowWriter(fps=4)
 
-    limits = colour_limits([f[key][m] for f, m in zip(fields[1:], masks[1:])] or [fields[0][key]], False)
+    limits = colour_limits([f[key][m] for f, m in zip(frames[1:], masks[1:])] or [frames[0][key]], False)
     fig, ax = plt.subplots(figsize=(4.2, 7.0))
     frames = list(range(1, len(snapshots))) or [0]
 
     def draw(k):
         ax.clear()
-        _scatter(ax, snapshots[k], masks[k], fields[k][key], limits, "magma",
-                 f"incremental shear strain, ε1 = {100 * snapshots[k]['axial_strain']:.2f} %")
+        draw_slab(ax, snapshots[k], masks[k], frames[k][key], limits, "magma",
+                  f"incremental shear strain, ε1 = {100 * snapshots[k].axial_strain:.2f} %")
         if bands[k]:
-            _band_lines(ax, bands[k], snapshots[k])
+            draw_bands(ax, bands[k], snapshots[k])
 
     anim = FuncAnimation(fig, draw, frames=frames)
     anim.save(path, writer=writer, dpi=80)

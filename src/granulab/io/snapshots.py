@@ -8,7 +8,10 @@ step, time, axial_strain and the datasets (spheres in id order, clumps in index 
     sphere_contacts (N,) (particle and wall contacts),
     clump_pos, clump_ori, clump_vel, clump_angvel, clump_volume [m³],
     contact_pair (C, 2) sphere ids, contact_normal_force (C,) [N], contact_shear_force (C,) [N],
-    contact_point (C, 3) [m] (midway between the surfaces), wall_pos (W,) [m]
+    contact_point (C, 3) [m] (midway between the surfaces), wall_pos (W,) [m],
+    membrane_pos (M, 3) [m] and membrane_tri (T, 3) (a membrane's nodes and triangles)
+
+read_snapshots gives them back as analysis.snapshot.Snapshot objects.
 
 The datasets are stored uncompressed (fast to write during the run and to read). Snapshots are
 appended as the test goes; a resumed run first drops the snapshots written after
@@ -25,6 +28,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ..analysis.porosity import PorosityMap
+from ..analysis.snapshot import Snapshot
 from ..engine.simulation import Simulation
 
 
@@ -118,22 +123,25 @@ FIELD_KEYS = ("sphere_pos", "sphere_radius", "sphere_clump", "sphere_ori", "sphe
               "membrane_pos", "membrane_tri")
 
 
-def read_snapshots(path: str | Path, keys=None) -> list[dict]:
-    """All snapshots as dicts of arrays (plus step, time, axial_strain), in order; with ``keys``
-    only those datasets (the ones a snapshot has)."""
+def read_snapshots(path: str | Path, keys=None) -> list[Snapshot]:
+    """All snapshots of ``snapshots.h5``, in order; with ``keys`` only those datasets (the ones a
+    snapshot has; the others are None)."""
+    names = set(Snapshot.names())
     with h5py.File(path, "r") as f:
         out = []
         for name in sorted(f):
             g = f[name]
-            snap = {k: g[k][()] for k in (g if keys is None else (k for k in keys if k in g))}
-            snap.update({k: g.attrs[k] for k in ("step", "time", "axial_strain")})
-            out.append(snap)
+            wanted = g if keys is None else (k for k in keys if k in g)
+            arrays = {k: g[k][()] for k in wanted if k in names}
+            out.append(Snapshot(**arrays, step=int(g.attrs["step"]), time=float(g.attrs["time"]),
+                                axial_strain=float(g.attrs["axial_strain"])))
     return out
 
 
-def write_fields(path: str | Path, snapshots: list[dict], porosity: list[dict], cells, voxel: float) -> Path:
-    """``fields.h5``: the local porosity maps of the snapshots (analysis.fields.porosity_maps), one
-    group ``/NNNNN`` per snapshot with attributes step and axial_strain and the datasets
+def write_fields(path: str | Path, snapshots: list[Snapshot], porosity: list[PorosityMap], cells,
+                 voxel: float) -> Path:
+    """``fields.h5``: the local porosity maps of the snapshots (analysis.porosity.LocalPorosity),
+    one group ``/NNNNN`` per snapshot with attributes step and axial_strain and the datasets
     ``porosity`` (nx, ny, nz) [-] (cell [i, j, k] spans lo + (ijk … ijk + 1)·(hi − lo)/cells),
     ``lo`` and ``hi`` (3,) [m], the box the grid spans at that snapshot, and ``particle_porosity``
     (N,) (the porosity of the cell that holds each sphere, spheres in id order); the file's
@@ -143,30 +151,17 @@ def write_fields(path: str | Path, snapshots: list[dict], porosity: list[dict], 
         f.attrs.update(cells=np.asarray(cells, dtype=np.int64), voxel=float(voxel))
         for k, (snap, p) in enumerate(zip(snapshots, porosity)):
             g = f.create_group(f"{k:05d}")
-            g.attrs.update(step=int(snap["step"]), axial_strain=float(snap["axial_strain"]))
-            g["porosity"] = p["porosity"]
-            g["lo"] = p["lo"]
-            g["hi"] = p["hi"]
-            g["particle_porosity"] = p["particle"]
+            g.attrs.update(step=int(snap.step), axial_strain=float(snap.axial_strain))
+            g["porosity"] = p.porosity
+            g["lo"] = p.lo
+            g["hi"] = p.hi
+            g["particle_porosity"] = p.particle
     return path
 
 
-def read_fields(path: str | Path) -> list[dict]:
-    """The local porosity maps of fields.h5 (write_fields), one dict per snapshot."""
+def read_fields(path: str | Path) -> list[PorosityMap]:
+    """The local porosity maps of fields.h5 (write_fields), one per snapshot."""
     with h5py.File(path, "r") as f:
-        return [dict(porosity=f[n]["porosity"][()], lo=f[n]["lo"][()], hi=f[n]["hi"][()],
-                     particle=f[n]["particle_porosity"][()], axial_strain=float(f[n].attrs["axial_strain"]))
+        return [PorosityMap(porosity=f[n]["porosity"][()], lo=f[n]["lo"][()], hi=f[n]["hi"][()],
+                            particle=f[n]["particle_porosity"][()], axial_strain=float(f[n].attrs["axial_strain"]))
                 for n in sorted(f)]
-
-
-def mean_grain_diameter(snapshot: dict) -> float:
-    """Mean diameter of the particles [m]: free-standing spheres' diameters and clumps'
-    volume-equivalent diameters (from the member radii alone in snapshots without clump volumes)."""
-    free = snapshot["sphere_clump"] < 0
-    diameters = list(2.0 * snapshot["sphere_radius"][free])
-    volume = snapshot.get("clump_volume")
-    if volume is not None and len(volume):
-        diameters += list(2.0 * (3.0 * np.asarray(volume) / (4.0 * np.pi)) ** (1.0 / 3.0))
-    elif np.any(~free):
-        diameters += list(2.0 * snapshot["sphere_radius"][~free])
-    return float(np.mean(diameters))

@@ -3,7 +3,7 @@
 For each snapshot of a test, in ``vtk/`` of the results folder:
 
     particles_NNNNN.vtu   one point per sphere (clump members carry their clump's fields), with
-                          radius and every field of analysis.fields.particle_fields, and
+                          radius and every field of analysis.fields.ParticleFields, and
                           local_porosity (the porosity of the grid cell that holds the sphere)
     contacts_NNNNN.vtu    one line per particle contact between the two centres, with the
                           normal and shear force magnitudes [N] (force chains)
@@ -160,46 +160,47 @@ def write_pvd(path: Path, entries: list[tuple[float, str]]) -> Path:
     return Path(path)
 
 
-def write_series(folder: Path, snapshots: list[dict], fields: list[dict[str, np.ndarray]],
-                 porosity: list[dict] | None = None) -> list[Path]:
-    """The whole vtk/ output of a test from its snapshots, their particle fields and (optional)
-    their local porosity maps (analysis.fields.porosity_maps)."""
+def write_series(folder: Path, snapshots, fields, porosity=None) -> list[Path]:
+    """The whole vtk/ output of a test from its snapshots (analysis.snapshot.Snapshot), their
+    particle fields (analysis.fields.ParticleFields) and, optional, their local porosity
+    (analysis.porosity.LocalPorosity)."""
     folder.mkdir(parents=True, exist_ok=True)
     series = {"particles": [], "contacts": [], "walls": []}
-    if porosity is not None:
+    maps = porosity.maps if porosity is not None else None
+    if maps is not None:
         series["porosity"] = []
     written = []
-    for k, (snap, f) in enumerate(zip(snapshots, fields)):
-        t = 100.0 * float(snap["axial_strain"])
+    for k, (snap, f) in enumerate(zip(snapshots, fields.frames)):
+        t = 100.0 * float(snap.axial_strain)
         name = f"particles_{k:05d}.vtu"
-        point_fields = dict(f, local_porosity=porosity[k]["particle"]) if porosity is not None else f
-        written.append(write_particles(folder / name, snap["sphere_pos"], snap["sphere_radius"], point_fields))
+        point_fields = dict(f, local_porosity=maps[k].particle) if maps is not None else f
+        written.append(write_particles(folder / name, snap.sphere_pos, snap.sphere_radius, point_fields))
         series["particles"].append((t, name))
         name = f"contacts_{k:05d}.vtu"
-        written.append(write_lines(folder / name, snap["sphere_pos"], snap["contact_pair"],
-                                   {"normal_force": snap["contact_normal_force"],
-                                    "shear_force": snap["contact_shear_force"]}))
+        written.append(write_lines(folder / name, snap.sphere_pos, snap.contact_pair,
+                                   {"normal_force": snap.contact_normal_force,
+                                    "shear_force": snap.contact_shear_force}))
         series["contacts"].append((t, name))
-        w = snap["wall_pos"]
+        w = snap.wall_pos
         # walls a flexible boundary replaced are parked far away: draw the box round the particles there
-        reach = snap["sphere_pos"] + snap["sphere_radius"][:, None]
-        lo = np.maximum([w[0], w[2], w[4]], (snap["sphere_pos"] - snap["sphere_radius"][:, None]).min(axis=0))
+        reach = snap.sphere_pos + snap.sphere_radius[:, None]
+        lo = np.maximum([w[0], w[2], w[4]], (snap.sphere_pos - snap.sphere_radius[:, None]).min(axis=0))
         hi = np.minimum([w[1], w[3], w[5]], reach.max(axis=0))
         name = f"walls_{k:05d}.vtu"
         written.append(write_box(folder / name, lo, hi))
         series["walls"].append((t, name))
-        if "membrane_pos" in snap:
+        if snap.membrane_pos is not None:
             series.setdefault("membrane", [])
             name = f"membrane_{k:05d}.vtu"
-            written.append(write_triangles(folder / name, snap["membrane_pos"], snap["membrane_tri"]))
+            written.append(write_triangles(folder / name, snap.membrane_pos, snap.membrane_tri))
             series["membrane"].append((t, name))
-        if porosity is not None:
+        if maps is not None:
             name = f"porosity_{k:05d}.vti"
-            p = porosity[k]
-            written.append(write_image(folder / name, p["lo"], p["hi"], {"porosity": p["porosity"]}))
+            p = maps[k]
+            written.append(write_image(folder / name, p.lo, p.hi, {"porosity": p.porosity}))
             series["porosity"].append((t, name))
     for kind, entries in series.items():
         written.append(write_pvd(folder / f"{kind}.pvd", entries))
-    tracks = np.stack([s["sphere_pos"] for s in snapshots])
+    tracks = np.stack([s.sphere_pos for s in snapshots])
     written.append(write_polylines(folder / "pathlines.vtu", tracks))
     return written
