@@ -12,7 +12,7 @@ import resource
 import time
 from pathlib import Path
 
-from .engine.model import Material, MaterialTable
+from .engine.model import GRAIN_MATERIAL, WALL_MATERIAL, Material, MaterialTable
 from .engine.simulation import Simulation, critical_time_step
 from .engine.state import SphereState, WallState
 from .engine.threads import POLICY, thread_report, use_threads
@@ -20,17 +20,17 @@ from .errors import SpecError
 from .io.packing import read_packing
 
 PLATEN_SPEED = 0.05  # m/s, each z wall
-GRAINS = Material(young=2e8, poisson=0.3, friction_deg=30.0, density=2800.0, name="grains")
-WALLS = Material(young=2e8, poisson=0.3, friction_deg=0.0, density=0.0, name="walls")
+BENCH_GRAINS = Material(young=2e8, poisson=0.3, friction_deg=30.0, density=2800.0, name="grains")
+BENCH_WALLS = Material(young=2e8, poisson=0.3, friction_deg=0.0, density=0.0, name="walls")
 
 
 def protocol_simulation(packing_path: str | Path, dt: float | None = None, time_step_factor: float = 0.5,
                         damping: float = 0.03, skin: float | None = None, reorder: bool = True) -> Simulation:
     """The benchmark set-up on a packing file, ready to run (dt defaults to 0.5 × P-wave step)."""
     packing = read_packing(packing_path)
-    materials = MaterialTable([GRAINS, WALLS])
-    spheres = SphereState.create(packing.positions, packing.radii, materials, material_index=0)
-    walls = WallState.box(packing.lo, packing.hi, material_index=1)
+    materials = MaterialTable([BENCH_GRAINS, BENCH_WALLS])
+    spheres = SphereState.create(packing.positions, packing.radii, materials, material_index=GRAIN_MATERIAL)
+    walls = WallState.box(packing.lo, packing.hi, material_index=WALL_MATERIAL)
     if dt is None:
         dt = time_step_factor * critical_time_step(spheres, materials)
     sim = Simulation(spheres, walls, materials, dt=dt, damping=damping, skin=skin, reorder=reorder)

@@ -54,6 +54,11 @@ class Material:
         return math.radians(self.friction_deg)
 
 
+# The material indices of a sample the lab prepares: the grains' material first, the walls' second
+# (a test may add more, e.g. separate lateral walls and platens).
+GRAIN_MATERIAL, WALL_MATERIAL = 0, 1
+
+
 class MaterialTable:
     """The materials of a simulation as flat arrays for the kernels.
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..config import STRESS_PER_YOUNG, TestSpec
 from ..config import check_test_steps as check_steps
-from ..engine.model import Material, MaterialTable
+from ..engine.model import GRAIN_MATERIAL, Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import first_non_finite
 from ..errors import SimulationError, SpecError
@@ -35,7 +35,6 @@ from .boundaries import Boundary, RigidBoundary, make_boundary
 from .compaction import wall_stresses
 from .servo import StiffnessServo, WallStressServo
 
-GRAINS = 0
 SERVO_EVERY = 10  # steps between two updates of the lateral walls' speeds
 FAR_FROM_CONFINING = 2.0  # a sample's lateral stress this many times above or below σ3 is far from it
 
@@ -145,12 +144,12 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     start_stress = 0.5 * float(stresses[w.index("x-")] + stresses[w.index("x+")])
     mats = sim.materials.materials
     if spec.particle_friction_deg is not None:
-        sim.materials.set_friction(GRAINS, spec.particle_friction_deg)
-    particle_friction = sim.materials.materials[GRAINS].friction_deg
+        sim.materials.set_friction(GRAIN_MATERIAL, spec.particle_friction_deg)
+    particle_friction = sim.materials.materials[GRAIN_MATERIAL].friction_deg
     wall_material = mats[int(w.material[w.index("x-")])]
     lateral = Material(wall_material.young, wall_material.poisson, 0.0, wall_material.density, "lateral walls")
     platens = platen_material(spec, particle_friction, wall_material)
-    table = [mats[GRAINS], lateral, platens]
+    table = [mats[GRAIN_MATERIAL], lateral, platens]
     sim.materials = MaterialTable(table)
     for name in ("x-", "x+", "y-", "y+"):
         w.material[w.index(name)] = 1
@@ -193,7 +192,7 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
 def check_stresses(sim: Simulation, spec: TestSpec) -> None:
     """Refuse (SpecError) a confining stress or σ2 above the particles' young/STRESS_PER_YOUNG
     (a sample file's particles; the spec checks it already where it names the material)."""
-    young = sim.materials.materials[GRAINS].young
+    young = sim.materials.materials[GRAIN_MATERIAL].young
     for key, stress in (("test.confining_stress", spec.confining_stress), ("test.stress_y", spec.stress_y)):
         if stress is not None and stress > young / STRESS_PER_YOUNG:
             raise SpecError(key, stress, f"at most the particles' young/{STRESS_PER_YOUNG} = "

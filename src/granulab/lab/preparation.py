@@ -19,7 +19,7 @@ import numpy as np
 from .. import __version__
 from ..config import BYTES_PER_SPHERE, ParticlesSpec, PreparationSpec, cloud_memory, spec_as_toml_dict
 from ..engine.bodies import build_bodies
-from ..engine.model import Material, MaterialTable
+from ..engine.model import GRAIN_MATERIAL, WALL_MATERIAL, Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import SphereState, WallState
 from ..engine.templates import ClumpTemplate, particle_a, particle_b
@@ -29,7 +29,6 @@ from .clump_cloud import make_clump_cloud
 from .compaction import box_porosity, compact, compact_to_porosity, minimum_porosity
 from .servo import servo_to_stresses
 
-GRAINS, WALLS = 0, 1  # material indices
 
 
 def particle_templates(spec: ParticlesSpec) -> tuple[list[ClumpTemplate], list[float]]:
@@ -110,10 +109,10 @@ def initial_simulation(spec: PreparationSpec) -> Simulation:
     except SpecError as exc:  # the cloud's keys, named as the spec names them, and the spec file
         raise SpecError(f"cloud.{exc.key}", exc.value, exc.allowed, exc.where or spec.source) from None
     if spheres_only:
-        spheres = SphereState.create(positions, radii, materials, material_index=GRAINS)
+        spheres = SphereState.create(positions, radii, materials, material_index=GRAIN_MATERIAL)
     else:
-        spheres, clumps = build_bodies(centres, orientations, scales, templates, kind, materials, GRAINS)
-    walls = WallState.box(lo, hi, material_index=WALLS)
+        spheres, clumps = build_bodies(centres, orientations, scales, templates, kind, materials, GRAIN_MATERIAL)
+    walls = WallState.box(lo, hi, material_index=WALL_MATERIAL)
     dt = comp.dt_factor * critical_time_step(spheres, materials)
     return Simulation(spheres, walls, materials, dt=dt, damping=comp.damping, clumps=clumps)
 
@@ -127,10 +126,10 @@ def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = Non
     if comp.target_porosity is None:
         result = compact(sim, comp.stress, **options)
     else:
-        densest = minimum_porosity(lambda: initial_simulation(spec), comp.stress, material=GRAINS, **options)
-        result = compact_to_porosity(sim, comp.stress, comp.target_porosity, densest, material=GRAINS, **options)
+        densest = minimum_porosity(lambda: initial_simulation(spec), comp.stress, material=GRAIN_MATERIAL, **options)
+        result = compact_to_porosity(sim, comp.stress, comp.target_porosity, densest, material=GRAIN_MATERIAL, **options)
         meta["minimum_porosity"] = densest
-        meta["refd_friction_deg"] = sim.materials.materials[GRAINS].friction_deg
+        meta["refd_friction_deg"] = sim.materials.materials[GRAIN_MATERIAL].friction_deg
     if comp.anisotropic_stress is not None:
         servo = servo_to_stresses(sim, comp.anisotropic_stress, reference_speed=comp.servo_speed,
                                   unbalanced_max=comp.unbalanced_max, max_steps=comp.max_steps)
@@ -140,7 +139,7 @@ def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = Non
         result.mean_stress = float(np.mean(servo["wall_stresses"]))
         result.unbalanced_force = servo["unbalanced_force"]
         result.porosity = box_porosity(sim)
-    sim.materials.set_friction(GRAINS, spec.material.friction_deg)
+    sim.materials.set_friction(GRAIN_MATERIAL, spec.material.friction_deg)
     pairs, wall_contacts = sim.contact_count()
     meta.update(granulab_version=__version__, spec=spec_as_toml_dict(spec), seed=spec.cloud.seed,
                 spheres=sim.spheres.count, bodies=sim.body_count(), clumps=sim.clumps.count, stress=result.mean_stress, porosity=result.porosity,
