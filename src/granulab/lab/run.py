@@ -253,6 +253,104 @@ def _snapshot_sphere_counts(path: Path) -> set:
         raise SpecError("--resume", str(path.parent), f"a folder with a readable snapshots.h5 ({exc})") from None
 
 
+class Checkpoints:
+    """The checkpoints of a running test: checkpoint.h5 (the whole state, with the test's own state,
+    ``facts`` and the folder's ``fingerprint``) and history.csv written together, every
+    output.checkpoint_every_steps steps or checkpoint_every_minutes minutes (either, when set).
+    A write that fails (full disk, folder no longer writable) stops the run with a
+    SimulationError that says what is kept; what is on disk stays consistent: the last
+    checkpoint and the history written with it."""
+
+    def __init__(self, spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None, resume_command: str):
+        self.out, self.test, self.facts, self.fingerprint = out, test, facts, fingerprint
+        self.resume_command = resume_command
+        self.every_steps = spec.output.checkpoint_every_steps
+        self.every_minutes = spec.output.checkpoint_every_minutes
+        self.step, self.time = test.sim.step, time.perf_counter()  # of the last checkpoint (or the start)
+
+    def due(self) -> bool:
+        sim = self.test.sim
+        return (self.every_steps is not None and sim.step - self.step >= self.every_steps) or \
+            (self.every_minutes is not None and time.perf_counter() - self.time >= 60 * self.every_minutes)
+
+    def kept_steps(self) -> int:
+        """Steps of the test up to the last checkpoint."""
+        return self.step - self.test.step0
+
+    def save(self) -> None:
+        from ..io.samples import save_state
+        from .compression import checkpoint_state
+
+        test, out, sim = self.test, self.out, self.test.sim
+        done = sim.step - test.step0
+        try:
+            save_state(out / "checkpoint.h5", sim, meta=dict(test=checkpoint_state(test), facts=self.facts,
+                                                             fingerprint=self.fingerprint))
+        except OSError as exc:  # the checkpoint kept, if any, is the one of self.step
+            kept = self.kept_steps() if (out / "checkpoint.h5").is_file() else None
+            raise SimulationError(_write_failed(rio.describe(exc), "checkpoint.h5", out, done, kept,
+                                                self.resume_command)) from None
+        try:
+            rio.write_history(out, test.history_arrays(), UNITS)
+        except rio.WriteError as exc:
+            raise SimulationError(_write_failed(exc.reason, exc.name, out, done, done, self.resume_command)) from None
+        self.step, self.time = sim.step, time.perf_counter()
+
+
+def _run_pieces(test, chunk: int, show, checkpoints: Checkpoints, stop: StopRequest):
+    """Run the test in pieces of ``chunk`` steps, a checkpoint between two when one is due or a stop
+    is requested; returns (stop reason, error, the KeyboardInterrupt, whether it came mid-step)."""
+    from .compression import check_stability
+
+    def between(_test) -> bool:
+        stopping = stop.requested()
+        if stopping or checkpoints.due():
+            checkpoints.save()
+        return stopping
+
+    reason, error, interrupt, mid_step = None, None, None, False
+    try:
+        reason = run_test(test, chunk, progress=show, between=between)
+    except SimulationError as exc:
+        error = exc
+    except KeyboardInterrupt as exc:
+        reason, interrupt = "interrupted", exc
+        mid_step = not between_pieces(exc.__traceback__, (check_stability, type(show).__call__, between))
+        if mid_step:  # that state cannot be saved: the last checkpoint stays
+            trim_history(test.history)
+        else:
+            try:
+                checkpoints.save()
+            except SimulationError as exc:  # (a failed write): history and summary are still written
+                error = exc
+    finally:
+        show.close()
+    return reason, error, interrupt, mid_step
+
+
+def _write_outputs(spec: RunSpec, out: Path, history: dict, facts: dict, error, log, interrupted: bool):
+    """history.csv, the field output (a run that finished and wrote its history, with snapshots),
+    summary.json, results.h5 and the plots, each written even when an earlier one failed; returns
+    (Results, the first error)."""
+    summary = summarize(history, facts)
+    error = _keep_writing(error, log, rio.write_history, out, history, UNITS)
+    finished = error is None and not interrupted
+    if spec.record.snapshots and finished:
+        t_out = time.perf_counter()
+        summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
+                                      slab_thickness=spec.output.slab_thickness, bands=spec.output.bands,
+                                      animation=spec.output.animation, porosity_cells=spec.output.porosity_cells))
+        summary["field_output_seconds"] = time.perf_counter() - t_out
+    error = _keep_writing(error, log, rio.write_summary, out, summary)
+    error = _keep_writing(error, log, rio.write_results_h5, out, history, UNITS, summary, spec_as_toml_dict(spec))
+    res = Results(out, history, summary)
+    if finished:
+        (out / "checkpoint.h5").unlink(missing_ok=True)  # nothing to resume
+    if spec.output.plots and len(history["step"]) >= 2:
+        error = _keep_writing(error, log, res.plot)
+    return res, error
+
+
 def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None, progress, log,
           handle_signals: bool = False, stop_when=None) -> Results:
     """Run ``test`` to its end with checkpoints, then write history, summary and plots.
@@ -262,67 +360,23 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None,
     history, the summary (status "interrupted ...") and a checkpoint of the state at the end of
     the last piece of steps; a KeyboardInterrupt in the middle of a step keeps the last
     checkpoint instead, since that state is half-way through a step."""
-    from ..io.samples import save_state
-    from .compression import check_stability, checkpoint_state, steps_per_strain
+    from .compression import steps_per_strain
 
     sim = test.sim
     tty = sys.stderr is not None and sys.stderr.isatty()
     enabled = (spec.output.progress and tty) if progress is None else bool(progress)
     show = RunProgress(enabled, spec.test.max_axial_strain)
-    every_steps, every_minutes = spec.output.checkpoint_every_steps, spec.output.checkpoint_every_minutes
-    last = dict(step=sim.step, time=time.perf_counter())
     THREADS.tuner_for_run().reset_counts()  # the summary counts this run's steps per thread count
     resume_command = f"granulab run --resume {shlex.quote(str(out))}"
-
-    def checkpoint():
-        # a write that fails (full disk, folder no longer writable) stops the run; what is on
-        # disk stays consistent: the last checkpoint and the history written with it
-        try:
-            save_state(out / "checkpoint.h5", sim, meta=dict(test=checkpoint_state(test), facts=facts,
-                                                             fingerprint=fingerprint))
-        except OSError as exc:  # the checkpoint kept, if any, is the one of last["step"]
-            kept = last["step"] - test.step0 if (out / "checkpoint.h5").is_file() else None
-            raise SimulationError(_write_failed(rio.describe(exc), "checkpoint.h5", out, sim.step - test.step0,
-                                                kept, resume_command)) from None
-        try:
-            rio.write_history(out, test.history_arrays(), UNITS)
-        except rio.WriteError as exc:
-            raise SimulationError(_write_failed(exc.reason, exc.name, out, sim.step - test.step0,
-                                                sim.step - test.step0, resume_command)) from None
-        last.update(step=sim.step, time=time.perf_counter())
-
-    def between(_test) -> bool:
-        due = (every_steps is not None and sim.step - last["step"] >= every_steps) or \
-              (every_minutes is not None and time.perf_counter() - last["time"] >= 60 * every_minutes)
-        stopping = stop.requested()
-        if stopping or due:
-            checkpoint()
-        return stopping
-
+    checkpoints = Checkpoints(spec, out, test, facts, fingerprint, resume_command)
     chunk = min(spec.record.every_steps, steps_per_strain(test, spec.record.every_strain))
-    if every_steps is not None:
-        chunk = min(chunk, every_steps)
+    if checkpoints.every_steps is not None:
+        chunk = min(chunk, checkpoints.every_steps)
     t0 = time.perf_counter()
     step_start = sim.step
-    reason, error, interrupt, mid_step = None, None, None, False
     # the results are written under the request too: a signal then lets them be completed
     with StopRequest(handle_signals, stop_when) as stop:
-        try:
-            reason = run_test(test, chunk, progress=show, between=between)
-        except SimulationError as exc:
-            error = exc
-        except KeyboardInterrupt as exc:
-            reason, interrupt = "interrupted", exc
-            mid_step = not between_pieces(exc.__traceback__, (check_stability, type(show).__call__, between))
-            if mid_step:  # that state cannot be saved: the last checkpoint stays
-                trim_history(test.history)
-            else:
-                try:
-                    checkpoint()
-                except SimulationError as exc:  # (a failed write): history and summary are still written
-                    error = exc
-        finally:
-            show.close()
+        reason, error, interrupt, mid_step = _run_pieces(test, chunk, show, checkpoints, stop)
         seconds = time.perf_counter() - t0
         history = test.history_arrays()
         steps = int(history["step"][-1]) if len(history["step"]) else 0
@@ -332,29 +386,14 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None,
             who = stop.signal if interrupt is None else \
                 "KeyboardInterrupt" if stop.signal is None else f"a second {stop.signal}"
             resumable = not mid_step or (out / "checkpoint.h5").is_file()
-            kept = last["step"] - test.step0 if mid_step else None
+            kept = checkpoints.kept_steps() if mid_step else None
             status, message = interrupted_status(who, out, kept, resume_command if resumable else None)
         else:
             status = "finished"
         facts = dict(facts, **thread_report(), status=status, stop_reason=reason, steps=steps, seconds=seconds,
                      steps_per_s=(sim.step - step_start) / seconds if seconds > 0 else None,
                      final_axial_strain=float(history["axial_strain"][-1]) if len(history["step"]) else None)
-        summary = summarize(history, facts)
-        error = _keep_writing(error, log, rio.write_history, out, history, UNITS)
-        finished = error is None and reason != "interrupted"
-        if spec.record.snapshots and finished:
-            t_out = time.perf_counter()
-            summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
-                                          slab_thickness=spec.output.slab_thickness, bands=spec.output.bands,
-                                          animation=spec.output.animation, porosity_cells=spec.output.porosity_cells))
-            summary["field_output_seconds"] = time.perf_counter() - t_out
-        error = _keep_writing(error, log, rio.write_summary, out, summary)
-        error = _keep_writing(error, log, rio.write_results_h5, out, history, UNITS, summary, spec_as_toml_dict(spec))
-        res = Results(out, history, summary)
-        if finished:
-            (out / "checkpoint.h5").unlink(missing_ok=True)  # nothing to resume
-        if spec.output.plots and len(history["step"]) >= 2:
-            error = _keep_writing(error, log, res.plot)
+        res, error = _write_outputs(spec, out, history, facts, error, log, interrupted=reason == "interrupted")
         if error is not None:
             log(f"the run stopped; what was recorded is in {out}")
             raise error
