@@ -76,10 +76,140 @@ def _inside(p, tv, sph, t, q):
 
 
 @njit(cache=True)
+def _locate(p, tv, nb, t, q, rot):
+    """Visibility walk from tetrahedron t to the one that holds point q; returns (tetrahedron,
+    rot, ok). ``rot`` turns the order the faces are tried in, so that the walk cannot cycle."""
+    steps = 0
+    while True:
+        moved = False
+        for k in range(4):
+            i = (k + rot) & 3
+            a, b, c = tv[t, (i + 1) & 3], tv[t, (i + 2) & 3], tv[t, (i + 3) & 3]
+            # face opposite vertex i; q is beyond it when (a, b, c, q) has the sign that
+            # (a, b, c, vertex i) does not: vertex i's is + for odd i, − for even i (a
+            # positively oriented tetrahedron, a cyclic shift of its vertices)
+            o_q = _orient(p, a, b, c, q)
+            if (o_q < 0.0) if (i & 1) == 1 else (o_q > 0.0):
+                u = nb[t, i]
+                if u >= 0:
+                    t = u
+                    moved = True
+                    break
+        rot += 1
+        steps += 1
+        if not moved:
+            return t, rot, True
+        if steps > 100000:
+            return t, rot, False
+
+
+@njit(cache=True)
+def _cavity(p, tv, nb, sph, stamp, mark, cavity, t, q):
+    """The tetrahedra whose circumsphere holds q, connected to t (the tetrahedron that holds q, a
+    seed even where q is on its sphere: cospherical points, as in a lattice), into cavity[:nc],
+    stamped ``mark``; returns nc, or −1 when the cavity array is full."""
+    nc = 1
+    cavity[0] = t
+    stamp[t] = mark
+    head = 0
+    while head < nc:
+        c = cavity[head]
+        head += 1
+        for i in range(4):
+            u = nb[c, i]
+            if u >= 0 and stamp[u] != mark and _inside(p, tv, sph, u, q):
+                if nc >= cavity.shape[0]:
+                    return -1
+                stamp[u] = mark
+                cavity[nc] = u
+                nc += 1
+    return nc
+
+
+@njit(cache=True)
+def _boundary(p, tv, nb, stamp, mark, cavity, nc, q, bt, bi, bu):
+    """The boundary faces of the cavity (cavity tetrahedron bt, face bi, outside neighbour bu),
+    the cavity grown by the tetrahedron behind any face that q does not see strictly; returns
+    (nc, number of faces), or (−1, 0) when something went wrong."""
+    while True:
+        nbnd = 0
+        grown = False
+        for ci in range(nc):
+            c = cavity[ci]
+            for i in range(4):
+                u = nb[c, i]
+                if u >= 0 and stamp[u] == mark:
+                    continue
+                a, b, d = tv[c, (i + 1) & 3], tv[c, (i + 2) & 3], tv[c, (i + 3) & 3]
+                # the new tetrahedron: c's vertices with vertex i replaced by q
+                vol = _orient(p, a, b, d, q) if (i & 1) == 1 else -_orient(p, a, b, d, q)
+                # sign: (v0..v3) with v_i = q; permutation parity of (i, i+1, i+2, i+3)
+                if not vol > 1e-14:
+                    if u < 0 or nc >= cavity.shape[0]:
+                        return -1, 0
+                    stamp[u] = mark
+                    cavity[nc] = u
+                    nc += 1
+                    grown = True
+                    break
+                if nbnd >= bt.shape[0]:
+                    return -1, 0
+                bt[nbnd] = c
+                bi[nbnd] = i
+                bu[nbnd] = u
+                nbnd += 1
+            if grown:
+                break
+        if not grown:
+            return nc, nbnd
+
+
+@njit(cache=True)
+def _link(p, tv, nb, sph, alive, stamp, mark, new, bi, nbnd, table):
+    """Bring the new tetrahedra to life and link them across their faces through q (each such face
+    holds an edge of the boundary, shared by two new tetrahedra): a small hash table of the open
+    edges, ``table`` = (ek0, ek1, et, ef, hstamp), entries of the current insertion stamped
+    ``mark``."""
+    ek0, ek1, et, ef, hstamp = table
+    mask = hstamp.shape[0] - 1
+    for k in range(nbnd):
+        s, i = new[k], bi[k]
+        alive[s] = True
+        stamp[s] = 0
+        _sphere(p, tv, sph, s)
+        for j in range(4):
+            if j == i:
+                continue
+            v0, v1 = -1, -1
+            for m in range(4):
+                if m != i and m != j:
+                    if v0 < 0:
+                        v0 = tv[s, m]
+                    else:
+                        v1 = tv[s, m]
+            if v0 > v1:
+                v0, v1 = v1, v0
+            h = ((v0 * 73856093) ^ (v1 * 19349663)) & mask
+            while True:
+                if hstamp[h] != mark:  # empty: open the edge
+                    hstamp[h] = mark
+                    ek0[h], ek1[h], et[h], ef[h] = v0, v1, s, j
+                    break
+                if ek0[h] == v0 and ek1[h] == v1 and et[h] >= 0:
+                    nb[s, j] = et[h]
+                    nb[et[h], ef[h]] = s
+                    et[h] = -1  # closed (the slot stays taken so that probing goes on past it)
+                    break
+                h = (h + 1) & mask
+
+
+@njit(cache=True)
 def _build(p, order, capacity):
     """Bowyer–Watson over the points p[order] (the last four rows of p are the enclosing
     tetrahedron). Returns (status, tv, nb, alive, count): status 0 = ok, 1 = out of capacity,
-    2 = a walk or cavity went wrong."""
+    2 = a walk or cavity went wrong. Each insertion: locate the point, its cavity and the
+    cavity's boundary faces, a new tetrahedron on each face, the cavity's slots freed, the new
+    tetrahedra linked."""
     n_all = p.shape[0]
     tv = np.empty((capacity, 4), dtype=np.int32)
     nb = np.full((capacity, 4), -1, dtype=np.int32)
@@ -97,99 +227,28 @@ def _build(p, order, capacity):
     alive[0] = True
     last = 0
     cavity = np.empty(4096, dtype=np.int64)
-    # boundary faces: the cavity tetrahedron, the face (vertex index), the outside neighbour
     bt = np.empty(8192, dtype=np.int64)
     bi = np.empty(8192, dtype=np.int64)
     bu = np.empty(8192, dtype=np.int64)
     new = np.empty(8192, dtype=np.int64)
-    # open edges of the new tetrahedra, to link them: edge (min, max vertex) → (tet, face)
-    mask = 16383
-    ek0 = np.empty(mask + 1, dtype=np.int64)
-    ek1 = np.empty(mask + 1, dtype=np.int64)
-    et = np.empty(mask + 1, dtype=np.int64)
-    ef = np.empty(mask + 1, dtype=np.int64)
-    hstamp = np.zeros(mask + 1, dtype=np.int64)
+    # open edges of the new tetrahedra: edge (min, max vertex) → (tet, face)
+    size = 16384
+    table = (np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64),
+             np.empty(size, dtype=np.int64), np.zeros(size, dtype=np.int64))
     rot = 0
     for it in range(order.shape[0]):
         q = order[it]
         mark = it + 1
-        # locate: visibility walk from the last new tetrahedron
-        t = last
-        steps = 0
-        while True:
-            moved = False
-            for k in range(4):
-                i = (k + rot) & 3
-                a, b, c = tv[t, (i + 1) & 3], tv[t, (i + 2) & 3], tv[t, (i + 3) & 3]
-                # face opposite vertex i; q is beyond it when (a, b, c, q) has the sign that
-                # (a, b, c, vertex i) does not: vertex i's is + for odd i, − for even i (a
-                # positively oriented tetrahedron, a cyclic shift of its vertices)
-                o_q = _orient(p, a, b, c, q)
-                if (o_q < 0.0) if (i & 1) == 1 else (o_q > 0.0):
-                    u = nb[t, i]
-                    if u >= 0:
-                        t = u
-                        moved = True
-                        break
-            rot += 1
-            steps += 1
-            if not moved:
-                break
-            if steps > 100000:
-                return 2, tv, nb, alive, count
-        # cavity: the tetrahedra whose circumsphere holds q, connected to t (the tetrahedron that
-        # holds q, a seed even where q is on its sphere: cospherical points, as in a lattice)
-        nc = 1
-        cavity[0] = t
-        stamp[t] = mark
-        head = 0
-        while head < nc:
-            c = cavity[head]
-            head += 1
-            for i in range(4):
-                u = nb[c, i]
-                if u >= 0 and stamp[u] != mark and _inside(p, tv, sph, u, q):
-                    if nc >= cavity.shape[0]:
-                        return 2, tv, nb, alive, count
-                    stamp[u] = mark
-                    cavity[nc] = u
-                    nc += 1
-        # boundary faces; grow by the tetrahedron behind any face that q does not see strictly
-        while True:
-            nbnd = 0
-            grown = False
-            for ci in range(nc):
-                c = cavity[ci]
-                for i in range(4):
-                    u = nb[c, i]
-                    if u >= 0 and stamp[u] == mark:
-                        continue
-                    a, b, d = tv[c, (i + 1) & 3], tv[c, (i + 2) & 3], tv[c, (i + 3) & 3]
-                    # the new tetrahedron: c's vertices with vertex i replaced by q
-                    vol = _orient(p, a, b, d, q) if (i & 1) == 1 else -_orient(p, a, b, d, q)
-                    # sign: (v0..v3) with v_i = q; permutation parity of (i, i+1, i+2, i+3)
-                    if not vol > 1e-14:
-                        if u < 0:
-                            return 2, tv, nb, alive, count
-                        if nc >= cavity.shape[0]:
-                            return 2, tv, nb, alive, count
-                        stamp[u] = mark
-                        cavity[nc] = u
-                        nc += 1
-                        grown = True
-                        break
-                    if nbnd >= bt.shape[0]:
-                        return 2, tv, nb, alive, count
-                    bt[nbnd] = c
-                    bi[nbnd] = i
-                    bu[nbnd] = u
-                    nbnd += 1
-                if grown:
-                    break
-            if not grown:
-                break
-        # the new tetrahedra
-        for k in range(nbnd):
+        t, rot, ok = _locate(p, tv, nb, last, q, rot)
+        if not ok:
+            return 2, tv, nb, alive, count
+        nc = _cavity(p, tv, nb, sph, stamp, mark, cavity, t, q)
+        if nc < 0:
+            return 2, tv, nb, alive, count
+        nc, nbnd = _boundary(p, tv, nb, stamp, mark, cavity, nc, q, bt, bi, bu)
+        if nc < 0:
+            return 2, tv, nb, alive, count
+        for k in range(nbnd):  # the new tetrahedra's slots
             if n_free > 0:
                 n_free -= 1
                 s = free[n_free]
@@ -215,37 +274,7 @@ def _build(p, order, capacity):
             alive[c] = False
             free[n_free] = c
             n_free += 1
-        # link the new tetrahedra across their faces through q (each holds an edge of the
-        # boundary, shared by two new tetrahedra): a small hash table of the open edges
-        for k in range(nbnd):
-            s, i = new[k], bi[k]
-            alive[s] = True
-            stamp[s] = 0
-            _sphere(p, tv, sph, s)
-            for j in range(4):
-                if j == i:
-                    continue
-                v0, v1 = -1, -1
-                for m in range(4):
-                    if m != i and m != j:
-                        if v0 < 0:
-                            v0 = tv[s, m]
-                        else:
-                            v1 = tv[s, m]
-                if v0 > v1:
-                    v0, v1 = v1, v0
-                h = ((v0 * 73856093) ^ (v1 * 19349663)) & mask
-                while True:
-                    if hstamp[h] != mark:  # empty: open the edge
-                        hstamp[h] = mark
-                        ek0[h], ek1[h], et[h], ef[h] = v0, v1, s, j
-                        break
-                    if ek0[h] == v0 and ek1[h] == v1 and et[h] >= 0:
-                        nb[s, j] = et[h]
-                        nb[et[h], ef[h]] = s
-                        et[h] = -1  # closed (the slot stays taken so that probing goes on past it)
-                        break
-                    h = (h + 1) & mask
+        _link(p, tv, nb, sph, alive, stamp, mark, new, bi, nbnd, table)
         last = new[0]
     return 0, tv, nb, alive, count
 
