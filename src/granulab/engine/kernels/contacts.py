@@ -46,6 +46,8 @@ def _open_pair(k, active, pair_force, pair_overlap, col_slot, col_force, col_tor
 CHUNK = 128  # spheres per chunk of work; fixed, so that the sums do not depend on the thread count
 
 
+# One function of 100 lines, the contact law's hottest loop: its two passes share the chunk's locals
+# (bounds, the packed list of touching pairs), which a split would pass back and forth.
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
 def pair_forces(dt, materials, spheres, pairs, touching):
     """Forces of every candidate pair (i < j) of the half list (bundles.Pairs).
@@ -155,6 +157,8 @@ def pair_forces(dt, materials, spheres, pairs, touching):
             torque[i, 2] += lever_i * mz
 
 
+# Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
+# named tuple's field (see engine.kernels.bundles); inlined, its arguments cost nothing.
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def wall_contact(i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
                  wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active):

@@ -58,6 +58,8 @@ def accelerate(vel, i, dt, damping, fx, fy, fz, inv_m, gx, gy, gz):
     vel[i, 2] += dt * az
 
 
+# Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
+# named tuple's field (see engine.kernels.bundles); inlined, its arguments cost nothing.
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def leapfrog_sphere(i, dt, damping, gx, gy, gz, fx, fy, fz, tx, ty, tz,
                     pos, vel, angvel, ori, inv_mass, inv_inertia, fixed):
@@ -140,6 +142,8 @@ def damp_torque(torque, angvel, damping):
     return torque * (1 - damping * sign)
 
 
+# Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
+# named tuple's field (see engine.kernels.bundles); inlined, its arguments cost nothing.
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def leapfrog_clump(c, dt, damping, gx, gy, gz, member_start, members,
                    cpos, cvel, cangvel, cangmom, cori, inv_cmass, cinertia, cfixed, cforce, ctorque,

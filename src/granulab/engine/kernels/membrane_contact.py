@@ -128,6 +128,9 @@ def _off_plane(px, py, pz, r, node_pos, a, b, e):
 PLANE_MARGIN = 1.0 + 1e-9  # the cheap rejections keep this relative margin over r, far above round-off
 
 
+# Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
+# named tuple's field (see engine.kernels.bundles); inlined, its arguments cost nothing. Its 100
+# lines are the contact law's own: one candidate loop with its early exits, kept in one piece.
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def sphere_membrane(i, dt, pos, pos_at_build, vel, angvel, radius, material, young, poisson, tan_friction,
                     node_pos, node_moved, node_vel, tri, mem_material, cand_start, cand_tri, cand_dist, cand_region,

@@ -34,6 +34,8 @@ def _outside(y, z, ylo, yhi, zlo, zhi):
     return max(max(zlo - z, z - zhi), max(ylo - y, y - yhi))
 
 
+# Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
+# named tuple's field (see engine.kernels.bundles); inlined, its arguments cost nothing.
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, node_normal, node_plane,
                chamfer, node_hold_axis, node_hold_at, ylo, yhi, zlo, zhi, node_pos_at_build):
