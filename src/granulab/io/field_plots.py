@@ -229,7 +229,7 @@ def animate(snapshots, frames, masks, bands, path: Path, key: str = "shear_strai
 
     limits = colour_limits([f[key][m] for f, m in zip(frames[1:], masks[1:])] or [frames[0][key]], False)
     fig, ax = plt.subplots(figsize=(4.2, 7.0))
-    frames = list(range(1, len(snapshots))) or [0]
+    shown = list(range(1, len(snapshots))) or [0]
 
     def draw(k):
         ax.clear()
@@ -238,7 +238,7 @@ def animate(snapshots, frames, masks, bands, path: Path, key: str = "shear_strai
         if bands[k]:
             draw_bands(ax, bands[k], snapshots[k])
 
-    anim = FuncAnimation(fig, draw, frames=frames)
+    anim = FuncAnimation(fig, draw, frames=shown)
     anim.save(path, writer=writer, dpi=80)
     plt.close(fig)
     return path
