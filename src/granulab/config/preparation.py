@@ -1,0 +1,229 @@
+"""The preparation spec: material, particles (spheres or clump templates), the loose cloud and its
+compaction, with the cloud's size and memory estimates."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Literal, Optional
+
+from pydantic import Field, PrivateAttr, model_validator
+
+from ..errors import SpecError
+from .base import (Angle, BYTES_PER_SPHERE, CLOUD_FIXED_BYTES, Damping, DtFactor, Fraction, Int, MAX_BODIES,
+                   MIN_BODIES, MIN_CLOUD_POROSITY, Num, Positive, STRESS_PER_YOUNG, Steps, Stress, _Spec,
+                   _stress_below_young, _validate, load_toml)
+
+
+class MaterialSpec(_Spec):
+    """Particle material (Yade FrictMat semantics)."""
+
+    young: Num(1e3, 1e13, unit="Pa") = Field(2e8, description="contact modulus E [Pa]; kn = E·r for equal spheres")
+    poisson: Num(0, 1) = Field(
+        0.3, description="stiffness ratio ks/kn [-] (Yade's 'poisson'; at most 1: Mindlin's ratio for elastic "
+                         "spheres of Poisson ratio ν >= 0 is 2(1 − ν)/(2 − ν) <= 1)")
+    density: Num(1, 1e5, unit="kg/m³") = Field(2800.0, description="particle density [kg/m³]")
+    friction_deg: Angle = Field(30.0, description="particle friction angle of the tests [degree]")
+
+
+class TemplateSpec(_Spec):
+    """One particle shape of a mix: a reference particle or a list of member spheres."""
+
+    shape: Optional[Literal["A", "B"]] = Field(None, description="a reference particle (or give spheres)")
+    spheres: Optional[list[tuple[Positive, Num(), Num(), Num()]]] = Field(
+        None, description="members [relative radius, x, y, z] in any unit (or give shape)")
+    b_distance: Num(0, 2, hi_open=True) = Field(
+        1.0, description="particle B: centre distance of its two spheres, in member radii [-]")
+    fraction: Num(0, 1, lo_open=True) = Field(1.0, description="share of the bodies [-]")
+
+    @model_validator(mode="after")
+    def _shape_or_spheres(self):
+        if (self.shape is None) == (self.spheres is None):
+            raise ValueError("give exactly one of shape and spheres")
+        return self
+
+
+class ParticlesSpec(_Spec):
+    """Particle shape (A: one sphere; B: a two-sphere clump; see docs/reference_study.md).
+
+    Every cloud sphere becomes a randomly oriented body of this shape with the sphere's volume."""
+
+    shape: Literal["A", "B", "mix"] = Field(
+        "A", description="A: one sphere; B: two-sphere clump; mix: the templates of [[particles.mix]]")
+    b_distance: Num(0, 2, hi_open=True) = Field(
+        1.0, description="particle B: centre distance of its two spheres, in member radii [-] "
+                         "(1: 1.5 diameters long; 0: a sphere)")
+    mix: list[TemplateSpec] = Field(default_factory=list, description="shapes and fractions when shape = 'mix'")
+
+    @model_validator(mode="after")
+    def _mix_given(self):
+        if (self.shape == "mix") != bool(self.mix):
+            raise ValueError("give [[particles.mix]] entries exactly when shape = 'mix'")
+        return self
+
+
+def mean_sphere_volume(r_mean: float, fuzz: float) -> float:
+    """E[4/3·π·r³] for r uniform in [r_mean(1 − fuzz), r_mean(1 + fuzz)] [m³]."""
+    a, b = r_mean * (1 - fuzz), r_mean * (1 + fuzz)
+    mean_r3 = r_mean ** 3 if b == a else (b ** 4 - a ** 4) / (4 * (b - a))
+    return 4.0 / 3.0 * math.pi * mean_r3
+
+
+def count_for_porosity(porosity: float, volume: float, r_mean: float, fuzz: float) -> int:
+    """Bodies of the mean sphere volume that give a cloud of ``porosity`` in ``volume`` [m³]:
+    round((1 − porosity)·volume / E[4/3·π·r³])."""
+    return int(round((1 - porosity) * volume / mean_sphere_volume(r_mean, fuzz)))
+
+
+def cell_capacity(cell: float, r_min: float) -> int:
+    """Most centres a cubic cell of side ``cell`` [m] of a placement grid can hold: non-overlapping
+    spheres of radius ``r_min`` filling the cell grown by r_min on every side at the densest
+    packing fraction (0.7405), plus one."""
+    return int(math.ceil(0.7405 * (cell + 2 * r_min) ** 3 / (4.0 / 3.0 * math.pi * r_min ** 3))) + 1
+
+
+def cloud_memory(count: int, spheres_per_body: float, box, r_mean: float, fuzz: float) -> float:
+    """Estimated memory of a prepared sample of ``count`` bodies [bytes]: BYTES_PER_SPHERE per
+    sphere, the cloud's placement grid (cells of the largest diameter, room for the centres of the
+    smallest spheres at the densest packing) and its random-number pool."""
+    r_max, r_min = r_mean * (1 + fuzz), r_mean * (1 - fuzz)
+    cell = 2 * r_max
+    cells = math.prod(max(math.floor(b / cell), 1) for b in box)
+    capacity = cell_capacity(cell, r_min)
+    return count * spheres_per_body * BYTES_PER_SPHERE + cells * capacity * spheres_per_body * 8 + CLOUD_FIXED_BYTES
+
+
+def _bytes(n: float) -> str:
+    """A memory size in words: '1.2 GB'."""
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
+
+
+class CloudSpec(_Spec):
+    """The loose random cloud the sample grows from."""
+
+    box: tuple[Num(0, 1e3, lo_open=True, unit="m"), Num(0, 1e3, lo_open=True, unit="m"),
+               Num(0, 1e3, lo_open=True, unit="m")] = Field(
+        (0.1, 0.1, 0.2), description="width x, depth y, height z [m]; each side more than the largest diameter")
+    r_mean: Num(0, 10, lo_open=True, unit="m") = Field(
+        0.0022, description="mean cloud radius [m] (particles grow during compaction)")
+    r_rel_fuzz: Num(0, 1, hi_open=True) = Field(0.4, description="radii uniform in r_mean·(1 ± fuzz) [-]")
+    count: Optional[Int(MIN_BODIES, None)] = Field(
+        None, description=f"number of bodies (or give porosity); at most {MAX_BODIES:,} and what the memory holds "
+                          f"(about {BYTES_PER_SPHERE / 1e3:g} kB per sphere)")
+    porosity: Optional[Fraction] = Field(
+        None, description=f"cloud porosity [-], sets the count (or give count): at least {MIN_BODIES} bodies in the box")
+    seed: Int(0, None) = Field(1, description="random seed: the same seed gives the same cloud")
+
+    @model_validator(mode="after")
+    def _count_or_porosity(self):
+        if (self.count is None) == (self.porosity is None):
+            raise ValueError("give exactly one of count and porosity")
+        self._check_box()
+        self._check_count()
+        return self
+
+    def _check_box(self) -> None:
+        """Every side of the box more than the largest diameter."""
+        largest = 2 * self.r_mean * (1 + self.r_rel_fuzz)
+        if min(self.box) <= largest:
+            raise SpecError("box", self.box, f"a box wider than the largest sphere on every side: more than {largest:g} m "
+                                             f"(2·cloud.r_mean·(1 + cloud.r_rel_fuzz)), or a smaller cloud.r_mean")
+
+    def _check_count(self) -> None:
+        """At most MAX_BODIES bodies (with the memory they take), a cloud loose enough to place,
+        at least MIN_BODIES bodies."""
+        count = self.body_count()
+        if count > MAX_BODIES:
+            key, value = ("count", self.count) if self.count is not None else ("porosity", self.porosity)
+            need = cloud_memory(count, 1, self.box, self.r_mean, self.r_rel_fuzz)
+            raise SpecError(key, value, f"at most {MAX_BODIES:,} bodies (this cloud has {count:,}: about {_bytes(need)} "
+                                        f"of memory at {BYTES_PER_SPHERE / 1e3:g} kB per sphere and more per clump)")
+        if self.count is not None and self.cloud_porosity() < MIN_CLOUD_POROSITY:
+            raise SpecError("count", self.count,
+                            f"a cloud loose enough to place at random: {self.count:,} bodies in cloud.box = "
+                            f"{list(self.box)} with cloud.r_mean = {self.r_mean:g} m give a cloud porosity of "
+                            f"{self.cloud_porosity():.3g}, below {MIN_CLOUD_POROSITY} (fewer bodies, a larger box or "
+                            f"a smaller r_mean)")
+        if count < MIN_BODIES:
+            raise SpecError("porosity", self.porosity,
+                            f"a cloud of at least {MIN_BODIES} bodies: cloud.porosity = {self.porosity:g} gives {count} "
+                            f"in cloud.box = {list(self.box)} with cloud.r_mean = {self.r_mean:g} m (a larger box, a "
+                            f"smaller r_mean or a lower porosity)")
+
+    def mean_body_volume(self) -> float:
+        """E[4/3·π·r³] of the radii uniform in r_mean·(1 ± fuzz) [m³] (a clump has its sphere's volume)."""
+        return mean_sphere_volume(self.r_mean, self.r_rel_fuzz)
+
+    def body_count(self) -> int:
+        """The number of bodies: count, or the porosity's (1 − porosity)·box volume / mean body volume."""
+        if self.count is not None:
+            return self.count
+        return count_for_porosity(self.porosity, math.prod(self.box), self.r_mean, self.r_rel_fuzz)
+
+    def cloud_porosity(self) -> float:
+        """The porosity of the cloud (as given, or that of count bodies of the mean volume) [-]."""
+        if self.porosity is not None:
+            return self.porosity
+        return 1 - self.count * self.mean_body_volume() / math.prod(self.box)
+
+
+class CompactionSpec(_Spec):
+    """Internal compaction between six fixed, frictionless walls.
+
+    All particles grow until the mean wall stress reaches ``stress`` and the unbalanced force is
+    below ``unbalanced_max``."""
+
+    stress: Stress = Field(200e3, description=f"target isotropic stress [Pa], at most material.young/{STRESS_PER_YOUNG}")
+    friction_deg: Angle = Field(
+        30.0, description="particle friction during compaction [degree] (0 gives the densest sample)")
+    unbalanced_max: Fraction = Field(0.03, description="stop when the unbalanced force is below [-]")
+    damping: Damping = Field(0.03, description="Cundall damping ratio [-]")
+    dt_factor: DtFactor = Field(0.5, description="time step / P-wave critical step [-]")
+    target_porosity: Optional[Fraction] = Field(
+        None, description="reach this porosity by lowering the friction step by step from friction_deg, "
+                          "compacting again at the same stress after each step (REFD, docs/reference_study.md) "
+                          "[-]; none: as compacted")
+    anisotropic_stress: Optional[tuple[Stress, Stress, Stress]] = Field(
+        None, description=f"after the isotropic compaction, bring x, y, z to these stresses [Pa] with the "
+                          f"wall servo (each at most material.young/{STRESS_PER_YOUNG}); none: stay isotropic")
+    servo_speed: Num(0, 100, lo_open=True, unit="m/s") = Field(
+        0.1, description="reference speed v_ref of the wall servo [m/s]")
+    max_steps: Steps = Field(2_000_000, description="give up after this many steps")
+
+
+class PreparationSpec(_Spec):
+    """A sample preparation: material, cloud, compaction."""
+
+    material: MaterialSpec = MaterialSpec()
+    particles: ParticlesSpec = ParticlesSpec()
+    cloud: CloudSpec = CloudSpec(count=8300)
+    compaction: CompactionSpec = CompactionSpec()
+    _source: Optional[str] = PrivateAttr(None)  # the spec file, named in errors found while preparing
+
+    @model_validator(mode="after")
+    def _stresses_below_young(self):
+        young = self.material.young
+        _stress_below_young("compaction.stress", self.compaction.stress, young, "material.young")
+        for k, stress in enumerate(self.compaction.anisotropic_stress or ()):
+            _stress_below_young(f"compaction.anisotropic_stress.{k}", stress, young, "material.young")
+        return self
+
+    @property
+    def source(self) -> Optional[str]:
+        """The spec file it was read from (None for a dict)."""
+        return self._source
+
+
+def preparation_spec(data: dict, where: str | None = None) -> PreparationSpec:
+    """Validate a dict (e.g. a parsed TOML file); a bad value is a SpecError naming its key."""
+    spec = _validate(PreparationSpec, data, where)
+    spec._source = where
+    return spec
+
+
+def load_preparation_spec(path: str | Path) -> PreparationSpec:
+    """Read and validate a TOML spec file."""
+    return preparation_spec(load_toml(path), where=str(Path(path)))
