@@ -38,7 +38,14 @@ def sphere_mass_inertia(radius: np.ndarray, density: np.ndarray) -> tuple[np.nda
 
 @dataclass
 class SphereState:
-    """Per-sphere arrays (N elements; vectors are (N, 3), quaternions (N, 4) as w, x, y, z)."""
+    """Per-sphere arrays (N elements; vectors are (N, 3), quaternions (N, 4) as w, x, y, z).
+
+    Static (set when the sample is built): radius [m], mass [kg], inertia [kg·m²], material,
+    fixed, ids, clump, offset [m]. Per step: pos [m], vel [m/s], angvel [rad/s], ori. Scratch of
+    a step: force [N], torque [N·m]. Lab input: external [N]. All of them are per slot and are
+    reordered together at a rebuild (permute), which is why they live in one object; the step
+    loop gets them grouped by role in kernels.bundles.Spheres (kernel_arrays).
+    """
 
     pos: np.ndarray
     vel: np.ndarray
