@@ -1,12 +1,10 @@
 """Campaigns (granulab sweep), checkpoints and resume, and the instability guard, end to end."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -1,7 +1,6 @@
 """granulab run / report and the Python API, end to end on a small sample."""
 
 import json
-import math
 import subprocess
 import sys
 

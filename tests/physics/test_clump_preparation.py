@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from granulab.config import preparation_spec
-from granulab.engine.templates import particle_a, particle_b
+from granulab.engine.templates import particle_b
 from granulab.errors import SpecError
 from granulab.io.samples import export_packing, load_sample, save_sample
 from granulab.lab.clump_cloud import make_clump_cloud

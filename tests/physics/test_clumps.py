@@ -10,7 +10,7 @@ from granulab.engine.bodies import build_bodies, random_orientations
 from granulab.engine.model import Material, MaterialTable
 from granulab.engine.simulation import Simulation, critical_time_step
 from granulab.engine.state import WallState, rotation_matrix
-from granulab.engine.templates import ClumpTemplate, particle_a, particle_b
+from granulab.engine.templates import ClumpTemplate, particle_b
 
 GRAINS = Material(young=1e8, poisson=0.3, friction_deg=30.0, density=2600.0, name="grains")
 
@@ -143,9 +143,6 @@ def test_growth_scales_clump_mass_inertia_offsets():
     assert np.allclose(c.inertia, before["inertia"] * 1.1 ** 5, rtol=1e-14)
     assert np.allclose(sim.spheres.by_id("offset"), before["offset"] * 1.1, rtol=1e-14)
     # members moved away from the centre of mass with the growth
-    centre = np.repeat(c.pos, 2, axis=0)
-    ids = np.argsort(sim.spheres.ids)
-    arm_before = before["pos"] - centre[ids] if False else None
     grown = np.linalg.norm(sim.spheres.by_id("pos") - np.repeat(c.pos, 2, axis=0), axis=1)
     assert np.allclose(grown, 1.1 * np.linalg.norm(before["pos"] - np.repeat(c.pos, 2, axis=0), axis=1), rtol=1e-12)
 

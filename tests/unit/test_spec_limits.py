@@ -221,7 +221,7 @@ def test_cli_refuses_bad_input_with_exit_code_2_and_one_line(tmp_path, capsys, t
     if isinstance(text, bytes):
         spec.write_bytes(text)
     else:
-        spec.write_text(text.replace("[sample]\n[test]", f"[sample]\nfile = 'x.h5'\n[test]"))
+        spec.write_text(text.replace("[sample]\n[test]", "[sample]\nfile = 'x.h5'\n[test]"))
     assert main(["run", "--no-progress", str(spec)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("granulab: error:") and fragment in err[0], err
