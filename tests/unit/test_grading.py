@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from granulab.lab.grading import GradingCurve, GradingError, characteristic_sizes, measured_passing
+from granulab.errors import SpecError
+from granulab.grading import GradingCurve, characteristic_sizes, measured_passing
 
 MM = 1e-3
 SIEVES = np.array([0.1, 0.2, 0.3, 0.5, 0.8]) * MM     # a fine uniform sand
@@ -89,15 +90,17 @@ def test_scaling_and_cutting_the_fines():
     assert cut.passing_at(0.15 * MM)[0] == 0.0 and cut.sizes[0] == 0.15 * MM
     # above the cut the curve keeps its shape: P' = (P − lost)/(1 − lost)
     assert cut.passing_at(0.5 * MM)[0] == pytest.approx((0.85 - lost) / (1 - lost), rel=1e-12)
+    finest, lost = curve.without_finest(0.2)  # the finest 20 % of the mass
+    assert lost == pytest.approx(0.2, rel=1e-12) and finest.sizes[0] == pytest.approx(curve.d(20), rel=1e-12)
 
 
 @pytest.mark.parametrize("sizes, passing, key", [
-    ([0.2e-3, 0.1e-3], [0, 100], "sizes"),               # not increasing
+    ([0.2e-3, 0.1e-3], [0, 100], "sieves"),              # not increasing
     ([0.1e-3, 0.2e-3], [0, 90], "percent_passing"),      # not 100 at the top
     ([0.1e-3, 0.2e-3, 0.3e-3], [0, 60, 50], "percent_passing"),  # decreasing
-    ([0.0, 0.2e-3], [0, 100], "sizes"),                  # a zero size
+    ([0.0, 0.2e-3], [0, 100], "sieves"),                 # a zero size
 ])
 def test_bad_curves_are_refused_with_their_key(sizes, passing, key):
-    with pytest.raises(GradingError) as err:
+    with pytest.raises(SpecError) as err:
         GradingCurve.sieve(sizes, passing)
     assert err.value.key == key and str(err.value).startswith(f"{key} = ")

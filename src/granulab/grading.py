@@ -34,17 +34,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import SpecError
+
 BASES = ("mass", "number")
 INTERPOLATIONS = ("log", "linear")
 SPHERE_VOLUME = math.pi / 6.0  # volume of a sphere of diameter d is SPHERE_VOLUME·d³
-
-
-class GradingError(ValueError):
-    """A grading curve that cannot be one: ``key`` names the bad input, ``allowed`` what is allowed."""
-
-    def __init__(self, key: str, value, allowed: str):
-        super().__init__(f"{key} = {value!r} is invalid: {allowed}")
-        self.key, self.value, self.allowed = key, value, allowed
 
 
 def _exponent(source: str, target: str) -> int:
@@ -64,22 +58,22 @@ class GradingCurve:
     # --- making one -------------------------------------------------------------------------------
 
     @classmethod
-    def sieve(cls, sizes, percent_passing, basis: str = "mass", interpolation: str = "log") -> "GradingCurve":
+    def sieve(cls, sieves, percent_passing, basis: str = "mass", interpolation: str = "log") -> "GradingCurve":
         """A sieve curve: sieve sizes [m] and the percent passing each (0–100, the last 100)."""
-        sizes = np.asarray(sizes, dtype=np.float64)
+        sizes = np.asarray(sieves, dtype=np.float64)
         passing = np.asarray(percent_passing, dtype=np.float64) / 100.0
         if basis not in BASES:
-            raise GradingError("basis", basis, "'mass' or 'number'")
+            raise SpecError("basis", basis, "'mass' or 'number'")
         if interpolation not in INTERPOLATIONS:
-            raise GradingError("interpolation", interpolation, "'log' or 'linear'")
+            raise SpecError("interpolation", interpolation, "'log' or 'linear'")
         if sizes.ndim != 1 or sizes.shape != passing.shape or len(sizes) < 2:
-            raise GradingError("sizes", sizes.tolist(), "at least two sieve sizes, one percent passing for each")
+            raise SpecError("sieves", sizes.tolist(), "at least two sieve sizes, one percent passing for each")
         if not (np.all(np.isfinite(sizes)) and sizes[0] > 0 and np.all(np.diff(sizes) > 0)):
-            raise GradingError("sizes", sizes.tolist(), "finite sizes greater than 0 m, increasing")
+            raise SpecError("sieves", sizes.tolist(), "finite sizes greater than 0 m, increasing")
         if not (np.all(np.isfinite(passing)) and passing[0] >= 0 and np.all(np.diff(passing) >= 0)):
-            raise GradingError("percent_passing", (100 * passing).tolist(), "from 0 to 100 %, never decreasing")
+            raise SpecError("percent_passing", (100 * passing).tolist(), "from 0 to 100 %, never decreasing")
         if not math.isclose(passing[-1], 1.0, abs_tol=1e-12):
-            raise GradingError("percent_passing", (100 * passing).tolist(), "100 % passing the largest sieve")
+            raise SpecError("percent_passing", (100 * passing).tolist(), "100 % passing the largest sieve")
         passing = passing.copy()
         passing[-1] = 1.0
         return cls(sizes, passing, basis, interpolation)
@@ -97,7 +91,7 @@ class GradingCurve:
         from scipy.stats import norm
 
         if not sigma > 0:
-            raise GradingError("sigma", sigma, "a standard deviation of ln d greater than 0")
+            raise SpecError("sigma", sigma, "a standard deviation of ln d greater than 0")
         z = norm.ppf([tail, 1.0 - tail])
         sizes = d50 * np.exp(sigma * np.linspace(z[0], z[1], points))
         passing = (norm.cdf(np.log(sizes / d50) / sigma) - tail) / (1.0 - 2.0 * tail)
@@ -110,7 +104,7 @@ class GradingCurve:
         63.2 % passes, and uniformity n [-]), cut at ``tail`` and 1 − tail, tabulated at ``points``
         log-spaced sizes."""
         if not n > 0:
-            raise GradingError("n", n, "a uniformity exponent greater than 0")
+            raise SpecError("n", n, "a uniformity exponent greater than 0")
         lo, hi = d63 * (-math.log1p(-tail)) ** (1.0 / n), d63 * (-math.log(tail)) ** (1.0 / n)
         sizes = np.geomspace(lo, hi, points)
         passing = (-np.expm1(-(sizes / d63) ** n) - tail) / (1.0 - 2.0 * tail)
@@ -222,20 +216,27 @@ class GradingCurve:
     def scaled(self, factor: float) -> "GradingCurve":
         """Every size × ``factor`` (an upscaled curve of the same shape)."""
         if not factor > 0:
-            raise GradingError("scale", factor, "a factor greater than 0")
+            raise SpecError("scale", factor, "a factor greater than 0")
         return GradingCurve(self.sizes * factor, self.passing, self.basis, self.interpolation)
 
     def without_fines(self, below: float) -> tuple["GradingCurve", float]:
         """The curve without the sizes below ``below`` [m], renormalised, and the fraction of the
         mass that was cut [-]."""
         if not self.sizes[0] < below < self.sizes[-1]:
-            raise GradingError("cut_below", below, f"a size between {self.sizes[0]:g} and {self.sizes[-1]:g} m")
+            raise SpecError("cut_below", below, f"a size between {self.sizes[0]:g} and {self.sizes[-1]:g} m")
         cut_mass = float(self.passing_at(below, "mass")[0])
         cut_own = float(self.passing_at(below)[0])
         keep = self.sizes > below
         sizes = np.concatenate([[below], self.sizes[keep]])
         passing = (np.concatenate([[cut_own], self.passing[keep]]) - cut_own) / (1.0 - cut_own)
         return GradingCurve(sizes, passing, self.basis, self.interpolation), cut_mass
+
+    def without_finest(self, mass_fraction: float) -> tuple["GradingCurve", float]:
+        """The curve without its finest ``mass_fraction`` of the mass (0–1), renormalised, and
+        that fraction."""
+        if not 0 < mass_fraction < 1:
+            raise SpecError("cut_percent", 100 * mass_fraction, "a percentage of the mass between 0 and 100")
+        return self.without_fines(float(self.size_at(mass_fraction, "mass")[0]))
 
     # --- particles --------------------------------------------------------------------------------
 
