@@ -15,6 +15,7 @@ import json
 import os
 import shlex
 import sys
+from pathlib import Path
 
 from . import __version__
 from .errors import SimulationError, SpecError
@@ -122,8 +123,6 @@ def _run(args) -> int:
 
 
 def _sweep(args) -> int:
-    from pathlib import Path
-
     from .config import campaign_spec, load_toml
     from .lab.campaign import run_campaign
 
@@ -202,6 +201,8 @@ def _prepare(args) -> int:
                 f"unbalanced {info['unbalanced']:.3f}  {info['steps_per_s']:6.0f} steps/s")
         print(("\r" + line) if tty else line, end="" if tty else "\n", file=sys.stderr, flush=True)
 
+    if spec.cloud.grading is not None:
+        print(f"cloud: {spec.cloud.body_count():,} particles to place", file=sys.stderr)
     sim, meta = prepare(spec, progress=show)
     if tty:
         print(file=sys.stderr)
@@ -215,7 +216,26 @@ def _prepare(args) -> int:
     print(f"sample: {bodies}, stress {meta['stress'] / 1e3:.1f} kPa, porosity {meta['porosity']:.4f}, "
           f"unbalanced force {meta['unbalanced_force']:.3f}, {meta['steps']} steps in {meta['seconds']:.1f} s")
     print(f"written to {args.output}")
+    if "grading" in meta:
+        _print_grading(meta["grading"], Path(args.output))
     return 0
+
+
+def _print_grading(report: dict, sample: Path) -> None:
+    """The target and achieved d10 … Cc of a prepared sample, and its grading plot."""
+    from .io.plots import plot_grading
+
+    print(f"grading by mass    {'d10':>9} {'d30':>9} {'d50':>9} {'d60':>9} {'Cu':>6} {'Cc':>6}")
+    for key in ("target", "sample"):
+        c = report[key]
+        sizes = " ".join(f"{1e3 * c[d]:6.3f} mm" for d in ("d10", "d30", "d50", "d60"))
+        print(f"  {key:<16} {sizes} {c['cu']:6.2f} {c['cc']:6.2f}")
+    if report["cut_mass_fraction"]:
+        print(f"  fines cut: {100 * report['cut_mass_fraction']:.2f} % of the mass")
+    if report["growth"] != 1.0:
+        print(f"  (the target is the curve × {report['growth']:.4f}: the particles grew that much in the compaction)")
+    path = plot_grading(report, sample.with_suffix(".grading.png"))
+    print(f"grading plot: {path}")
 
 
 def _interrupted_note(args) -> str:

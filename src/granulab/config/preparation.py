@@ -82,11 +82,10 @@ def cell_capacity(cell: float, r_min: float) -> int:
     return int(math.ceil(0.7405 * (cell + 2 * r_min) ** 3 / (4.0 / 3.0 * math.pi * r_min ** 3))) + 1
 
 
-def cloud_memory(count: int, spheres_per_body: float, box, r_mean: float, fuzz: float) -> float:
+def cloud_memory(count: int, spheres_per_body: float, box, r_max: float, r_min: float) -> float:
     """Estimated memory of a prepared sample of ``count`` bodies [bytes]: BYTES_PER_SPHERE per
-    sphere, the cloud's placement grid (cells of the largest diameter, room for the centres of the
-    smallest spheres at the densest packing) and its random-number pool."""
-    r_max, r_min = r_mean * (1 + fuzz), r_mean * (1 - fuzz)
+    sphere, the cloud's placement grid (cells of the largest diameter 2·r_max, room for the centres
+    of the smallest spheres, radius r_min [m], at the densest packing) and its random-number pool."""
     cell = 2 * r_max
     cells = math.prod(max(math.floor(b / cell), 1) for b in box)
     capacity = cell_capacity(cell, r_min)
@@ -99,6 +98,84 @@ def _bytes(n: float) -> str:
         if n >= size:
             return f"{n / size:.3g} {unit}"
     return f"{n / 1e3:.3g} kB"
+
+
+SieveSize = Num(0, 10, lo_open=True, unit="m")
+# the keys each distribution of [cloud.grading] takes
+GRADING_KEYS = {"sieve": ("sieves", "percent_passing"), "lognormal": ("d50", "sigma"), "rosin_rammler": ("d63", "n"),
+                "uniform": ("d_min", "d_max")}
+
+
+class GradingSpec(_Spec):
+    """The grading curve of the cloud's particles: a sieve curve or a named distribution of the
+    diameters (a clump's: its volume-equivalent sphere's), with an optional upscaling and a cut of
+    the fines; the sizes are those of the cloud (they grow during compaction, as r_mean does)."""
+
+    distribution: Literal["sieve", "lognormal", "rosin_rammler", "uniform"] = Field(
+        "sieve", description="'sieve' (sieves and percent_passing), 'lognormal' (d50, sigma), 'rosin_rammler' "
+                             "(d63, n) or 'uniform' (d_min, d_max, by number)")
+    sieves: Optional[list[SieveSize]] = Field(None, description="sieve sizes [m], increasing (distribution 'sieve')")
+    percent_passing: Optional[list[Num(0, 100, unit="%")]] = Field(
+        None, description="percent passing each sieve, 100 at the largest (distribution 'sieve')")
+    basis: Literal["mass", "number"] = Field("mass", description="what the percentages count: 'mass' or 'number'")
+    interpolation: Literal["log", "linear"] = Field(
+        "log", description="between two sieves, linear in log d ('log') or in d ('linear')")
+    d50: Optional[SieveSize] = Field(None, description="median diameter [m] (distribution 'lognormal')")
+    sigma: Optional[Num(0, 5, lo_open=True)] = Field(None, description="standard deviation of ln d [-] ('lognormal')")
+    d63: Optional[SieveSize] = Field(None, description="diameter that 63.2 % passes [m] ('rosin_rammler')")
+    n: Optional[Num(0, 100, lo_open=True)] = Field(None, description="uniformity exponent [-] ('rosin_rammler')")
+    d_min: Optional[SieveSize] = Field(None, description="smallest diameter [m] ('uniform')")
+    d_max: Optional[SieveSize] = Field(None, description="largest diameter [m] ('uniform')")
+    scale: Num(0, 1e6, lo_open=True) = Field(1.0, description="every size × scale (an upscaled sample) [-]")
+    cut_below: Optional[SieveSize] = Field(None, description="leave out the sizes below this [m], after scaling")
+    cut_percent: Optional[Num(0, 100, lo_open=True, hi_open=True, unit="%")] = Field(
+        None, description="leave out the finest percent of the mass (or give cut_below)")
+
+    @model_validator(mode="after")
+    def _complete(self):
+        for key in GRADING_KEYS[self.distribution]:
+            if getattr(self, key) is None:
+                raise SpecError(key, None, f"a value: distribution '{self.distribution}' needs "
+                                           f"{' and '.join(GRADING_KEYS[self.distribution])}")
+        for other, keys in GRADING_KEYS.items():
+            for key in keys:
+                if other != self.distribution and key not in GRADING_KEYS[self.distribution] and \
+                        getattr(self, key) is not None:
+                    raise SpecError(key, getattr(self, key), f"no value with distribution '{self.distribution}' "
+                                                             f"(it takes {' and '.join(GRADING_KEYS[self.distribution])})")
+        if self.cut_below is not None and self.cut_percent is not None:
+            raise SpecError("cut_percent", self.cut_percent, "no value with cut_below (give one of the two)")
+        if self.distribution == "uniform" and not self.d_min < self.d_max:
+            raise SpecError("d_max", self.d_max, f"more than d_min = {self.d_min:g} m")
+        self.curve()  # a curve that cannot be one is refused here, with its key
+        return self
+
+    def uncut_curve(self):
+        """The curve as given, scaled (granulab.grading.GradingCurve)."""
+        from ..grading import GradingCurve
+
+        if self.distribution == "sieve":
+            curve = GradingCurve.sieve(self.sieves, self.percent_passing, self.basis, self.interpolation)
+        elif self.distribution == "lognormal":
+            curve = GradingCurve.lognormal(self.d50, self.sigma, basis=self.basis)
+        elif self.distribution == "rosin_rammler":
+            curve = GradingCurve.rosin_rammler(self.d63, self.n, basis=self.basis)
+        else:
+            curve = GradingCurve.uniform(self.d_min, self.d_max)
+        return curve.scaled(self.scale)
+
+    def curve(self):
+        """The cloud's curve: as given, scaled, without the cut fines."""
+        return self.cut()[0]
+
+    def cut(self):
+        """(the cloud's curve, the fraction of the mass its cut left out [-])."""
+        curve = self.uncut_curve()
+        if self.cut_below is not None:
+            return curve.without_fines(self.cut_below)
+        if self.cut_percent is not None:
+            return curve.without_finest(self.cut_percent / 100.0)
+        return curve, 0.0
 
 
 class CloudSpec(_Spec):
@@ -116,29 +193,44 @@ class CloudSpec(_Spec):
     porosity: Optional[Fraction] = Field(
         None, description=f"cloud porosity [-], sets the count (or give count): at least {MIN_BODIES} bodies in the box")
     seed: Int(0, None) = Field(1, description="random seed: the same seed gives the same cloud")
+    grading: Optional[GradingSpec] = Field(None, description="a grading curve of the diameters, instead of r_mean and "
+                                                             "r_rel_fuzz")
+    max_count: Optional[Int(MIN_BODIES, None)] = Field(
+        None, description="refuse a cloud that needs more bodies than this (known before any is placed)")
 
     @model_validator(mode="after")
     def _count_or_porosity(self):
         if (self.count is None) == (self.porosity is None):
             raise ValueError("give exactly one of count and porosity")
+        if self.grading is not None:
+            for key in ("r_mean", "r_rel_fuzz"):
+                if key in self.model_fields_set:
+                    raise SpecError(key, getattr(self, key), "no value with [cloud.grading] (the curve sets the sizes)")
         self._check_box()
         self._check_count()
         return self
 
     def _check_box(self) -> None:
         """Every side of the box more than the largest diameter."""
-        largest = 2 * self.r_mean * (1 + self.r_rel_fuzz)
+        largest = 2 * self.r_max()
         if min(self.box) <= largest:
+            source = "the grading curve's largest size" if self.grading is not None else \
+                "2·cloud.r_mean·(1 + cloud.r_rel_fuzz)"
             raise SpecError("box", self.box, f"a box wider than the largest sphere on every side: more than {largest:g} m "
-                                             f"(2·cloud.r_mean·(1 + cloud.r_rel_fuzz)), or a smaller cloud.r_mean")
+                                             f"({source}), or smaller particles")
 
     def _check_count(self) -> None:
         """At most MAX_BODIES bodies (with the memory they take), a cloud loose enough to place,
         at least MIN_BODIES bodies."""
         count = self.body_count()
+        if self.max_count is not None and count > self.max_count:
+            key, value = ("count", self.count) if self.count is not None else ("porosity", self.porosity)
+            raise SpecError(key, value, f"a cloud of at most cloud.max_count = {self.max_count:,} bodies: this one needs "
+                                        f"{count:,} (a smaller box, larger particles, a cut of the fines or a larger "
+                                        f"max_count)")
         if count > MAX_BODIES:
             key, value = ("count", self.count) if self.count is not None else ("porosity", self.porosity)
-            need = cloud_memory(count, 1, self.box, self.r_mean, self.r_rel_fuzz)
+            need = cloud_memory(count, 1, self.box, self.r_max(), self.r_min())
             raise SpecError(key, value, f"at most {MAX_BODIES:,} bodies (this cloud has {count:,}: about {_bytes(need)} "
                                         f"of memory at {BYTES_PER_SPHERE / 1e3:g} kB per sphere and more per clump)")
         if self.count is not None and self.cloud_porosity() < MIN_CLOUD_POROSITY:
@@ -153,14 +245,34 @@ class CloudSpec(_Spec):
                             f"in cloud.box = {list(self.box)} with cloud.r_mean = {self.r_mean:g} m (a larger box, a "
                             f"smaller r_mean or a lower porosity)")
 
+    def size_curve(self):
+        """The grading curve of the diameters (granulab.grading.GradingCurve), or None for radii
+        uniform in r_mean·(1 ± fuzz)."""
+        return self.grading.curve() if self.grading is not None else None
+
+    def r_max(self) -> float:
+        """The largest radius of the cloud [m]."""
+        curve = self.size_curve()
+        return 0.5 * float(curve.sizes[-1]) if curve is not None else self.r_mean * (1 + self.r_rel_fuzz)
+
+    def r_min(self) -> float:
+        """The smallest radius of the cloud [m]."""
+        curve = self.size_curve()
+        return 0.5 * float(curve.sizes[0]) if curve is not None else self.r_mean * (1 - self.r_rel_fuzz)
+
     def mean_body_volume(self) -> float:
-        """E[4/3·π·r³] of the radii uniform in r_mean·(1 ± fuzz) [m³] (a clump has its sphere's volume)."""
-        return mean_sphere_volume(self.r_mean, self.r_rel_fuzz)
+        """E[4/3·π·r³] of the radii by number [m³] (a clump has its sphere's volume): of the grading
+        curve, or of radii uniform in r_mean·(1 ± fuzz)."""
+        curve = self.size_curve()
+        return curve.mean_volume() if curve is not None else mean_sphere_volume(self.r_mean, self.r_rel_fuzz)
 
     def body_count(self) -> int:
         """The number of bodies: count, or the porosity's (1 − porosity)·box volume / mean body volume."""
         if self.count is not None:
             return self.count
+        curve = self.size_curve()
+        if curve is not None:
+            return int(round((1 - self.porosity) * math.prod(self.box) / curve.mean_volume()))
         return count_for_porosity(self.porosity, math.prod(self.box), self.r_mean, self.r_rel_fuzz)
 
     def cloud_porosity(self) -> float:

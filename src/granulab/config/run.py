@@ -228,7 +228,7 @@ class RunSpec(_Spec):
             return None
         m, cloud = prep.material, prep.cloud
         growth = (0.7405 / (1 - cloud.cloud_porosity())) ** (1 / 3)
-        r = cloud.r_mean * (1 + cloud.r_rel_fuzz) * growth
+        r = cloud.r_max() * growth
         return self.test.dt_factor * r * math.sqrt(m.density * self.test.density_scaling / m.young)
 
 

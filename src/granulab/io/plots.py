@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -79,3 +80,25 @@ def overlay_curves(curves: list[tuple[str, dict[str, np.ndarray]]], path: Path, 
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+def plot_grading(report: dict, path: Path) -> Path:
+    """The target grading curve and the prepared sample's, percent passing by mass on a log size
+    axis (lab.preparation.grading_report), with d10, d50, d60, Cu and Cc of each."""
+    sieves = 1e3 * np.asarray(report["sieves"])
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for key, style, label in (("target", "-", "target"), ("sample", "o", "sample")):
+        c = report[key]
+        text = f"{label}: d50 = {1e3 * c['d50']:.3g} mm, Cu = {c['cu']:.2f}, Cc = {c['cc']:.2f}"
+        ax.semilogx(sieves, 100 * np.asarray(report[f"{key}_passing"]), style, ms=4, label=text)
+    ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    ax.set_xlabel("particle size d [mm]")
+    ax.set_ylabel("percent passing by mass [%]")
+    ax.set_ylim(0, 100)
+    ax.grid(True, which="both", alpha=0.3)
+    cut = report.get("cut_mass_fraction", 0.0)
+    title = "grading" + (f" ({100 * cut:.1f} % of the mass cut as fines)" if cut else "")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    return _save(fig, Path(path))

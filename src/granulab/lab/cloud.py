@@ -1,6 +1,6 @@
 """Random loose clouds of non-overlapping spheres in a box (Yade's ``makeCloud``).
 
-Radii are uniform in [r_mean·(1 − fuzz), r_mean·(1 + fuzz)]; each sphere, the largest first, is
+Radii are uniform in [r_mean·(1 − fuzz), r_mean·(1 + fuzz)], or drawn from a grading curve; each sphere, the largest first, is
 put at random positions inside the box (fully inside: centre at least r from every face) until it
 overlaps none placed before. Random numbers come from ``numpy.random.default_rng(seed)``, so a
 seed reproduces the cloud on any machine.
@@ -19,12 +19,22 @@ from ..errors import SpecError
 ATTEMPTS_PER_SPHERE = 2000
 
 
+def cloud_radii(rng: np.random.Generator, count: int, r_mean: float, fuzz: float, grading=None) -> np.ndarray:
+    """``count`` radii [m], largest first: uniform in r_mean·(1 ± fuzz), or half the diameters
+    the grading curve draws (granulab.grading.GradingCurve.sample)."""
+    if grading is None:
+        return np.sort(rng.uniform(r_mean * (1 - fuzz), r_mean * (1 + fuzz), count))[::-1].copy()
+    return np.sort(0.5 * grading.sample(count, rng))[::-1].copy()
+
+
 def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = None,
-               porosity: float | None = None, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+               porosity: float | None = None, seed: int = 0, grading=None) -> tuple[np.ndarray, np.ndarray]:
     """Centres (N, 3) [m] and radii (N,) [m] of a random cloud in the box [lo, hi].
 
     Give either ``count`` (number of spheres) or ``porosity`` (the cloud's target porosity, which
-    sets the count from the mean sphere volume). A cloud too dense to place is a SpecError.
+    sets the count from the mean sphere volume). ``grading`` (a granulab.grading.GradingCurve of
+    the diameters) draws the radii from it instead of r_mean·(1 ± fuzz). A cloud too dense to
+    place is a SpecError.
     """
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
@@ -40,11 +50,12 @@ def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = Non
     if porosity is not None:
         if not (math.isfinite(porosity) and 0 < porosity < 1):
             raise SpecError("porosity", porosity, "a cloud porosity in (0, 1)")
-        count = count_for_porosity(porosity, volume, r_mean, fuzz)
+        count = count_for_porosity(porosity, volume, r_mean, fuzz) if grading is None else \
+            grading.count_for((1 - porosity) * volume)
     if not (isinstance(count, (int, np.integer)) and count >= 1):
         raise SpecError("count", count, "a whole number of spheres >= 1")
     rng = np.random.default_rng(seed)
-    radii = np.sort(rng.uniform(r_mean * (1 - fuzz), r_mean * (1 + fuzz), count))[::-1].copy()
+    radii = cloud_radii(rng, count, r_mean, fuzz, grading)
     if np.any(hi - lo <= 2 * radii[0]):
         raise SpecError("box", (lo.tolist(), hi.tolist()), f"a box wider than the largest sphere ({2 * radii[0]:g} m)")
     cell = 2.0 * radii[0]

@@ -1,8 +1,8 @@
 """Random loose clouds of non-overlapping clumps (Yade's ``makeClumpCloud``).
 
-Every body draws an equivalent radius uniform in [r_mean·(1 − fuzz), r_mean·(1 + fuzz)] (as the
-sphere cloud does) and a template by the templates' fractions; the template is scaled to the
-volume of the sphere of that radius. The bodies, the largest first, are put at random positions
+Every body draws an equivalent radius uniform in [r_mean·(1 − fuzz), r_mean·(1 + fuzz)], or from
+a grading curve (as the sphere cloud does), and a template by the templates' fractions; the
+template is scaled to the volume of the sphere of that radius. The bodies, the largest first, are put at random positions
 (every member fully inside the box) and random orientations (uniform over rotations) until no
 member overlaps a member placed before. ``numpy.random.default_rng(seed)`` makes it reproducible.
 """
@@ -17,7 +17,7 @@ from numba import njit
 from ..engine.templates import ClumpTemplate
 from ..errors import SpecError
 from ..config import cell_capacity, count_for_porosity
-from .cloud import grid_insert, overlaps_none
+from .cloud import cloud_radii, grid_insert, overlaps_none
 
 ATTEMPTS_PER_BODY = 2000
 
@@ -33,20 +33,23 @@ def assign_templates(rng: np.random.Generator, count: int, fractions) -> np.ndar
 
 
 def make_clump_cloud(lo, hi, r_mean: float, fuzz: float, templates: list[ClumpTemplate], fractions,
-                     count: int | None = None, porosity: float | None = None, seed: int = 0):
+                     count: int | None = None, porosity: float | None = None, seed: int = 0, grading=None):
     """Bodies of a random cloud in the box [lo, hi]: (centres (N, 3) [m], orientations (N, 4),
-    equivalent radii (N,) [m], template index (N,)). Give ``count`` or the cloud ``porosity``."""
+    equivalent radii (N,) [m], template index (N,)). Give ``count`` or the cloud ``porosity``;
+    ``grading`` (a granulab.grading.GradingCurve of the volume-equivalent diameters) draws the
+    equivalent radii from it instead of r_mean·(1 ± fuzz)."""
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
     volume = float(np.prod(hi - lo))
     if (count is None) == (porosity is None):
         raise SpecError("count / porosity", (count, porosity), "exactly one of the two")
     if porosity is not None:
-        count = count_for_porosity(porosity, volume, r_mean, fuzz)
+        count = count_for_porosity(porosity, volume, r_mean, fuzz) if grading is None else \
+            grading.count_for((1 - porosity) * volume)
     if not (isinstance(count, (int, np.integer)) and count >= 1):
         raise SpecError("count", count, "a whole number of bodies >= 1")
     rng = np.random.default_rng(seed)
-    scales = np.sort(rng.uniform(r_mean * (1 - fuzz), r_mean * (1 + fuzz), count))[::-1].copy()
+    scales = cloud_radii(rng, count, r_mean, fuzz, grading)
     kind = assign_templates(rng, count, fractions)
     t_start = np.concatenate([[0], np.cumsum([t.count for t in templates])]).astype(np.int64)
     t_radius = np.concatenate([t.radii for t in templates])

@@ -11,6 +11,8 @@ friction set to the test value.
 
 from __future__ import annotations
 
+import math
+
 import os
 from typing import Callable
 
@@ -71,7 +73,7 @@ def check_memory(spec: PreparationSpec, templates: list[ClumpTemplate], fraction
         return
     count = cloud.body_count()
     members = float(np.dot([t.count for t in templates], fractions) / np.sum(fractions))
-    need = cloud_memory(count, members, cloud.box, cloud.r_mean, cloud.r_rel_fuzz)
+    need = cloud_memory(count, members, cloud.box, cloud.r_max(), cloud.r_min())
     if need > available:
         key, value = ("cloud.count", cloud.count) if cloud.count is not None else ("cloud.porosity", cloud.porosity)
         bodies = count * members * BYTES_PER_SPHERE
@@ -101,11 +103,12 @@ def initial_simulation(spec: PreparationSpec) -> Simulation:
     try:
         if spheres_only:
             positions, radii = make_cloud(lo, hi, cloud.r_mean, cloud.r_rel_fuzz, count=cloud.count,
-                                          porosity=cloud.porosity, seed=cloud.seed)
+                                          porosity=cloud.porosity, seed=cloud.seed, grading=cloud.size_curve())
         else:
             centres, orientations, scales, kind = make_clump_cloud(lo, hi, cloud.r_mean, cloud.r_rel_fuzz, templates,
                                                                    fractions, count=cloud.count,
-                                                                   porosity=cloud.porosity, seed=cloud.seed)
+                                                                   porosity=cloud.porosity, seed=cloud.seed,
+                                                                   grading=cloud.size_curve())
     except SpecError as exc:  # the cloud's keys, named as the spec names them, and the spec file
         raise SpecError(f"cloud.{exc.key}", exc.value, exc.allowed, exc.where or spec.source) from None
     if spheres_only:
@@ -115,6 +118,37 @@ def initial_simulation(spec: PreparationSpec) -> Simulation:
     walls = WallState.box(lo, hi, material_index=WALL_MATERIAL)
     dt = comp.dt_factor * critical_time_step(spheres, materials)
     return Simulation(spheres, walls, materials, dt=dt, damping=comp.damping, clumps=clumps)
+
+
+def body_diameters(sim: Simulation) -> np.ndarray:
+    """The diameter of every body [m]: a free-standing sphere's, and a clump's volume-equivalent
+    sphere's, (6·V/π)^(1/3)."""
+    free = sim.spheres.clump < 0
+    diameters = [2.0 * sim.spheres.radius[free]]
+    if sim.clumps.count:
+        diameters.append((6.0 * sim.clumps.volume / math.pi) ** (1.0 / 3.0))
+    return np.concatenate(diameters)
+
+
+def grading_report(spec: PreparationSpec, sim: Simulation, growth: float) -> dict | None:
+    """The grading of the prepared sample against its target, by mass (None without
+    [cloud.grading]). The cloud's sizes grow by ``growth`` (the compaction's radius multiplier)
+    as r_mean does, so the target is the curve × growth. ``target`` and ``sample``: d10, d30, d50,
+    d60 [m], Cu, Cc; ``sieves`` [m] with the fraction passing of each; ``cut_mass_fraction``: the
+    fines the curve left out."""
+    from ..grading import characteristic_sizes, measured_passing
+
+    if spec.cloud.grading is None:
+        return None
+    curve, cut = spec.cloud.grading.cut()
+    target = curve.scaled(growth)
+    sizes = body_diameters(sim)
+    sieves = target.sizes if len(target.sizes) <= 40 else np.geomspace(target.sizes[0], target.sizes[-1], 40)
+    return dict(growth=float(growth), cut_mass_fraction=float(cut),
+                target={k: float(getattr(target, k)) for k in ("d10", "d30", "d50", "d60", "cu", "cc")},
+                sample=characteristic_sizes(sizes), sieves=[float(d) for d in sieves],
+                target_passing=[float(p) for p in target.passing_at(sieves, "mass")],
+                sample_passing=[float(p) for p in measured_passing(sizes, sieves, "mass")])
 
 
 def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = None) -> tuple[Simulation, dict]:
@@ -140,6 +174,9 @@ def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = Non
         result.unbalanced_force = servo["unbalanced_force"]
         result.porosity = box_porosity(sim)
     sim.materials.set_friction(GRAIN_MATERIAL, spec.material.friction_deg)
+    grading = grading_report(spec, sim, result.radius_multiplier)
+    if grading is not None:
+        meta["grading"] = grading
     pairs, wall_contacts = sim.contact_count()
     meta.update(granulab_version=__version__, spec=spec_as_toml_dict(spec), seed=spec.cloud.seed,
                 spheres=sim.spheres.count, bodies=sim.body_count(), clumps=sim.clumps.count, stress=result.mean_stress, porosity=result.porosity,
