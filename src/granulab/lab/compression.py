@@ -93,6 +93,10 @@ class CompressionTest:
         """One history row (see the module doc)."""
         sim, w = self.sim, self.walls
         lateral = self.boundary.lateral(sim)
+        if not lateral.volume > 0:  # a membrane turned inside out, or flown apart
+            raise SimulationError(f"the sample's volume is {lateral.volume:.3g} m³: the {self.boundary.name} boundary "
+                                  f"is unstable ({advice(self, 'or raise test.membrane.stiffness')})",
+                                  step=sim.step - self.step0)
         size = lateral.size
         s = wall_stresses(sim, size)
         top, bottom = s[w.index("z+")], s[w.index("z-")]
