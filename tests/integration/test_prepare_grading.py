@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from granulab.config import preparation_spec
+from granulab.config import preparation_spec, run_spec, spec_as_toml_dict
 from granulab.errors import SpecError
 from granulab.grading import characteristic_sizes
 from granulab.io.samples import load_sample
@@ -60,6 +60,9 @@ def test_grading_keys_are_checked_with_their_key():
     with pytest.raises(SpecError) as err:
         preparation_spec({"cloud": {**SPEC["cloud"], "r_mean": 0.001}})
     assert err.value.key == "cloud.r_mean" and "[cloud.grading]" in str(err.value)
+    # a resolved spec written back (it holds r_mean's and r_rel_fuzz's defaults) reads again
+    resolved = spec_as_toml_dict(run_spec({"sample": {"prepare": SPEC}}))
+    assert run_spec(resolved).sample.prepare.cloud.size_curve().d50 == preparation_spec(SPEC).cloud.size_curve().d50
 
 
 def test_the_sample_records_its_curve_against_the_target():

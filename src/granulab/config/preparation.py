@@ -203,8 +203,9 @@ class CloudSpec(_Spec):
         if (self.count is None) == (self.porosity is None):
             raise ValueError("give exactly one of count and porosity")
         if self.grading is not None:
+            # (the defaults are let through: a resolved spec, written back, holds them)
             for key in ("r_mean", "r_rel_fuzz"):
-                if key in self.model_fields_set:
+                if getattr(self, key) != type(self).model_fields[key].default:
                     raise SpecError(key, getattr(self, key), "no value with [cloud.grading] (the curve sets the sizes)")
         self._check_box()
         self._check_count()
