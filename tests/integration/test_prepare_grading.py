@@ -14,7 +14,8 @@ from granulab.config import preparation_spec, run_spec, spec_as_toml_dict
 from granulab.errors import SpecError
 from granulab.grading import characteristic_sizes
 from granulab.io.samples import load_sample
-from granulab.lab.preparation import body_diameters, initial_simulation, prepare
+from granulab.engine.bodies import body_diameters
+from granulab.lab.preparation import initial_simulation, prepare
 
 PAGE = Path(__file__).resolve().parents[2] / "docs" / "howto_grading.md"
 SIEVES = [1.0e-3, 1.5e-3, 2.0e-3, 3.0e-3]   # m
@@ -29,7 +30,7 @@ def test_the_cloud_follows_the_curve_for_spheres_and_clumps():
     curve = spec.cloud.size_curve()
     for particles in ({"shape": "A"}, {"shape": "B"}):
         sim = initial_simulation(preparation_spec({**SPEC, "particles": particles}))
-        sizes = body_diameters(sim)  # a clump by its volume-equivalent diameter
+        sizes = body_diameters(sim.spheres, sim.clumps)  # a clump by its volume-equivalent diameter
         assert len(sizes) == spec.cloud.body_count()
         assert sizes.min() >= SIEVES[0] and sizes.max() <= SIEVES[-1]
         measured = characteristic_sizes(sizes)
@@ -73,7 +74,7 @@ def test_the_sample_records_its_curve_against_the_target():
     assert report["cut_mass_fraction"] == pytest.approx(0.10, rel=1e-9)
     # the particles grew by the radius multiplier: the target is the curve × growth
     assert report["growth"] == pytest.approx(meta["radius_multiplier"]) and report["growth"] > 1
-    sizes = body_diameters(sim)
+    sizes = body_diameters(sim.spheres, sim.clumps)
     assert sizes.min() >= SIEVES[0] * report["growth"] * (1 - 1e-12)
     for key in ("d10", "d30", "d50", "d60", "cu", "cc"):
         assert report["sample"][key] == pytest.approx(report["target"][key], rel=0.03), key

@@ -75,3 +75,11 @@ def solid_volume(spheres: SphereState, clumps: ClumpState) -> float:
     counted once)."""
     free = spheres.clump < 0
     return float(np.sum(4.0 / 3.0 * math.pi * spheres.radius[free] ** 3) + np.sum(clumps.volume))
+
+
+def body_diameters(spheres: SphereState, clumps: ClumpState) -> np.ndarray:
+    """The diameter of every body [m]: the free-standing spheres' 2·r, then the clumps'
+    volume-equivalent 2·(3·V/(4·π))^(1/3)."""
+    free = spheres.radius[spheres.clump < 0]
+    radii = np.concatenate([free, np.cbrt(3 * clumps.volume / (4 * math.pi))]) if clumps.count else free
+    return 2.0 * radii

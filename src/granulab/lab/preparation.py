@@ -11,8 +11,6 @@ friction set to the test value.
 
 from __future__ import annotations
 
-import math
-
 import os
 from typing import Callable
 
@@ -20,7 +18,7 @@ import numpy as np
 
 from .. import __version__
 from ..config import BYTES_PER_SPHERE, ParticlesSpec, PreparationSpec, cloud_memory, spec_as_toml_dict
-from ..engine.bodies import build_bodies
+from ..engine.bodies import body_diameters, build_bodies
 from ..engine.model import GRAIN_MATERIAL, WALL_MATERIAL, Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import SphereState, WallState
@@ -120,16 +118,6 @@ def initial_simulation(spec: PreparationSpec) -> Simulation:
     return Simulation(spheres, walls, materials, dt=dt, damping=comp.damping, clumps=clumps)
 
 
-def body_diameters(sim: Simulation) -> np.ndarray:
-    """The diameter of every body [m]: a free-standing sphere's, and a clump's volume-equivalent
-    sphere's, (6·V/π)^(1/3)."""
-    free = sim.spheres.clump < 0
-    diameters = [2.0 * sim.spheres.radius[free]]
-    if sim.clumps.count:
-        diameters.append((6.0 * sim.clumps.volume / math.pi) ** (1.0 / 3.0))
-    return np.concatenate(diameters)
-
-
 def grading_report(spec: PreparationSpec, sim: Simulation, growth: float) -> dict | None:
     """The grading of the prepared sample against its target, by mass (None without
     [cloud.grading]). The cloud's sizes grow by ``growth`` (the compaction's radius multiplier)
@@ -142,7 +130,7 @@ def grading_report(spec: PreparationSpec, sim: Simulation, growth: float) -> dic
         return None
     curve, cut = spec.cloud.grading.cut()
     target = curve.scaled(growth)
-    sizes = body_diameters(sim)
+    sizes = body_diameters(sim.spheres, sim.clumps)
     sieves = target.sizes if len(target.sizes) <= 40 else np.geomspace(target.sizes[0], target.sizes[-1], 40)
     return dict(growth=float(growth), cut_mass_fraction=float(cut),
                 target={k: float(getattr(target, k)) for k in ("d10", "d30", "d50", "d60", "cu", "cc")},

@@ -3,12 +3,12 @@ measure, parking the walls they replace, seating a flexible boundary, the mean g
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ...config import TestSpec
+from ...engine.bodies import body_diameters
 from ...engine.simulation import Simulation
 from ..compaction import wall_stresses
 
@@ -27,10 +27,7 @@ class Lateral:
 
 def mean_diameter(sim: Simulation) -> float:
     """Mean grain diameter [m]: of the equivalent spheres of the bodies (clumps by their volume)."""
-    s, c = sim.spheres, sim.clumps
-    free = s.radius[s.clump < 0]
-    radii = np.concatenate([free, np.cbrt(3 * c.volume / (4 * math.pi))]) if c.count else free
-    return 2.0 * float(np.mean(radii))
+    return float(np.mean(body_diameters(sim.spheres, sim.clumps)))
 
 
 def park_walls(sim: Simulation, names) -> None:
