@@ -112,51 +112,39 @@ class GradingCurve:
 
     # --- the curve --------------------------------------------------------------------------------
 
-    def _weights(self, target: str) -> tuple[np.ndarray, int]:
-        """Per interval k, the unnormalised ``target`` fraction W_k(d_k+1) and the exponent s."""
-        s = _exponent(self.basis, target)
-        d0, d1 = self.sizes[:-1], self.sizes[1:]
-        dp = np.diff(self.passing)
+    def _partial(self, k, x, s: int) -> np.ndarray:
+        """W_k(x) of the module doc: the unnormalised fraction, of the basis s turns the curve's
+        into, of the sizes [d_k, x] of interval(s) k (x within it)."""
+        d0, d1, dp = self.sizes[k], self.sizes[k + 1], np.diff(self.passing)[k]
         if self.interpolation == "log":
-            span = np.log(d1 / d0)
-            w = dp / span * (np.log(d1 / d0) if s == 0 else (d1 ** s - d0 ** s) / s)
-        else:
-            w = dp / (d1 - d0) * (d1 ** (s + 1) - d0 ** (s + 1)) / (s + 1)
-        return w, s
+            return dp / np.log(d1 / d0) * (np.log(x / d0) if s == 0 else (x ** s - d0 ** s) / s)
+        return dp / (d1 - d0) * (x ** (s + 1) - d0 ** (s + 1)) / (s + 1)
 
-    def _point_weight(self, target: str) -> float:
-        """The ``target`` fraction (unnormalised) of what passes d_0 and sits at d_0."""
-        return float(self.passing[0]) * float(self.sizes[0]) ** _exponent(self.basis, target)
+    def _cumulative(self, target: str) -> tuple[np.ndarray, int]:
+        """The unnormalised ``target`` fraction passing each sieve (what passes d_0 sits at d_0),
+        and the exponent s."""
+        s = _exponent(self.basis, target)
+        w = self._partial(np.arange(len(self.sizes) - 1), self.sizes[1:], s)
+        start = float(self.passing[0]) * float(self.sizes[0]) ** s
+        return start + np.concatenate([[0.0], np.cumsum(w)]), s
 
     def passing_at(self, d, basis: str | None = None) -> np.ndarray:
         """Fraction passing size(s) ``d`` [m] by ``basis`` (default the curve's own)."""
-        target = basis or self.basis
         d = np.atleast_1d(np.asarray(d, dtype=np.float64))
-        w, s = self._weights(target)
-        start = self._point_weight(target)
-        cum = start + np.concatenate([[0.0], np.cumsum(w)])
-        total = cum[-1]
-        k = np.clip(np.searchsorted(self.sizes, d, side="right") - 1, 0, len(w) - 1)
+        cum, s = self._cumulative(basis or self.basis)
+        k = np.clip(np.searchsorted(self.sizes, d, side="right") - 1, 0, len(self.sizes) - 2)
         x = np.clip(d, self.sizes[k], self.sizes[k + 1])
-        d0, d1, dp = self.sizes[k], self.sizes[k + 1], np.diff(self.passing)[k]
-        if self.interpolation == "log":
-            part = dp / np.log(d1 / d0) * (np.log(x / d0) if s == 0 else (x ** s - d0 ** s) / s)
-        else:
-            part = dp / (d1 - d0) * (x ** (s + 1) - d0 ** (s + 1)) / (s + 1)
-        out = (cum[k] + part) / total
-        out = np.where(d < self.sizes[0], 0.0, np.where(d >= self.sizes[-1], 1.0, out))
-        return out
+        out = (cum[k] + self._partial(k, x, s)) / cum[-1]
+        return np.where(d < self.sizes[0], 0.0, np.where(d >= self.sizes[-1], 1.0, out))
 
     def size_at(self, p, basis: str | None = None) -> np.ndarray:
         """Size(s) [m] at the fraction(s) passing ``p`` (0–1) by ``basis`` (default the curve's
         own): the inverse of passing_at; the sizes where the curve is flat give the smallest."""
-        target = basis or self.basis
         p = np.atleast_1d(np.asarray(p, dtype=np.float64))
-        w, s = self._weights(target)
-        start = self._point_weight(target)
-        cum = start + np.concatenate([[0.0], np.cumsum(w)])
+        cum, s = self._cumulative(basis or self.basis)
+        start = cum[0]
         goal = np.clip(p, 0.0, 1.0) * cum[-1]
-        k = np.clip(np.searchsorted(cum, goal, side="left") - 1, 0, len(w) - 1)
+        k = np.clip(np.searchsorted(cum, goal, side="left") - 1, 0, len(self.sizes) - 2)
         rest = np.maximum(goal - cum[k], 0.0)
         d0, d1, dp = self.sizes[k], self.sizes[k + 1], np.diff(self.passing)[k]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -202,14 +190,12 @@ class GradingCurve:
     def mean_volume(self) -> float:
         """Mean particle volume by number, SPHERE_VOLUME·E_n[d³] [m³] (spheres of the sizes)."""
         if self.basis == "number":
-            w, _ = self._weights("mass")
-            return SPHERE_VOLUME * (float(np.sum(w)) + self._point_weight("mass"))
-        w, _ = self._weights("number")  # E_n[d³] = 1 / E_m[d⁻³]
-        return SPHERE_VOLUME / (float(np.sum(w)) + self._point_weight("number"))
+            return SPHERE_VOLUME * float(self._cumulative("mass")[0][-1])
+        return SPHERE_VOLUME / float(self._cumulative("number")[0][-1])  # E_n[d³] = 1 / E_m[d⁻³]
 
     def count_for(self, solid_volume: float) -> int:
-        """Particles (spheres of the curve's sizes) that fill ``solid_volume`` [m³]."""
-        return max(int(round(solid_volume / self.mean_volume())), 1)
+        """Particles (spheres of the curve's sizes) that fill ``solid_volume`` [m³]: round(V / mean volume)."""
+        return int(round(solid_volume / self.mean_volume()))
 
     # --- changing it ------------------------------------------------------------------------------
 

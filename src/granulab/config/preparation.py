@@ -69,9 +69,12 @@ def mean_sphere_volume(r_mean: float, fuzz: float) -> float:
     return 4.0 / 3.0 * math.pi * mean_r3
 
 
-def count_for_porosity(porosity: float, volume: float, r_mean: float, fuzz: float) -> int:
+def count_for_porosity(porosity: float, volume: float, r_mean: float, fuzz: float, grading=None) -> int:
     """Bodies of the mean sphere volume that give a cloud of ``porosity`` in ``volume`` [m³]:
-    round((1 − porosity)·volume / E[4/3·π·r³])."""
+    round((1 − porosity)·volume / E[4/3·π·r³]), the radii uniform in r_mean·(1 ± fuzz) or, with
+    ``grading`` (granulab.grading.GradingCurve), the curve's."""
+    if grading is not None:
+        return grading.count_for((1 - porosity) * volume)
     return int(round((1 - porosity) * volume / mean_sphere_volume(r_mean, fuzz)))
 
 
@@ -271,10 +274,7 @@ class CloudSpec(_Spec):
         """The number of bodies: count, or the porosity's (1 − porosity)·box volume / mean body volume."""
         if self.count is not None:
             return self.count
-        curve = self.size_curve()
-        if curve is not None:
-            return int(round((1 - self.porosity) * math.prod(self.box) / curve.mean_volume()))
-        return count_for_porosity(self.porosity, math.prod(self.box), self.r_mean, self.r_rel_fuzz)
+        return count_for_porosity(self.porosity, math.prod(self.box), self.r_mean, self.r_rel_fuzz, self.size_curve())
 
     def cloud_porosity(self) -> float:
         """The porosity of the cloud (as given, or that of count bodies of the mean volume) [-]."""

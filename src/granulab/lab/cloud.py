@@ -50,8 +50,7 @@ def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = Non
     if porosity is not None:
         if not (math.isfinite(porosity) and 0 < porosity < 1):
             raise SpecError("porosity", porosity, "a cloud porosity in (0, 1)")
-        count = count_for_porosity(porosity, volume, r_mean, fuzz) if grading is None else \
-            grading.count_for((1 - porosity) * volume)
+        count = count_for_porosity(porosity, volume, r_mean, fuzz, grading)
     if not (isinstance(count, (int, np.integer)) and count >= 1):
         raise SpecError("count", count, "a whole number of spheres >= 1")
     rng = np.random.default_rng(seed)

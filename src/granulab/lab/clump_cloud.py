@@ -44,8 +44,7 @@ def make_clump_cloud(lo, hi, r_mean: float, fuzz: float, templates: list[ClumpTe
     if (count is None) == (porosity is None):
         raise SpecError("count / porosity", (count, porosity), "exactly one of the two")
     if porosity is not None:
-        count = count_for_porosity(porosity, volume, r_mean, fuzz) if grading is None else \
-            grading.count_for((1 - porosity) * volume)
+        count = count_for_porosity(porosity, volume, r_mean, fuzz, grading)
     if not (isinstance(count, (int, np.integer)) and count >= 1):
         raise SpecError("count", count, "a whole number of bodies >= 1")
     rng = np.random.default_rng(seed)
