@@ -58,11 +58,11 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     write_fields(folder / "fields.h5", snaps, porosity.maps, porosity.cells, porosity.voxel)
     out.update(porosity_cells=list(cells))
     lap("porosity")
-    search = ShearBands(thickness, margin=BAND_MARGIN, search=BandSearch(min_thickness=BAND_MIN_THICKNESS))
+    shear_bands = ShearBands(thickness, margin=BAND_MARGIN, search=BandSearch(min_thickness=BAND_MIN_THICKNESS))
     if bands:
-        search.compute(snaps, fields, diameter)
+        shear_bands.compute(snaps, fields, diameter)
     else:
-        search.found = [[] for _ in snaps]
+        shear_bands.found = [[] for _ in snaps]  # (none looked for: the pictures draw none)
     lap("bands")
     if vtk:
         from ..io.vtk import write_series
@@ -72,9 +72,9 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     if pictures:
         from ..io.field_plots import plot_fields
 
-        plot_fields(snaps, fields, search, folder / "plots" / "fields", thickness, porosity=porosity,
+        plot_fields(snaps, fields, shear_bands, folder / "plots" / "fields", thickness, porosity=porosity,
                     animation=animation)
         lap("pictures")
     if bands:
-        out.update(shear_bands=[b.as_dict() for b in search.last], band_onset_strain=search.onset_strain)
+        out.update(shear_bands=[b.as_dict() for b in shear_bands.last], band_onset_strain=shear_bands.onset_strain)
     return out

@@ -296,7 +296,7 @@ class ShearBands:
             m = snap.slab(self.thickness) & (pos[:, 0] > lo[0] + margin) & (pos[:, 0] < hi[0] - margin) & \
                 (pos[:, 2] > lo[2] + margin) & (pos[:, 2] < hi[2] - margin)
             found.append(self.search.find(pos[m, 0], pos[m, 2], f["shear_strain_increment"][m], diameter))
-        self.found = confirmed(found[:len(snapshots)], self.persist, self.max_turn_deg)
+        self.found = confirmed(found, self.persist, self.max_turn_deg)
         self.onset_index = onset_index(self.found, self.persist, self.max_turn_deg)
         self.onset_strain = float(snapshots[self.onset_index].axial_strain) if self.onset_index is not None else None
         return self
