@@ -16,12 +16,13 @@ DEFAULT = Material(young=1e8, poisson=0.3, friction_deg=30.0, density=2600.0, na
 
 def make_sim(positions, radii, materials=None, material_index=0, box=None, wall_material=None,
              dt=None, dt_factor=0.2, damping=0.0, gravity=(0.0, 0.0, 0.0), skin=None, reorder=True,
-             vel=None, angvel=None) -> Simulation:
-    """A Simulation of spheres (input order = ids) in the box (lo, hi) (default: a 10 m box).
+             vel=None, angvel=None, contact="linear") -> Simulation:
+    """A Simulation of spheres (input order = ids) in the box (lo, hi) (default: a 10 m box) under
+    the ``contact`` law.
 
-    dt defaults to dt_factor × the P-wave critical step; vel/angvel (N, 3) are set by id.
+    dt defaults to dt_factor × the law's critical step; vel/angvel (N, 3) are set by id.
     """
-    materials = MaterialTable(list(materials) if materials is not None else [DEFAULT])
+    materials = MaterialTable(list(materials) if materials is not None else [DEFAULT], contact)
     spheres = SphereState.create(positions, radii, materials, material_index)
     if box is None:
         box = ((-5.0, -5.0, -5.0), (5.0, 5.0, 5.0))

@@ -1,8 +1,10 @@
 """Step-by-step comparison of the wall forces of granulab and Yade under the benchmark protocol.
 
-    # 1. Yade (its own Python; not a granulab dependency) records the forces on the six walls:
+    # 1. Yade (its own Python; not a granulab dependency) records the forces on the six walls
+    #    (LAW=linear, hertz_mindlin or rolling; see that script):
     PACKING=packing.txt STEPS=300 RECORD=1 OUT=yade_walls.txt yade -j1 -n -x validation/yade_wall_forces.py
-    # 2. granulab runs the same protocol with Yade's time step and compares, step by step:
+    # 2. granulab runs the same protocol with Yade's time step and law (read from the file's
+    #    header) and compares, step by step:
     python validation/compare_wall_forces.py --packing packing.txt --yade yade_walls.txt [--plot walls.png]
 
 For each step it takes the relative difference of the summed force vector on each wall,
@@ -22,19 +24,26 @@ import numpy as np
 from granulab.bench import protocol_simulation
 
 LIMITS = {10: 1e-8, 50: 1e-5}
+
+
+def law_arguments(law):
+    """protocol_simulation's keywords for a Yade recording's law."""
+    return {"contact": law}
 LIMIT_UP_TO_300 = 5e-3
 
 
 def read_yade(path):
+    """(law, dt, forces (steps, 6, 3), contacts) of a recording; files without a law are linear."""
     with open(path) as f:
         header = f.readline().split()
     dt = float(header[header.index("dt") + 1])
+    law = header[header.index("law") + 1] if "law" in header else "linear"
     data = np.loadtxt(path, comments="#")
-    return dt, data[:, 1:19].reshape(-1, 6, 3), data[:, 19].astype(int)
+    return law, dt, data[:, 1:19].reshape(-1, 6, 3), data[:, 19].astype(int)
 
 
-def granulab_wall_forces(packing, dt, steps):
-    sim = protocol_simulation(packing, dt=dt)
+def granulab_wall_forces(packing, dt, steps, law="linear"):
+    sim = protocol_simulation(packing, dt=dt, **law_arguments(law))
     order = [sim.walls.index(name) for name in ("x-", "x+", "y-", "y+", "z-", "z+")]
     forces = np.empty((steps, 6, 3))
     contacts = np.empty(steps, dtype=int)
@@ -57,9 +66,9 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
 
-    dt, yade, yade_contacts = read_yade(args.yade)
+    law, dt, yade, yade_contacts = read_yade(args.yade)
     steps = yade.shape[0]
-    ours, our_contacts = granulab_wall_forces(args.packing, dt, steps)
+    ours, our_contacts = granulab_wall_forces(args.packing, dt, steps, law)
     rel = np.linalg.norm(ours - yade, axis=2) / np.linalg.norm(yade, axis=2)
     worst = rel.max(axis=1)
     rows = []
@@ -71,9 +80,9 @@ def main(argv=None) -> int:
     ok = all(worst[s - 1] <= lim for s, lim in LIMITS.items() if s <= steps)
     ok &= worst[:min(steps, 300)].max() <= LIMIT_UP_TO_300
     if args.json:
-        print(json.dumps({"dt": dt, "steps": steps, "rows": rows, "pass": bool(ok)}))
+        print(json.dumps({"law": law, "dt": dt, "steps": steps, "rows": rows, "pass": bool(ok)}))
     else:
-        print(f"dt = {dt!r} s, {steps} steps")
+        print(f"law {law}, dt = {dt!r} s, {steps} steps")
         print(f"{'step':>5} {'max rel diff':>14} {'max up to step':>15} {'contacts (granulab / Yade)':>28}")
         for r in rows:
             print(f"{r['step']:>5} {r['max_rel_diff']:>14.3e} {r['max_rel_diff_up_to_step']:>15.3e} "

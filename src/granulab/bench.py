@@ -12,8 +12,8 @@ import resource
 import time
 from pathlib import Path
 
-from .engine.model import GRAIN_MATERIAL, WALL_MATERIAL, Material, MaterialTable
-from .engine.simulation import Simulation, critical_time_step
+from .engine.model import GRAIN_MATERIAL, WALL_MATERIAL, Material, MaterialTable, p_wave_time_step
+from .engine.simulation import Simulation
 from .engine.state import SphereState, WallState
 from .engine.threads import POLICY, thread_report, use_threads
 from .errors import SpecError
@@ -25,14 +25,17 @@ BENCH_WALLS = Material(young=2e8, poisson=0.3, friction_deg=0.0, density=0.0, na
 
 
 def protocol_simulation(packing_path: str | Path, dt: float | None = None, time_step_factor: float = 0.5,
-                        damping: float = 0.03, skin: float | None = None, reorder: bool = True) -> Simulation:
-    """The benchmark set-up on a packing file, ready to run (dt defaults to 0.5 × P-wave step)."""
+                        damping: float = 0.03, skin: float | None = None, reorder: bool = True,
+                        contact: str = "linear") -> Simulation:
+    """The benchmark set-up on a packing file, ready to run (dt defaults to 0.5 × the P-wave step,
+    whatever the law, as Yade's reference scripts have it); ``contact``: "linear" or "hertz_mindlin"
+    (E = 200 MPa and ν = 0.3 are then Young's modulus and Poisson's ratio)."""
     packing = read_packing(packing_path)
-    materials = MaterialTable([BENCH_GRAINS, BENCH_WALLS])
+    materials = MaterialTable([BENCH_GRAINS, BENCH_WALLS], contact)
     spheres = SphereState.create(packing.positions, packing.radii, materials, material_index=GRAIN_MATERIAL)
     walls = WallState.box(packing.lo, packing.hi, material_index=WALL_MATERIAL)
     if dt is None:
-        dt = time_step_factor * critical_time_step(spheres, materials)
+        dt = time_step_factor * p_wave_time_step(spheres.radius, spheres.mass, BENCH_GRAINS.young)
     sim = Simulation(spheres, walls, materials, dt=dt, damping=damping, skin=skin, reorder=reorder)
     sim.walls.vel[sim.walls.index("z-")] = PLATEN_SPEED
     sim.walls.vel[sim.walls.index("z+")] = -PLATEN_SPEED

@@ -1,4 +1,5 @@
-"""Two-sphere head-on collision without damping: duration π·sqrt(m*/kn), restitution 1."""
+"""Two-sphere head-on collision without damping: duration π·sqrt(m*/kn) under the linear law,
+Hertz's 2.87·(m*²/(R*·E*²·v))^(1/5) under Hertz–Mindlin; restitution 1."""
 
 import math
 
@@ -59,3 +60,34 @@ def test_head_on_collision_duration_and_restitution(r1, r2, m1, m2):
     m = sim.spheres.by_id("mass")
     assert m @ va[:, 0] == pytest.approx(m @ vb[:, 0], abs=1e-12 * m.sum() * abs(rel_before))
     assert np.all(va[:, 1:] == 0.0)
+
+
+GRANITE = Material(young=5e9, poisson=0.25, friction_deg=30.0, density=2650.0, name="granite")
+RUBBERY = Material(young=5e7, poisson=0.45, friction_deg=30.0, density=1200.0, name="rubbery")
+
+
+@pytest.mark.parametrize("r1, r2, m1, m2, speed", [
+    (0.01, 0.01, GRANITE, GRANITE, 0.5),
+    (0.01, 0.025, GRANITE, RUBBERY, 0.2),
+    (0.02, 0.01, RUBBERY, GRANITE, 1.0),
+])
+def test_hertzian_collision_lasts_as_hertz_says(r1, r2, m1, m2, speed):
+    """Hertz's duration t = 2.87·(m*²/(R*·E*²·v))^(1/5) for impact speed v, restitution 1."""
+    gap = 0.002 * min(r1, r2)
+    pos = [(0.0, 0.0, 0.0), (r1 + r2 + gap, 0.0, 0.0)]
+    sim = make_sim(pos, [r1, r2], materials=[m1, m2], material_index=[0, 1], dt_factor=0.005,
+                   vel=[(speed / 2, 0.0, 0.0), (-speed / 2, 0.0, 0.0)], contact="hertz_mindlin")
+    touching = []
+    sim.add_updater(lambda s: touching.append(s.contact_count()[0]), every=1)
+    mass = sim.spheres.by_id("mass")
+    mstar = mass[0] * mass[1] / mass.sum()
+    e_star = 1.0 / ((1 - m1.poisson ** 2) / m1.young + (1 - m2.poisson ** 2) / m2.young)
+    r_star = r1 * r2 / (r1 + r2)
+    duration = 2.87 * (mstar ** 2 / (r_star * e_star ** 2 * speed)) ** 0.2
+    sim.run(int((gap / speed + 1.5 * duration) / sim.dt))
+    on = np.flatnonzero(touching)
+    assert np.all(np.diff(on) == 1) and touching[-1] == 0  # one closed contact
+    assert on.size > 200
+    assert on.size * sim.dt == pytest.approx(duration, rel=2e-3)  # 2.87 is Hertz's 2.868 rounded
+    v = sim.spheres.by_id("vel")
+    assert (v[1, 0] - v[0, 0]) / speed == pytest.approx(1.0, abs=1e-3)

@@ -1,7 +1,8 @@
-"""granulab against Yade 2023.02a on the benchmark protocol (288 spheres, 100 steps).
+"""granulab against Yade 2023.02a on the benchmark protocol (288 spheres, 100 steps), for each
+contact law.
 
-Reference data: tests/data/yade_small_wall_forces.txt, Yade's wall forces for the packing of
-tests.helpers.yade_reference_packing (which the test makes itself), written by
+Reference data: tests/data/yade_small_wall_forces*.txt, Yade's wall forces for the packing of
+tests.helpers.yade_reference_packing (which the test makes itself) under each law, written by
 tests/data/make_yade_reference.py.
 """
 
@@ -13,21 +14,25 @@ import pytest
 from tests.helpers import yade_reference_packing
 from granulab.bench import protocol_simulation
 
-YADE = Path(__file__).resolve().parent.parent / "data" / "yade_small_wall_forces.txt"
+DATA = Path(__file__).resolve().parent.parent / "data"
+YADE = {"linear": DATA / "yade_small_wall_forces.txt",
+        "hertz_mindlin": DATA / "yade_small_wall_forces_hertz_mindlin.txt"}
 NAMES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    with open(YADE) as f:
+@pytest.fixture(scope="module", params=sorted(YADE))
+def runs(request, tmp_path_factory):
+    law = request.param
+    with open(YADE[law]) as f:
         header = f.readline().split()
     dt = float(header[header.index("dt") + 1])
-    data = np.loadtxt(YADE, comments="#")
+    assert header[header.index("law") + 1] == law if "law" in header else law == "linear"
+    data = np.loadtxt(YADE[law], comments="#")
     assert data.shape == (100, 20)
     yade, yade_contacts = data[:, 1:19].reshape(-1, 6, 3), data[:, 19].astype(int)
     packing = tmp_path_factory.mktemp("yade_reference") / "packing.txt"
     yade_reference_packing(packing)
-    sim = protocol_simulation(packing, dt=dt)
+    sim = protocol_simulation(packing, dt=dt, contact=law)
     order = [sim.walls.index(n) for n in NAMES]
     ours = np.empty_like(yade)
     contacts = np.empty(len(yade), dtype=int)

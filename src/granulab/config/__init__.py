@@ -17,7 +17,8 @@ A test spec has ``[sample]`` (a sample file, or a preparation run first), ``[tes
 """
 
 from .base import (BYTES_PER_SPHERE, CLOUD_FIXED_BYTES, MAX_BODIES, MAX_TEST_STEPS, MIN_BODIES, MIN_CLOUD_POROSITY,
-                   STRESS_PER_YOUNG, Int, Num, Range, check_test_steps, load_toml, read_text, spec_as_toml_dict)
+                   STRESS_PER_YOUNG, Int, Num, Range, check_test_steps, dt_factor_for, load_toml, read_text,
+                   spec_as_toml_dict)
 from .campaign import CampaignSpec, campaign_spec
 from .preparation import (CloudSpec, CompactionSpec, MaterialSpec, ParticlesSpec, PreparationSpec, TemplateSpec,
                           cell_capacity, cloud_memory, count_for_porosity, load_preparation_spec, mean_sphere_volume,
@@ -27,7 +28,7 @@ from .run import (EquivalentForceSpec, MembraneSpec, OutputSpec, RecordSpec, Run
                   load_run_spec, run_spec)
 
 __all__ = ["BYTES_PER_SPHERE", "CLOUD_FIXED_BYTES", "MAX_BODIES", "MAX_TEST_STEPS", "MIN_BODIES", "MIN_CLOUD_POROSITY",
-           "STRESS_PER_YOUNG", "Int", "Num", "Range", "check_test_steps", "load_toml", "read_text", "spec_as_toml_dict",
+           "STRESS_PER_YOUNG", "Int", "Num", "Range", "check_test_steps", "dt_factor_for", "load_toml", "read_text", "spec_as_toml_dict",
            "CampaignSpec", "campaign_spec", "CloudSpec", "CompactionSpec", "MaterialSpec", "ParticlesSpec",
            "PreparationSpec", "TemplateSpec", "cell_capacity", "cloud_memory", "count_for_porosity",
            "load_preparation_spec", "mean_sphere_volume", "preparation_spec", "spec_reference",

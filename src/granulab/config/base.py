@@ -88,6 +88,16 @@ Stress = Num(1, 1e11, unit="Pa")
 Fraction = Num(0, 1, lo_open=True, hi_open=True)
 Damping = Num(0, 1, hi_open=True)
 DtFactor = Num(0, 1, lo_open=True)
+# the time step as a fraction of the critical step, when none is given: the P-wave step of the
+# linear law is a bound for one contact, the Rayleigh step of Hertz–Mindlin a wave's crossing time
+DEFAULT_DT_FACTOR = {"linear": 0.5, "hertz_mindlin": 0.3}
+DT_FACTOR_HELP = ("time step / critical step [-] (default 0.5 of the P-wave step r·√(ρ/E) under the linear law, "
+                  "0.3 of the Rayleigh step under hertz_mindlin)")
+
+
+def dt_factor_for(dt_factor: float | None, contact: str) -> float:
+    """The time step's fraction of the critical step: the spec's, or the law's default."""
+    return DEFAULT_DT_FACTOR[contact] if dt_factor is None else dt_factor
 Angle = Num(0, 90, hi_open=True, unit="degrees")
 Steps = Int(1, 1_000_000_000)
 

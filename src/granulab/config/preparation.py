@@ -10,20 +10,53 @@ from typing import Literal, Optional
 from pydantic import Field, PrivateAttr, model_validator
 
 from ..errors import SpecError
-from .base import (Angle, BYTES_PER_SPHERE, CLOUD_FIXED_BYTES, Damping, DtFactor, Fraction, Int, MAX_BODIES,
+from .base import (Angle, BYTES_PER_SPHERE, CLOUD_FIXED_BYTES, DT_FACTOR_HELP, Damping, DtFactor, Fraction, Int,
+                   MAX_BODIES,
                    MIN_BODIES, MIN_CLOUD_POROSITY, Num, Positive, STRESS_PER_YOUNG, Steps, Stress, _Spec,
                    _stress_below_young, _validate, load_toml)
 
 
 class MaterialSpec(_Spec):
-    """Particle material (Yade FrictMat semantics)."""
+    """Particle material: the normal contact law, its elastic constants, density and friction."""
 
-    young: Num(1e3, 1e13, unit="Pa") = Field(2e8, description="contact modulus E [Pa]; kn = E·r for equal spheres")
+    contact: Literal["linear", "hertz_mindlin"] = Field(
+        "linear", description="normal contact law: linear (Yade's FrictPhys: kn = E·r for equal spheres, ks = "
+                              "poisson·kn) or hertz_mindlin (Yade's MindlinPhys: Fn = 4/3·E*·√R*·un^(3/2), "
+                              "ks = 2·√(4·R*)·G·√un/(2 − ν))")
+    young: Num(1e3, 1e13, unit="Pa") = Field(
+        2e8, description="linear: contact modulus E [Pa], kn = E·r for equal spheres; hertz_mindlin: the grains' "
+                         "Young modulus E [Pa] (or give shear_modulus)")
     poisson: Num(0, 1) = Field(
-        0.3, description="stiffness ratio ks/kn [-] (Yade's 'poisson'; at most 1: Mindlin's ratio for elastic "
-                         "spheres of Poisson ratio ν >= 0 is 2(1 − ν)/(2 − ν) <= 1)")
+        0.3, description="linear: stiffness ratio ks/kn [-] (Yade's 'poisson'; at most 1: Mindlin's ratio for "
+                         "elastic spheres of Poisson ratio ν >= 0 is 2(1 − ν)/(2 − ν) <= 1); hertz_mindlin: "
+                         "Poisson's ratio ν in [0, 0.5) [-]")
+    shear_modulus: Optional[Num(1e3, 1e13, unit="Pa")] = Field(
+        None, description="hertz_mindlin: the grains' shear modulus G [Pa], instead of young (young = 2·G·(1 + ν))")
     density: Num(1, 1e5, unit="kg/m³") = Field(2800.0, description="particle density [kg/m³]")
     friction_deg: Angle = Field(30.0, description="particle friction angle of the tests [degree]")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _young_from_shear_modulus(cls, data):
+        """young = 2·G·(1 + ν) where shear_modulus G is given (as a number; other values fail the
+        field's own check)."""
+        if not (isinstance(data, dict) and data.get("shear_modulus") is not None):
+            return data
+        if "young" in data:
+            raise SpecError("shear_modulus", data["shear_modulus"], "give young or shear_modulus, not both")
+        g, nu = data["shear_modulus"], data.get("poisson", 0.3)
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in (g, nu)):
+            data = dict(data, young=2.0 * g * (1.0 + nu))
+        return data
+
+    @model_validator(mode="after")
+    def _constants_fit_the_law(self):
+        if self.contact == "hertz_mindlin" and not self.poisson < 0.5:
+            raise SpecError("poisson", self.poisson, "Poisson's ratio in [0, 0.5) under contact = 'hertz_mindlin'")
+        if self.shear_modulus is not None and self.contact != "hertz_mindlin":
+            raise SpecError("shear_modulus", self.shear_modulus, "only with contact = 'hertz_mindlin' (the linear "
+                                                                 "law takes young and poisson)")
+        return self
 
 
 class TemplateSpec(_Spec):
@@ -294,7 +327,7 @@ class CompactionSpec(_Spec):
         30.0, description="particle friction during compaction [degree] (0 gives the densest sample)")
     unbalanced_max: Fraction = Field(0.03, description="stop when the unbalanced force is below [-]")
     damping: Damping = Field(0.03, description="Cundall damping ratio [-]")
-    dt_factor: DtFactor = Field(0.5, description="time step / P-wave critical step [-]")
+    dt_factor: Optional[DtFactor] = Field(None, description=DT_FACTOR_HELP)
     target_porosity: Optional[Fraction] = Field(
         None, description="reach this porosity by lowering the friction step by step from friction_deg, "
                           "compacting again at the same stress after each step (REFD, docs/reference_study.md) "

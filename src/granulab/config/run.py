@@ -8,8 +8,9 @@ from typing import Literal, Optional, Union
 
 from pydantic import Field, StrictBool, model_validator
 
-from .base import (Angle, Damping, DtFactor, Fraction, Int, MAX_TEST_STEPS, Num, Positive, STRESS_PER_YOUNG,
-                   Steps, Stress, _Spec, _fmt, _stress_below_young, _validate, check_test_steps, load_toml)
+from .base import (Angle, DT_FACTOR_HELP, Damping, DtFactor, Fraction, Int, MAX_TEST_STEPS, Num, Positive,
+                   STRESS_PER_YOUNG, Steps, Stress, _Spec, _fmt, _stress_below_young, _validate, check_test_steps,
+                   dt_factor_for, load_toml)
 from .preparation import MaterialSpec, PreparationSpec
 
 
@@ -108,7 +109,7 @@ class TestSpec(_Spec):
         "frictionless", description="rough (= particle friction), frictionless, or an angle [degree]")
     particle_friction_deg: Optional[Angle] = Field(None, description="particle friction of the test [degree] (default: the sample's)")
     damping: Damping = Field(0.03, description="Cundall damping ratio [-]")
-    dt_factor: DtFactor = Field(0.5, description="time step / P-wave critical step [-]")
+    dt_factor: Optional[DtFactor] = Field(None, description=DT_FACTOR_HELP)
     dt: Optional[Num(0, 1, lo_open=True, unit="s")] = Field(
         None, description="time step [s] (default: dt_factor × the critical step)")
     allow_supercritical_dt: StrictBool = Field(
@@ -221,15 +222,21 @@ class RunSpec(_Spec):
 
     def _largest_time_step(self) -> float | None:
         """An upper bound of the test's time step for a sample prepared first [s]: dt_factor × the
-        critical step r·sqrt(ρ·scaling/E) of the largest cloud radius grown to the densest packing
-        (a clump's members are smaller than its equivalent sphere); None for other samples."""
+        critical step of the largest cloud radius grown to the densest packing (a clump's members are
+        smaller than its equivalent sphere): r·sqrt(ρ·scaling/E) (P-wave) or, under Hertz–Mindlin, the
+        Rayleigh step π·r·sqrt(ρ·scaling/G)/(0.1631·ν + 0.8766); None for other samples."""
         prep = self.sample.prepare
         if prep is None:
             return None
         m, cloud = prep.material, prep.cloud
         growth = (0.7405 / (1 - cloud.cloud_porosity())) ** (1 / 3)
         r = cloud.r_max() * growth
-        return self.test.dt_factor * r * math.sqrt(m.density * self.test.density_scaling / m.young)
+        factor = dt_factor_for(self.test.dt_factor, m.contact)
+        density = m.density * self.test.density_scaling
+        if m.contact == "linear":
+            return factor * r * math.sqrt(density / m.young)
+        shear = m.young / (2 * (1 + m.poisson))
+        return factor * math.pi * r * math.sqrt(density / shear) / (0.1631 * m.poisson + 0.8766)
 
 
 def run_spec(data: dict, where: str | None = None) -> RunSpec:

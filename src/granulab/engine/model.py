@@ -1,6 +1,8 @@
-"""Static description of a DEM model: materials and the contact-parameter rules of a pair.
+"""Static description of a DEM model: materials, the contact law and the contact-parameter rules of a pair.
 
-The rules are Yade's FrictMat/FrictPhys ones (``Ip2_FrictMat_FrictMat_FrictPhys``):
+Two normal laws (``MaterialTable.contact``):
+
+"linear" (the default): Yade's FrictMat/FrictPhys rules (``Ip2_FrictMat_FrictMat_FrictPhys``):
 
 * normal stiffness  kn = 2·(E1·r1)·(E2·r2) / (E1·r1 + E2·r2)                [N/m]
 * shear stiffness   ks = 2·(E1·r1·ν1)·(E2·r2·ν2) / (E1·r1·ν1 + E2·r2·ν2)     [N/m]
@@ -9,6 +11,13 @@ The rules are Yade's FrictMat/FrictPhys ones (``Ip2_FrictMat_FrictMat_FrictPhys`
 where E is the material's "young" parameter [Pa], r the element radius [m] (both radii are the
 sphere's radius against a wall) and ν the "poisson" parameter, which in Yade is the ratio ks/kn,
 not Poisson's ratio. Equal spheres of one material give kn = E·r.
+
+"hertz_mindlin": Yade's MindlinPhys rules (``Ip2_FrictMat_FrictMat_MindlinPhys``), where E is
+Young's modulus [Pa] and ν Poisson's ratio [-] of the grain material (kernels.laws.hertz_constants):
+
+* normal force      Fn = kno·un^(3/2),  kno = 4/3·E*·√R*,  E* = E1·E2/((1 − ν1²)·E2 + (1 − ν2²)·E1)
+* shear stiffness   ks = kso·√un,  kso = 2·√(4·R*)·G/(2 − ν),  G and ν the means of the two materials'
+* R* = r1·r2/(r1 + r2) (against a wall, both radii are the sphere's: R* = r/2, as Yade has it)
 """
 
 from __future__ import annotations
@@ -54,6 +63,21 @@ class Material:
         return math.radians(self.friction_deg)
 
 
+CONTACT_LAWS = {"linear": laws.LINEAR, "hertz_mindlin": laws.HERTZ_MINDLIN}
+
+
+def check_contact_law(contact: str, materials: list[Material]) -> None:
+    """A SpecError unless ``contact`` names a law and every material's poisson suits it (Hertz–Mindlin
+    takes Poisson's ratio, in [0, 0.5))."""
+    if contact not in CONTACT_LAWS:
+        raise SpecError("contact", contact, "'linear' or 'hertz_mindlin'")
+    if contact == "hertz_mindlin":
+        for m in materials:
+            if not m.poisson < 0.5:
+                raise SpecError("poisson", m.poisson, "Poisson's ratio in [0, 0.5) under the hertz_mindlin law",
+                                f"material '{m.name}'")
+
+
 # The material indices of a sample the lab prepares: the grains' material first, the walls' second
 # (a test may add more, e.g. separate lateral walls and platens).
 GRAIN_MATERIAL, WALL_MATERIAL = 0, 1
@@ -62,12 +86,16 @@ GRAIN_MATERIAL, WALL_MATERIAL = 0, 1
 class MaterialTable:
     """The materials of a simulation as flat arrays for the kernels.
 
-    ``young[m]``, ``poisson[m]`` per material and ``tan_friction[a, b] = tan(min(φa, φb))`` per pair.
+    ``young[m]``, ``poisson[m]`` per material and ``tan_friction[a, b] = tan(min(φa, φb))`` per pair;
+    ``contact``: the normal law of every contact, "linear" or "hertz_mindlin" (see the module).
     """
 
-    def __init__(self, materials: list[Material]):
+    def __init__(self, materials: list[Material], contact: str = "linear"):
         if not materials:
             raise SpecError("materials", materials, "at least one material is needed")
+        check_contact_law(contact, materials)
+        self.contact = contact
+        self.law = CONTACT_LAWS[contact]
         self.materials = list(materials)
         self.young = np.array([m.young for m in materials], dtype=np.float64)
         self.poisson = np.array([m.poisson for m in materials], dtype=np.float64)
@@ -81,7 +109,29 @@ class MaterialTable:
         return len(self.materials)
 
     def kernel_arrays(self) -> bundles.Materials:
-        return bundles.Materials(self.young, self.poisson, self.tan_friction)
+        return bundles.Materials(self.young, self.poisson, self.tan_friction, self.law)
+
+    def with_materials(self, materials: list[Material]) -> "MaterialTable":
+        """A table of other materials under the same contact law."""
+        return MaterialTable(materials, self.contact)
+
+    def normal_stiffness(self, m1, r1, m2, r2, overlap):
+        """Tangent normal stiffness dFn/dun [N/m] of contacts of materials m1, m2 and radii r1, r2 [m]
+        at ``overlap`` [m] (arrays broadcast): the linear law's kn, or Hertz's 3/2·kno·√un."""
+        y, p = self.young, self.poisson
+        if self.contact == "linear":
+            return pair_stiffness(y[m1], r1, p[m1], y[m2], r2, p[m2])[0]
+        kno, _ = hertz_constants(y[m1], r1, p[m1], y[m2], r2, p[m2])
+        return 1.5 * kno * np.sqrt(np.maximum(overlap, 0.0))
+
+    def critical_time_step(self, radius, mass, material) -> float:
+        """The critical time step of spheres of these radii [m], masses [kg] and materials [s]: the
+        P-wave step under the linear law, the Rayleigh step under Hertz–Mindlin (ρ from the mass,
+        so that density scaling counts)."""
+        young, nu = self.young[material], self.poisson[material]
+        if self.contact == "linear":
+            return p_wave_time_step(radius, mass, young)
+        return rayleigh_time_step(radius, mass, young, nu)
 
     def set_friction(self, index: int, friction_deg: float) -> None:
         """Change one material's friction angle; every contact uses the new value from the next step."""
@@ -91,6 +141,22 @@ class MaterialTable:
             t = math.tan(min(self.materials[index].friction_rad, other.friction_rad))
             self.tan_friction[index, b] = t
             self.tan_friction[b, index] = t
+
+
+def _density(radius, mass):
+    return mass / ((4.0 / 3) * math.pi * radius ** 3)
+
+
+def p_wave_time_step(radius, mass, young) -> float:
+    """dt = min r·√(ρ/E) [s]: a P-wave's time across a grain radius (Yade's PWaveTimeStep)."""
+    return float(np.min(radius / np.sqrt(young / _density(radius, mass))))
+
+
+def rayleigh_time_step(radius, mass, young, poisson) -> float:
+    """dt = min π·r·√(ρ/G) / (0.1631·ν + 0.8766) [s], G = E/(2·(1 + ν)): a Rayleigh wave's time
+    across a grain (the usual critical step of Hertz–Mindlin DEM)."""
+    shear = young / (2 * (1 + poisson))
+    return float(np.min(math.pi * radius * np.sqrt(_density(radius, mass) / shear) / (0.1631 * poisson + 0.8766)))
 
 
 def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
@@ -107,6 +173,26 @@ def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
     shape = args[0].shape
     kn, ks = _pair_stiffness_each(*(np.ascontiguousarray(a).reshape(-1) for a in args))
     return kn.reshape(shape), ks.reshape(shape)
+
+
+def hertz_constants(young1, radius1, poisson1, young2, radius2, poisson2):
+    """(kno, kso) [N/m^1.5] of Hertz–Mindlin contacts (kernels.laws.hertz_constants); arrays broadcast."""
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
+                                 for a in (young1, radius1, poisson1, young2, radius2, poisson2)))
+    out = _hertz_constants_each(*(np.ascontiguousarray(a).reshape(-1) for a in args))
+    if args[0].ndim == 0:
+        return float(out[0][0]), float(out[1][0])
+    return out[0].reshape(args[0].shape), out[1].reshape(args[0].shape)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _hertz_constants_each(young1, radius1, poisson1, young2, radius2, poisson2):
+    """hertz_constants of each element of six equal-length arrays."""
+    n = young1.shape[0]
+    kno, kso = np.empty(n), np.empty(n)
+    for i in range(n):
+        kno[i], kso[i] = laws.hertz_constants(young1[i], radius1[i], poisson1[i], young2[i], radius2[i], poisson2[i])
+    return kno, kso
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")

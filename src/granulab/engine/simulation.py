@@ -22,7 +22,7 @@ from .kernels.membrane_geometry import region_bounds
 from .kernels import step as step_kernel
 from .kernels.step import advance
 from .membrane import MembraneContacts, MembraneState
-from .model import MaterialTable, pair_stiffness
+from .model import MaterialTable, hertz_constants, pair_stiffness
 from .neighbors import NeighborList
 from .operations import Operation, Periodic
 from .threads import POLICY as THREADS
@@ -38,11 +38,9 @@ class Rebuild(IntEnum):
 
 
 def critical_time_step(spheres: SphereState, materials: MaterialTable) -> float:
-    """P-wave estimate dt_cr = min_i r_i·sqrt(ρ_i/E_i) [s], ρ from the actual mass (density scaling counts)."""
-    volume = (4.0 / 3) * math.pi * spheres.radius ** 3
-    density = spheres.mass / volume
-    young = materials.young[spheres.material]
-    return float(np.min(spheres.radius / np.sqrt(young / density)))
+    """The critical step of the spheres under the table's law [s] (MaterialTable.critical_time_step:
+    P-wave r·√(ρ/E) for the linear law, Rayleigh for Hertz–Mindlin), ρ from the actual mass."""
+    return materials.critical_time_step(spheres.radius, spheres.mass, spheres.material)
 
 
 class Simulation:
@@ -209,7 +207,8 @@ class Simulation:
 
     def scale_radii(self, factor: float) -> None:
         """Grow (factor m > 1) or shrink every sphere about its centre, as internal compaction does:
-        radius ×m, mass ×m³, inertia ×m⁵, and the stiffness of existing contacts ×m.
+        radius ×m, mass ×m³, inertia ×m⁵, and the constants of existing contacts ×m (linear kn, ks)
+        or ×√m (Hertz–Mindlin kno, kso ∝ √R*).
         New contacts take their stiffness from the new radii. The lists are rebuilt only once the
         growth since the last build, with the displacements, has used up half the skin."""
         if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
@@ -230,7 +229,8 @@ class Simulation:
             c.angmom *= factor ** 5  # ω stays as it was
             c.place_members(s)
         pairs = self.neighbors.pairs
-        pairs.stiffness[pairs.active.astype(bool)] *= factor  # the others are set when they touch
+        law_factor = factor if self.materials.contact == "linear" else math.sqrt(factor)
+        pairs.stiffness[pairs.active.astype(bool)] *= law_factor  # the others are set when they touch
         self.dt_critical = critical_time_step(s, self.materials)
 
     def run(self, nsteps: int) -> None:
@@ -304,21 +304,30 @@ class Simulation:
         return int(np.count_nonzero(self.spheres.clump < 0)) + self.clumps.count
 
     def elastic_energy(self) -> float:
-        """Energy stored in the contact springs of the last step, walls included [J]:
-        Σ ½·kn·un² + ½·|Fs|²/ks (normal and shear springs of the linear law)."""
+        """Energy stored in the contact springs of the last step, walls included [J]: Σ ½·kn·un² +
+        ½·|Fs|²/ks under the linear law, Σ 2/5·kno·un^(5/2) + ½·|Fs|²/(kso·√un) under Hertz–Mindlin
+        (the shear spring's energy at its current tangent stiffness, as Yade's normElastEnergy and
+        shear energy count it)."""
         p, s, w, m = self.neighbors.pairs, self.spheres, self.walls, self.materials
+        hertz = m.contact == "hertz_mindlin"
         wall_part = 0.0
         for wi in range(w.count):
             on = self.wall_active[:, wi].astype(bool)
             if not on.any():
                 continue
             r, ms, mw = s.radius[on], s.material[on], w.material[wi]
-            kn, ks = pair_stiffness(m.young[mw], r, m.poisson[mw], m.young[ms], r, m.poisson[ms])
             force = self.wall_contact_force[on, wi]
-            fn = force[:, w.axis[wi]]
+            fn = np.abs(force[:, w.axis[wi]])
             ft2 = np.sum(force ** 2, axis=1) - fn ** 2
-            wall_part += float(np.sum(0.5 * fn ** 2 / kn) + np.sum(np.where(ks > 0, 0.5 * ft2 / np.where(ks > 0, ks, 1), 0)))
-        return float(pair_elastic_energy(p.force, p.overlap, p.normal, p.stiffness, p.active)) + wall_part
+            if hertz:  # the overlap of the force, un = (Fn/kno)^(2/3)
+                kno, kso = hertz_constants(m.young[mw], r, m.poisson[mw], m.young[ms], r, m.poisson[ms])
+                un = (fn / kno) ** (2.0 / 3.0)
+                normal, ks = 0.4 * fn * un, kso * np.sqrt(un)
+            else:
+                kn, ks = pair_stiffness(m.young[mw], r, m.poisson[mw], m.young[ms], r, m.poisson[ms])
+                normal = 0.5 * fn ** 2 / kn
+            wall_part += float(np.sum(normal) + np.sum(np.where(ks > 0, 0.5 * ft2 / np.where(ks > 0, ks, 1), 0)))
+        return float(pair_elastic_energy(p.force, p.overlap, p.normal, p.stiffness, p.active, m.law)) + wall_part
 
     def contact_count(self) -> tuple[int, int]:
         """(sphere–sphere contacts, sphere–wall and sphere–membrane contacts) of the last step."""

@@ -52,7 +52,7 @@ NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "reach", "wall_start", "wa
 # content checks of _check_contents only)
 CHECKSUM = "crc32"
 ROOT_ATTRS = ("format", "format_version", "granulab_version", "dt", "damping", "step", "time", "dt_critical", "skin",
-              "reorder", "gravity", "meta", "exact", "clock_time", "clock_step")
+              "reorder", "gravity", "meta", "exact", "clock_time", "clock_step", "contact_law")
 
 
 def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> None:
@@ -67,6 +67,7 @@ def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> Non
     f.attrs["gravity"] = sim.gravity
     f.attrs["meta"] = json.dumps(meta or {})
     f.attrs["exact"] = exact
+    f.attrs["contact_law"] = sim.materials.contact
     g = f.create_group("spheres")
     for name in SphereState.PER_SPHERE:
         _put(g, name, getattr(sim.spheres, name))
@@ -406,9 +407,14 @@ def _build(data: dict, attrs: dict, path: Path) -> tuple[Simulation, dict]:
     root = attrs["/"]
     g = data["materials"]
     names = [n.decode() if isinstance(n, bytes) else str(n) for n in g["name"]]
-    materials = MaterialTable([Material(float(y), float(p), float(fr), float(d), name)
-                               for y, p, fr, d, name in zip(g["young"], g["poisson"], g["friction_deg"], g["density"],
-                                                            names)])
+    contact = root.get("contact_law", "linear")  # files from before Hertz–Mindlin are linear
+    contact = contact.decode() if isinstance(contact, bytes) else str(contact)
+    try:
+        materials = MaterialTable([Material(float(y), float(p), float(fr), float(d), name)
+                                   for y, p, fr, d, name in zip(g["young"], g["poisson"], g["friction_deg"],
+                                                                g["density"], names)], contact)
+    except SpecError as exc:
+        raise _damaged(path, f"its materials do not hold: {exc}") from None
     spheres = SphereState(**{name: data["spheres"][name] for name in SphereState.PER_SPHERE if name in data["spheres"]})
     clumps = ClumpState(**{name: data["clumps"][name] for name in ClumpState.PER_CLUMP}) if "clumps" in data else None
     walls = WallState(**{name: data["walls"][name] for name in WALL_FIELDS})
@@ -490,7 +496,7 @@ def sample_from_packing(path: str | Path, material, dt_factor: float = 0.5) -> t
 
     packing = read_packing(path)
     materials = MaterialTable([Material(material.young, material.poisson, material.friction_deg, material.density, "grains"),
-                               Material(material.young, material.poisson, 0.0, 0.0, "walls")])
+                               Material(material.young, material.poisson, 0.0, 0.0, "walls")], material.contact)
     spheres = SphereState.create(packing.positions, packing.radii, materials, material_index=0)
     walls = WallState.box(packing.lo, packing.hi, material_index=1)
     dt = dt_factor * critical_time_step(spheres, materials)

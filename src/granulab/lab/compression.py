@@ -26,7 +26,8 @@ import numpy as np
 
 from ..config import STRESS_PER_YOUNG, TestSpec
 from ..config import check_test_steps as check_steps
-from ..engine.model import GRAIN_MATERIAL, Material, MaterialTable
+from ..config import dt_factor_for
+from ..engine.model import GRAIN_MATERIAL, Material
 from ..engine.simulation import Simulation, critical_time_step
 from ..engine.state import first_non_finite
 from ..errors import SimulationError, SpecError
@@ -154,7 +155,7 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     lateral = Material(wall_material.young, wall_material.poisson, 0.0, wall_material.density, "lateral walls")
     platens = platen_material(spec, particle_friction, wall_material)
     table = [mats[GRAIN_MATERIAL], lateral, platens]
-    sim.materials = MaterialTable(table)
+    sim.materials = sim.materials.with_materials(table)
     for name in ("x-", "x+", "y-", "y+"):
         w.material[w.index(name)] = 1
     for name in ("z-", "z+"):
@@ -166,7 +167,7 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
             body.inertia *= spec.density_scaling
         sim.clumps.angmom *= spec.density_scaling
     sim.dt_critical = critical_time_step(sim.spheres, sim.materials)
-    sim.dt = spec.dt_factor * sim.dt_critical if spec.dt is None else spec.dt
+    sim.dt = dt_factor_for(spec.dt_factor, sim.materials.contact) * sim.dt_critical if spec.dt is None else spec.dt
     if sim.dt > sim.dt_critical and not spec.allow_supercritical_dt:
         raise SpecError("test.dt", sim.dt, f"at most the critical time step {sim.dt_critical:.4g} s (P-wave estimate "
                                            f"min r·sqrt(ρ/E)); set test.allow_supercritical_dt = true only to test the "

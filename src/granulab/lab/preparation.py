@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from .. import __version__
-from ..config import BYTES_PER_SPHERE, ParticlesSpec, PreparationSpec, cloud_memory, spec_as_toml_dict
+from ..config import BYTES_PER_SPHERE, ParticlesSpec, PreparationSpec, cloud_memory, dt_factor_for, spec_as_toml_dict
 from ..engine.bodies import body_diameters, build_bodies
 from ..engine.model import GRAIN_MATERIAL, WALL_MATERIAL, Material, MaterialTable
 from ..engine.simulation import Simulation, critical_time_step
@@ -93,7 +93,7 @@ def initial_simulation(spec: PreparationSpec) -> Simulation:
     m, cloud, comp = spec.material, spec.cloud, spec.compaction
     lo, hi = np.zeros(3), np.array(cloud.box, dtype=np.float64)
     materials = MaterialTable([Material(m.young, m.poisson, comp.friction_deg, m.density, "grains"),
-                               Material(m.young, m.poisson, 0.0, 0.0, "walls")])
+                               Material(m.young, m.poisson, 0.0, 0.0, "walls")], m.contact)
     templates, fractions = particle_templates(spec.particles)
     check_memory(spec, templates, fractions)
     clumps = None
@@ -114,7 +114,7 @@ def initial_simulation(spec: PreparationSpec) -> Simulation:
     else:
         spheres, clumps = build_bodies(centres, orientations, scales, templates, kind, materials, GRAIN_MATERIAL)
     walls = WallState.box(lo, hi, material_index=WALL_MATERIAL)
-    dt = comp.dt_factor * critical_time_step(spheres, materials)
+    dt = dt_factor_for(comp.dt_factor, m.contact) * critical_time_step(spheres, materials)
     return Simulation(spheres, walls, materials, dt=dt, damping=comp.damping, clumps=clumps)
 
 

@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 
-from ..engine.model import pair_stiffness
 from ..engine.simulation import Simulation
 from ..errors import SimulationError, SpecError
 from .compaction import wall_stresses
@@ -98,8 +97,8 @@ class StiffnessServo:
             a = sim.walls.axis[w]
             area = np.prod([size[b] for b in range(3) if b != a])
             mw = sim.walls.material[w]
-            kn, _ = pair_stiffness(m.young[mw], s.radius[on], m.poisson[mw], m.young[s.material[on]], s.radius[on],
-                                   m.poisson[s.material[on]])
+            overlap = s.radius[on] - sim.walls.side[w] * (s.pos[on, a] - sim.walls.pos[w])
+            kn = m.normal_stiffness(mw, s.radius[on], s.material[on], s.radius[on], overlap)
             gap = (stresses[w] - target) * area / float(np.sum(kn))
             self.integral[w] = float(np.clip(self.integral[w] + self.ki * gap / period, -self.max_speed, self.max_speed))
             speed = float(np.clip(self.integral[w] + self.kp * gap / period, -self.max_speed, self.max_speed))

@@ -23,9 +23,11 @@ StepControl.__doc__ = """What a call of the loop does: nsteps steps from step nu
 Cundall damping ratio λ [-], gravity (gx, gy, gz) [m/s²]; the membrane's slow forces are refreshed
 every mem_update_every steps."""
 
-Materials = namedtuple("Materials", "young poisson tan_friction")
-Materials.__doc__ = """Static, per material: Young's modulus E [Pa], Poisson's ratio ν [-]; per pair of
-materials: tan φ of the contact friction angle (M, M)."""
+Materials = namedtuple("Materials", "young poisson tan_friction law")
+Materials.__doc__ = """Static, per material: the elastic constants E [Pa] and ν [-] (the linear law's modulus
+and ks/kn ratio, or Hertz–Mindlin's Young modulus and Poisson ratio); per pair of materials: tan φ
+of the contact friction angle (M, M); the normal law of every contact (laws.LINEAR or
+laws.HERTZ_MINDLIN)."""
 
 Spheres = namedtuple("Spheres", "radius inv_mass inv_inertia material fixed clump offset external "
                                 "pos vel angvel ori force torque")
@@ -55,7 +57,7 @@ Pairs = namedtuple("Pairs", "row_start neighbor first col_start col_slot col_own
 Pairs.__doc__ = """The candidate sphere pairs of the half neighbour list (P), built with the lists.
 Static: row i is neighbor[row_start[i]:row_start[i + 1]] (the second spheres j > i), first[k]
 the first sphere of pair k; the transposed list's slots col_start (per sphere), col_slot (per
-pair) and col_owner (per slot). Per step: (kn [N/m], ks [N/m]) set when the contact forms, shear
+pair) and col_owner (per slot). Per step: the law's constants, set when the contact forms ((kn, ks) [N/m] or (kno, kso) [N/m^1.5]), shear
 force [N], last normal, active flag, force on the first sphere [N], overlap [m]; per transposed
 slot, what the second sphere gets: the force [N] it subtracts and its torque [N·m]."""
 

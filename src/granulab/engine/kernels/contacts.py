@@ -21,7 +21,7 @@ import math
 from numba import njit, prange
 
 from . import FASTMATH
-from .laws import contact_force, cross, pair_stiffness, rotate_shear
+from .laws import contact_constants, contact_force, cross, rotate_shear, stiffness_at
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -57,8 +57,9 @@ def pair_forces(dt, materials, spheres, pairs, touching):
     on i [N] and pair_overlap[k] the overlap un [m]. For the second sphere j, F (which j subtracts)
     and j's torque (rj − un/2)·(n × F) [N·m] go to col_force and col_torque at slot col_slot[k] of
     the transposed list, so that each sphere's gather afterwards reads one contiguous run. All are
-    0 for a pair not in contact, so the gather needs no branch. ``stiffness[k]`` = (kn, ks) is set
-    when the contact forms (as Yade's FrictPhys). ``shear``, ``normal``, ``active`` are the history
+    0 for a pair not in contact, so the gather needs no branch. ``stiffness[k]`` holds the law's
+    constants, set when the contact forms (as Yade's FrictPhys and MindlinPhys): (kn, ks) of the
+    linear law, (kno, kso) of Hertz–Mindlin (laws.contact_constants). ``shear``, ``normal``, ``active`` are the history
     and are updated; ``touching`` (uint32, one per pair) is scratch space.
 
     Both passes run over a chunk's pairs as one flat loop, not row by row: rows hold only a few
@@ -68,7 +69,7 @@ def pair_forces(dt, materials, spheres, pairs, touching):
     """
     pos, vel, angvel, radius, material = spheres.pos, spheres.vel, spheres.angvel, spheres.radius, spheres.material
     force, torque = spheres.force, spheres.torque
-    young, poisson, tan_friction = materials.young, materials.poisson, materials.tan_friction
+    young, poisson, tan_friction, law = materials.young, materials.poisson, materials.tan_friction, materials.law
     row_start, neighbor, pair_first, col_slot = pairs.row_start, pairs.neighbor, pairs.first, pairs.col_slot
     shear, normal, active, stiffness = pairs.shear, pairs.normal, pairs.active, pairs.stiffness
     pair_force, pair_overlap, col_force, col_torque = pairs.force, pairs.overlap, pairs.col_force, pairs.col_torque
@@ -124,11 +125,12 @@ def pair_forces(dt, materials, spheres, pairs, touching):
                 theta = half_dt * (ox0 * wx + oy0 * wy + oz0 * wz)
                 fsx, fsy, fsz = rotate_shear(shear[k, 0], shear[k, 1], shear[k, 2], ax, ay, az,
                                              theta * ox0, theta * oy0, theta * oz0)
-                kn, ks = stiffness[k, 0], stiffness[k, 1]
+                c1, c2 = stiffness[k, 0], stiffness[k, 1]
             else:
                 fsx, fsy, fsz = 0.0, 0.0, 0.0
-                kn, ks = pair_stiffness(young[mi], ri, poisson[mi], young[mj], rj, poisson[mj])
-                stiffness[k, 0], stiffness[k, 1] = kn, ks
+                c1, c2 = contact_constants(law, young[mi], ri, poisson[mi], young[mj], rj, poisson[mj])
+                stiffness[k, 0], stiffness[k, 1] = c1, c2
+            kn, ks = stiffness_at(law, c1, c2, un)
             normal[k, 0], normal[k, 1], normal[k, 2] = nx, ny, nz
 
             alpha = rsum / (rsum - un)
@@ -160,7 +162,7 @@ def pair_forces(dt, materials, spheres, pairs, touching):
 # Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
 # named tuple's field (see engine.kernels.bundles); inlined, its arguments cost nothing.
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def wall_contact(i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+def wall_contact(i, w, dt, pos, vel, angvel, radius, material, law, young, poisson, tan_friction,
                  wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active):
     """Contact of sphere i with wall w; updates its history and returns (on, F, T).
 
@@ -195,7 +197,8 @@ def wall_contact(i, w, dt, pos, vel, angvel, radius, material, young, poisson, t
     vz = vel[i, 2] + bz - (wall_vel[w] if a == 2 else 0.0)
     mw = wall_material[w]
     ms = material[i]
-    kn, ks = pair_stiffness(young[mw], r, poisson[mw], young[ms], r, poisson[ms])
+    c1, c2 = contact_constants(law, young[mw], r, poisson[mw], young[ms], r, poisson[ms])
+    kn, ks = stiffness_at(law, c1, c2, un)
     fsx, fsy, fsz, fx, fy, fz = contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks,
                                               tan_friction[mw, ms], dt)
     wall_shear[i, w, 0], wall_shear[i, w, 1], wall_shear[i, w, 2] = fsx, fsy, fsz

@@ -1,12 +1,15 @@
-"""The linear frictional contact law, as small functions the loops inline (numba only).
+"""The frictional contact laws, as small functions the loops inline (numba only).
 
-It is Yade's ``Law2_ScGeom_FrictPhys_CundallStrack`` with ``ScGeom``'s shear-force rotation, in
-Yade's order of floating-point operations, so that both codes give the same forces to round-off:
+Two normal laws share one shear-force history. LINEAR is Yade's ``Law2_ScGeom_FrictPhys_CundallStrack``
+(kn, ks constant, set when the contact forms); HERTZ_MINDLIN is Yade's ``Law2_ScGeom_MindlinPhys_Mindlin``
+without viscous damping or adhesion (kn = kno·√un secant, ks = kso·√un tangent, kno and kso set when
+the contact forms). Both follow ``ScGeom``'s shear-force rotation, in Yade's order of floating-point
+operations, so that the codes give the same forces to round-off:
 
-1. normal force  Fn = kn·max(un, 0)·n                                  [N]
+1. normal force  Fn = kn·un·n   (linear: kn constant; Hertz: kn = kno·√un, so Fn = kno·un^(3/2))   [N]
 2. rotation of the stored shear force Fs (old normal n0, new normal n):
    Fs ← Fs − Fs × (n0 × n);  Fs ← Fs − Fs × (θ·n0),  θ = dt/2·n0·(ω1 + ω2)   (twist term)
-3. increment     Fs ← Fs − ks·Δus, Δus = dt·(vrel − (n·vrel)·n)          (tangential part)
+3. increment     Fs ← Fs − ks·Δus, Δus = dt·(vrel − (n·vrel)·n)  (tangential part; Hertz: ks = kso·√un)
 4. Coulomb cap   if |Fs|² > |Fn|²·tan²φ:  Fs ← Fs·|Fn|·tanφ/|Fs|
 5. the force on body 1 is  F = −Fn − Fs  (body 2 gets −F); both get the torque (r − un/2)·n × F.
 
@@ -18,6 +21,8 @@ import math
 from numba import njit
 
 from . import FASTMATH
+
+LINEAR, HERTZ_MINDLIN = 0, 1  # the normal law of a simulation (bundles.Materials.law)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -37,6 +42,43 @@ def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
     den = ksa + ksb
     ks = 2 * ksa * ksb / den if den > 0.0 else 0.0
     return kn, ks
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def hertz_constants(young1, radius1, poisson1, young2, radius2, poisson2):
+    """(kno [N/m^1.5], kso [N/m^1.5]) of a Hertz–Mindlin contact, Yade's MindlinPhys rule:
+
+        E* = E1·E2 / ((1 − ν1²)·E2 + (1 − ν2²)·E1),   R* = r1·r2/(r1 + r2)
+        kno = 4/3·E*·√R*,   kso = 2·√(4·R*)·G/(2 − ν),   G = (G1 + G2)/2, Gi = Ei/(2·(1 + νi)), ν = (ν1 + ν2)/2
+
+    E is Young's modulus [Pa] and ν Poisson's ratio [-] here; both radii are the sphere's against a
+    wall (R* = r/2, as Yade has it). Fn = kno·un^(3/2) and ks = kso·√un = 4·G·a/(2 − ν), with
+    a = √(R*·un) the contact radius."""
+    g1 = young1 / (2 * (1 + poisson1))
+    g2 = young2 / (2 * (1 + poisson2))
+    g = (g1 + g2) / 2
+    nu = (poisson1 + poisson2) / 2
+    e_star = young1 * young2 / ((1.0 - poisson1 * poisson1) * young2 + (1.0 - poisson2 * poisson2) * young1)
+    r_star = radius1 * radius2 / (radius1 + radius2)
+    return 4.0 / 3.0 * e_star * math.sqrt(r_star), 2 * math.sqrt(4 * r_star) * g / (2 - nu)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def contact_constants(law, young1, radius1, poisson1, young2, radius2, poisson2):
+    """What a contact keeps from its formation: (kn, ks) [N/m] of the linear law, (kno, kso) of Hertz–Mindlin."""
+    if law == HERTZ_MINDLIN:
+        return hertz_constants(young1, radius1, poisson1, young2, radius2, poisson2)
+    return pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def stiffness_at(law, c1, c2, un):
+    """(kn, ks) [N/m] at overlap un from the contact's constants: the constants themselves for the
+    linear law; (kno·√un, kso·√un) for Hertz–Mindlin (kn secant, so that Fn = kn·un; ks tangent)."""
+    if law == HERTZ_MINDLIN:
+        root = math.sqrt(un)
+        return c1 * root, c2 * root
+    return c1, c2
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")

@@ -4,6 +4,8 @@ import math
 
 from numba import njit
 
+from .laws import HERTZ_MINDLIN, stiffness_at
+
 
 @njit(cache=True)
 def unbalanced_force(force, mass, fixed, clump, cforce, cmass, cfixed, gravity, pair_force, active,
@@ -68,20 +70,22 @@ def kinetic_energy(vel, angvel, mass, inertia, fixed, clump, cvel, cangvel, cang
 
 
 @njit(cache=True)
-def pair_elastic_energy(pair_force, pair_overlap, normal, stiffness, active):
-    """Energy stored in the springs of the sphere–sphere contacts, Σ ½·kn·un² + ½·|Fs|²/ks [J]."""
+def pair_elastic_energy(pair_force, pair_overlap, normal, stiffness, active, law):
+    """Energy stored in the springs of the sphere–sphere contacts [J]: Σ ½·kn·un² + ½·|Fs|²/ks
+    (linear), Σ 2/5·kno·un^(5/2) + ½·|Fs|²/(kso·√un) (Hertz–Mindlin; the normal spring's integral)."""
     e = 0.0
+    share = 0.4 if law == HERTZ_MINDLIN else 0.5
     for k in range(active.shape[0]):
         if not active[k]:
             continue
-        kn, ks = stiffness[k, 0], stiffness[k, 1]
         un = pair_overlap[k]
+        kn, ks = stiffness_at(law, stiffness[k, 0], stiffness[k, 1], un)
         fn = kn * un
         # shear part = total force minus its normal part (F = −Fn·n − Fs)
         fx = pair_force[k, 0] + fn * normal[k, 0]
         fy = pair_force[k, 1] + fn * normal[k, 1]
         fz = pair_force[k, 2] + fn * normal[k, 2]
-        e += 0.5 * kn * un * un
+        e += share * kn * un * un
         if ks > 0.0:
             e += 0.5 * (fx * fx + fy * fy + fz * fz) / ks
     return e

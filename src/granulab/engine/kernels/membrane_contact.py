@@ -7,7 +7,7 @@ in SI units:
   (membrane_geometry.closest_on_triangle); a weight below SNAP counts as zero, so that a point
   on a shared edge or vertex has the same feature from every triangle around it;
 * contact iff |p − q| < r: n = (p − q)/|p − q| (from the membrane to the sphere), un = r − |p − q|,
-  the linear FrictPhys law of the walls (laws.contact_force) with the membrane as body 1; its
+  the contact law of the walls (laws.contact_force, linear or Hertz–Mindlin) with the membrane as body 1; its
   reaction F [N] goes to the three nodes as wa·F, wb·F, wc·F;
 * one contact per touched *feature* of a sheet: a sphere over a shared edge or vertex gets its
   closest point on that edge/vertex from every triangle around it; only the first (in candidate
@@ -27,7 +27,7 @@ import math
 from numba import njit
 
 from . import FASTMATH
-from .laws import contact_force, cross, pair_stiffness, rotate_shear
+from .laws import contact_constants, contact_force, cross, rotate_shear, stiffness_at
 from .membrane_geometry import closest_on_triangle
 
 
@@ -132,7 +132,7 @@ PLANE_MARGIN = 1.0 + 1e-9  # the cheap rejections keep this relative margin over
 # named tuple's field (see engine.kernels.bundles); inlined, its arguments cost nothing. Its 100
 # lines are the contact law's own: one candidate loop with its early exits, kept in one piece.
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def sphere_membrane(i, dt, pos, pos_at_build, vel, angvel, radius, material, young, poisson, tan_friction,
+def sphere_membrane(i, dt, pos, pos_at_build, vel, angvel, radius, material, law, young, poisson, tan_friction,
                     node_pos, node_moved, node_vel, tri, mem_material, cand_start, cand_tri, cand_dist, cand_region,
                     cand_geom, cand_shear, cand_normal, cand_active, cand_react):
     """Membrane contacts of sphere i with its candidate triangles; returns (F, T) on the sphere.
@@ -172,7 +172,7 @@ def sphere_membrane(i, dt, pos, pos_at_build, vel, angvel, radius, material, you
         cand_geom[c, 0], cand_geom[c, 1], cand_geom[c, 2] = qx, qy, qz
         cand_geom[c, 3], cand_geom[c, 4], cand_geom[c, 5] = wa, wb, wc
     ms = material[i]
-    kn, ks = pair_stiffness(young[mem_material], r, poisson[mem_material], young[ms], r, poisson[ms])
+    c1, c2 = contact_constants(law, young[mem_material], r, poisson[mem_material], young[ms], r, poisson[ms])
     tan_phi = tan_friction[mem_material, ms]
     for c in range(start, end):
         region = cand_region[c]
@@ -194,6 +194,7 @@ def sphere_membrane(i, dt, pos, pos_at_build, vel, angvel, radius, material, you
             norm = math.sqrt(nx * nx + ny * ny + nz * nz)
             nx, ny, nz = -nx / norm, -ny / norm, -nz / norm
         un = r - dist
+        kn, ks = stiffness_at(law, c1, c2, un)
         frictional = tan_phi != 0.0  # frictionless (the default): the normal force alone, no shear, no torque
         if frictional:
             if cand_active[c]:

@@ -101,7 +101,7 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
         spheres.material
     inv_mass, inv_inertia, fixed, clump = spheres.inv_mass, spheres.inv_inertia, spheres.fixed, spheres.clump
     force, torque, external = spheres.force, spheres.torque, spheres.external
-    young, poisson, tan_friction = materials.young, materials.poisson, materials.tan_friction
+    young, poisson, tan_friction, law = materials.young, materials.poisson, materials.tan_friction, materials.law
     col_start, col_owner, col_force, col_torque = pairs.col_start, pairs.col_owner, pairs.col_force, pairs.col_torque
     wall_axis, wall_side, wall_pos, wall_vel, wall_material = walls.axis, walls.side, walls.pos, walls.vel, \
         walls.material
@@ -127,7 +127,7 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
             i = wall_owner[c]
             w = wall_list[c]
             on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
-                i, w, dt, pos, vel, angvel, radius, material, young, poisson, tan_friction,
+                i, w, dt, pos, vel, angvel, radius, material, law, young, poisson, tan_friction,
                 wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active)
             force[i, 0] -= wfx
             force[i, 1] -= wfy
@@ -141,7 +141,7 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
                 force[i, d] += external[i, d]
             if has_membrane and cand_start[i] != cand_start[i + 1]:  # most spheres have no candidate
                 mfx, mfy, mfz, mtx, mty, mtz = sphere_membrane(
-                    i, dt, pos, pos_at_build, vel, angvel, radius, material, young, poisson, tan_friction,
+                    i, dt, pos, pos_at_build, vel, angvel, radius, material, law, young, poisson, tan_friction,
                     node_pos, node_moved, node_vel, tri, mem_material, cand_start, cand_tri, cand_dist,
                     cand_region, cand_geom, cand_shear, cand_normal, cand_active, cand_react)
                 force[i, 0] += mfx

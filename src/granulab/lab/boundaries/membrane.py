@@ -17,7 +17,7 @@ import numpy as np
 
 from ...config import TestSpec
 from ...engine.membrane import assemble, planar_sheet, sleeve
-from ...engine.model import Material, MaterialTable, pair_stiffness
+from ...engine.model import Material
 from ...engine.simulation import Simulation
 from ...errors import SpecError
 from .common import Lateral, mean_diameter, mean_wall_stress, park_walls, seat, servo_targets
@@ -59,8 +59,9 @@ class MembraneBoundary:
         material = self._material(sim, ms.friction_deg)
         m_table = sim.materials
         r_max = float(sim.spheres.radius.max())
-        kn_max = pair_stiffness(m_table.young[material], r_max, m_table.poisson[material],
-                                m_table.young[0], r_max, m_table.poisson[0])[0]
+        # the stiffest sphere contact: Hertz–Mindlin's at an overlap of 5 % of the radius, far more
+        # than any test reaches (the linear law's kn does not depend on it)
+        kn_max = float(m_table.normal_stiffness(material, r_max, 0, r_max, 0.05 * r_max))
         self.node_mass = (NODE_MASS_FACTOR * (3 * kn_max + 6 * ms.stiffness) * (sim.dt / 0.5) ** 2
                           if ms.node_mass == "auto" else ms.node_mass)
         follower = ms.pressure_mode(self.closed) == "follower"
@@ -85,7 +86,7 @@ class MembraneBoundary:
         if friction_deg == lateral.friction_deg:
             return 1
         mats.append(Material(lateral.young, lateral.poisson, friction_deg, lateral.density, "membrane"))
-        sim.materials = MaterialTable(mats)
+        sim.materials = sim.materials.with_materials(mats)
         return len(mats) - 1
 
     def servo_targets(self, sim: Simulation, spec: TestSpec) -> dict[int, float]:
