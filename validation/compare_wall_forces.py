@@ -22,28 +22,29 @@ import sys
 import numpy as np
 
 from granulab.bench import protocol_simulation
+from granulab.engine.model import RollingResistance
 
 LIMITS = {10: 1e-8, 50: 1e-5}
-
-
-def law_arguments(law):
-    """protocol_simulation's keywords for a Yade recording's law."""
-    return {"contact": law}
 LIMIT_UP_TO_300 = 5e-3
 
 
 def read_yade(path):
-    """(law, dt, forces (steps, 6, 3), contacts) of a recording; files without a law are linear."""
+    """(law, dt, forces (steps, 6, 3), contacts) of a recording; ``law`` is protocol_simulation's
+    keywords for the recording's law (files without one are linear)."""
     with open(path) as f:
         header = f.readline().split()
-    dt = float(header[header.index("dt") + 1])
-    law = header[header.index("law") + 1] if "law" in header else "linear"
+    value = {key: header[k + 1] for k, key in enumerate(header[:-1])}
+    dt = float(value["dt"])
+    law = {"contact": value.get("law", "linear")}
+    if law["contact"] == "rolling":  # Yade's CohFrictMat moment law on the linear normal law
+        law = {"contact": "linear", "rolling": RollingResistance(
+            float(value["alpha_kr"]), float(value["eta_roll"]), float(value["alpha_ktw"]), float(value["eta_twist"]))}
     data = np.loadtxt(path, comments="#")
     return law, dt, data[:, 1:19].reshape(-1, 6, 3), data[:, 19].astype(int)
 
 
-def granulab_wall_forces(packing, dt, steps, law="linear"):
-    sim = protocol_simulation(packing, dt=dt, **law_arguments(law))
+def granulab_wall_forces(packing, dt, steps, law=None):
+    sim = protocol_simulation(packing, dt=dt, **(law or {}))
     order = [sim.walls.index(name) for name in ("x-", "x+", "y-", "y+", "z-", "z+")]
     forces = np.empty((steps, 6, 3))
     contacts = np.empty(steps, dtype=int)
@@ -80,7 +81,7 @@ def main(argv=None) -> int:
     ok = all(worst[s - 1] <= lim for s, lim in LIMITS.items() if s <= steps)
     ok &= worst[:min(steps, 300)].max() <= LIMIT_UP_TO_300
     if args.json:
-        print(json.dumps({"law": law, "dt": dt, "steps": steps, "rows": rows, "pass": bool(ok)}))
+        print(json.dumps({"law": {k: str(v) for k, v in law.items()}, "dt": dt, "steps": steps, "rows": rows, "pass": bool(ok)}))
     else:
         print(f"law {law}, dt = {dt!r} s, {steps} steps")
         print(f"{'step':>5} {'max rel diff':>14} {'max up to step':>15} {'contacts (granulab / Yade)':>28}")

@@ -40,8 +40,9 @@ dt = 0.5 * PWaveTimeStep(). The four lateral walls are fixed; the bottom z wall 
 0.05 m/s and the top z wall down at 0.05 m/s. Walls are told apart by their normal axis and
 position, not by the order aabbWalls creates them in.
 
-Output with RECORD=1: one header comment line (dt with repr() precision, the sphere count and
-the column names), then one line per step::
+Output with RECORD=1: one header comment line (the law, with LAW=rolling its four coefficients as
+"alpha_kr 2.0 ..."; dt with repr() precision, the sphere count and the column names), then one
+line per step::
 
     step  fx fy fz (xmin)  fx fy fz (xmax)  ... (ymin, ymax, zmin)  fx fy fz (zmax)  contacts
 
@@ -153,8 +154,9 @@ O.bodies[walls[WALL_NAMES.index("zmax")]].state.vel = Vector3(0, 0, -WALL_SPEED)
 if RECORD:
     columns = " ".join("f%s_%s" % (c, name) for name in WALL_NAMES for c in "xyz")
     with open(OUT, "w") as out:
-        out.write("# yade benchmark protocol law %s dt %r spheres %d steps %d columns: step %s contacts\n"
-                  % (LAW, O.dt, N, STEPS, columns))
+        rolling = "".join(" %s %r" % (k.lower(), v) for k, v in sorted(ROLLING.items())) if LAW == "rolling" else ""
+        out.write("# yade benchmark protocol law %s%s dt %r spheres %d steps %d columns: step %s contacts\n"
+                  % (LAW, rolling, O.dt, N, STEPS, columns))
         for step in range(1, STEPS + 1):
             O.step()
             row = [repr(f[k]) for f in (O.forces.f(i) for i in walls) for k in range(3)]

@@ -12,7 +12,8 @@ import resource
 import time
 from pathlib import Path
 
-from .engine.model import GRAIN_MATERIAL, WALL_MATERIAL, Material, MaterialTable, p_wave_time_step
+from .engine.model import (GRAIN_MATERIAL, WALL_MATERIAL, Material, MaterialTable, RollingResistance,
+                           p_wave_time_step)
 from .engine.simulation import Simulation
 from .engine.state import SphereState, WallState
 from .engine.threads import POLICY, thread_report, use_threads
@@ -26,12 +27,13 @@ BENCH_WALLS = Material(young=2e8, poisson=0.3, friction_deg=0.0, density=0.0, na
 
 def protocol_simulation(packing_path: str | Path, dt: float | None = None, time_step_factor: float = 0.5,
                         damping: float = 0.03, skin: float | None = None, reorder: bool = True,
-                        contact: str = "linear") -> Simulation:
+                        contact: str = "linear", rolling: RollingResistance | None = None) -> Simulation:
     """The benchmark set-up on a packing file, ready to run (dt defaults to 0.5 × the P-wave step,
     whatever the law, as Yade's reference scripts have it); ``contact``: "linear" or "hertz_mindlin"
-    (E = 200 MPa and ν = 0.3 are then Young's modulus and Poisson's ratio)."""
+    (E = 200 MPa and ν = 0.3 are then Young's modulus and Poisson's ratio); ``rolling``: the
+    sphere pairs' rolling resistance (none by default)."""
     packing = read_packing(packing_path)
-    materials = MaterialTable([BENCH_GRAINS, BENCH_WALLS], contact)
+    materials = MaterialTable([BENCH_GRAINS, BENCH_WALLS], contact, rolling)
     spheres = SphereState.create(packing.positions, packing.radii, materials, material_index=GRAIN_MATERIAL)
     walls = WallState.box(packing.lo, packing.hi, material_index=WALL_MATERIAL)
     if dt is None:

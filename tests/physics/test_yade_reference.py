@@ -13,10 +13,12 @@ import pytest
 
 from tests.helpers import yade_reference_packing
 from granulab.bench import protocol_simulation
+from granulab.engine.model import RollingResistance
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 YADE = {"linear": DATA / "yade_small_wall_forces.txt",
-        "hertz_mindlin": DATA / "yade_small_wall_forces_hertz_mindlin.txt"}
+        "hertz_mindlin": DATA / "yade_small_wall_forces_hertz_mindlin.txt",
+        "rolling": DATA / "yade_small_wall_forces_rolling.txt"}
 NAMES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
 
@@ -26,13 +28,20 @@ def runs(request, tmp_path_factory):
     with open(YADE[law]) as f:
         header = f.readline().split()
     dt = float(header[header.index("dt") + 1])
-    assert header[header.index("law") + 1] == law if "law" in header else law == "linear"
+    value = dict(zip(header[:-1], header[1:]))
+    assert value.get("law", "linear") == law
+    if law == "rolling":  # Yade's CohFrictMat moment law, with twisting, on the linear normal law
+        rolling = RollingResistance(*(float(value[k]) for k in ("alpha_kr", "eta_roll", "alpha_ktw", "eta_twist")))
+        assert rolling.rolling_friction > 0 and rolling.twisting_friction > 0
+        arguments = {"contact": "linear", "rolling": rolling}
+    else:
+        arguments = {"contact": law}
     data = np.loadtxt(YADE[law], comments="#")
     assert data.shape == (100, 20)
     yade, yade_contacts = data[:, 1:19].reshape(-1, 6, 3), data[:, 19].astype(int)
     packing = tmp_path_factory.mktemp("yade_reference") / "packing.txt"
     yade_reference_packing(packing)
-    sim = protocol_simulation(packing, dt=dt, contact=law)
+    sim = protocol_simulation(packing, dt=dt, **arguments)
     order = [sim.walls.index(n) for n in NAMES]
     ours = np.empty_like(yade)
     contacts = np.empty(len(yade), dtype=int)

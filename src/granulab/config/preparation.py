@@ -9,6 +9,7 @@ from typing import Literal, Optional
 
 from pydantic import Field, PrivateAttr, model_validator
 
+from ..engine.model import RollingResistance
 from ..errors import SpecError
 from .base import (Angle, BYTES_PER_SPHERE, CLOUD_FIXED_BYTES, DT_FACTOR_HELP, Damping, DtFactor, Fraction, Int,
                    MAX_BODIES,
@@ -34,6 +35,20 @@ class MaterialSpec(_Spec):
         None, description="hertz_mindlin: the grains' shear modulus G [Pa], instead of young (young = 2·G·(1 + ν))")
     density: Num(1, 1e5, unit="kg/m³") = Field(2800.0, description="particle density [kg/m³]")
     friction_deg: Angle = Field(30.0, description="particle friction angle of the tests [degree]")
+    rolling_friction: Num(0, 10) = Field(
+        0.0, description="rolling resistance ηr [-]: the rolling moment of a sphere pair is at most "
+                         "ηr·min(r1, r2)·|Fn| (0: none); under either contact law")
+    rolling_stiffness: Num(0, 1e3) = Field(
+        2.0, description="rolling stiffness αr [-]: kr = αr·ks·r1·r2 [N·m/rad] (Yade's alphaKr)")
+    twisting_friction: Num(0, 10) = Field(
+        0.0, description="twisting resistance ηt [-]: the twisting moment is at most ηt·min(r1, r2)·|Fn| (0: none)")
+    twisting_stiffness: Num(0, 1e3) = Field(
+        2.0, description="twisting stiffness αt [-]: kt = αt·ks·r1·r2 [N·m/rad] (Yade's alphaKtw)")
+
+    def rolling_resistance(self) -> RollingResistance:
+        """The engine's RollingResistance of these keys."""
+        return RollingResistance(self.rolling_stiffness, self.rolling_friction, self.twisting_stiffness,
+                                 self.twisting_friction)
 
     @model_validator(mode="before")
     @classmethod

@@ -108,6 +108,8 @@ class TestSpec(_Spec):
     platen_friction: Union[Literal["rough", "frictionless"], Angle] = Field(
         "frictionless", description="rough (= particle friction), frictionless, or an angle [degree]")
     particle_friction_deg: Optional[Angle] = Field(None, description="particle friction of the test [degree] (default: the sample's)")
+    rolling_friction: Optional[Num(0, 10)] = Field(
+        None, description="rolling resistance ηr of the test [-] (default: the sample's; see material.rolling_friction)")
     damping: Damping = Field(0.03, description="Cundall damping ratio [-]")
     dt_factor: Optional[DtFactor] = Field(None, description=DT_FACTOR_HELP)
     dt: Optional[Num(0, 1, lo_open=True, unit="s")] = Field(

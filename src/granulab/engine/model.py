@@ -66,6 +66,39 @@ class Material:
 CONTACT_LAWS = {"linear": laws.LINEAR, "hertz_mindlin": laws.HERTZ_MINDLIN}
 
 
+@dataclass(frozen=True)
+class RollingResistance:
+    """Rolling (and twisting) resistance of the sphere–sphere contacts, under either normal law:
+    Yade's CohFrictPhys moment law without cohesion (kernels.laws.contact_moments),
+
+        rolling moment    Mr ← Mr − kr·Δθr,  kr = αr·ks·r1·r2,  |Mr| ≤ ηr·min(r1, r2)·|Fn|
+        twisting moment   Mt ← Mt − kt·Δθt,  kt = αt·ks·r1·r2,  |Mt| ≤ ηt·min(r1, r2)·|Fn|
+
+    with Δθr, Δθt the relative rotation of the step about axes in the contact plane and along the
+    normal [rad], ks the contact's shear stiffness [N/m]. rolling_stiffness αr, rolling_friction ηr,
+    twisting_stiffness αt, twisting_friction ηt are dimensionless (>= 0); ηr = 0 and ηt = 0 (the
+    default) is no resistance. Contacts with walls and the membrane have none (as in Yade, where
+    a FrictMat wall gives a CohFrictMat sphere a FrictPhys contact)."""
+
+    rolling_stiffness: float = 2.0
+    rolling_friction: float = 0.0
+    twisting_stiffness: float = 2.0
+    twisting_friction: float = 0.0
+
+    def __post_init__(self):
+        for key in ("rolling_stiffness", "rolling_friction", "twisting_stiffness", "twisting_friction"):
+            value = getattr(self, key)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise SpecError(key, value, "a finite coefficient >= 0")
+
+    def __iter__(self):
+        return iter((self.rolling_stiffness, self.rolling_friction, self.twisting_stiffness, self.twisting_friction))
+
+    @property
+    def active(self) -> bool:
+        return self.rolling_friction > 0 or self.twisting_friction > 0
+
+
 def check_contact_law(contact: str, materials: list[Material]) -> None:
     """A SpecError unless ``contact`` names a law and every material's poisson suits it (Hertz–Mindlin
     takes Poisson's ratio, in [0, 0.5))."""
@@ -87,14 +120,17 @@ class MaterialTable:
     """The materials of a simulation as flat arrays for the kernels.
 
     ``young[m]``, ``poisson[m]`` per material and ``tan_friction[a, b] = tan(min(φa, φb))`` per pair;
-    ``contact``: the normal law of every contact, "linear" or "hertz_mindlin" (see the module).
+    ``contact``: the normal law of every contact, "linear" or "hertz_mindlin" (see the module);
+    ``rolling``: the rolling resistance of the sphere pairs (RollingResistance; none by default).
     """
 
-    def __init__(self, materials: list[Material], contact: str = "linear"):
+    def __init__(self, materials: list[Material], contact: str = "linear", rolling: RollingResistance | None = None):
         if not materials:
             raise SpecError("materials", materials, "at least one material is needed")
         check_contact_law(contact, materials)
         self.contact = contact
+        self.rolling = rolling if rolling is not None else RollingResistance()
+        self.rolling_array = np.array(list(self.rolling), dtype=np.float64)
         self.law = CONTACT_LAWS[contact]
         self.materials = list(materials)
         self.young = np.array([m.young for m in materials], dtype=np.float64)
@@ -109,11 +145,11 @@ class MaterialTable:
         return len(self.materials)
 
     def kernel_arrays(self) -> bundles.Materials:
-        return bundles.Materials(self.young, self.poisson, self.tan_friction, self.law)
+        return bundles.Materials(self.young, self.poisson, self.tan_friction, self.law, self.rolling_array)
 
     def with_materials(self, materials: list[Material]) -> "MaterialTable":
-        """A table of other materials under the same contact law."""
-        return MaterialTable(materials, self.contact)
+        """A table of other materials under the same contact law and rolling resistance."""
+        return MaterialTable(materials, self.contact, self.rolling)
 
     def normal_stiffness(self, m1, r1, m2, r2, overlap):
         """Tangent normal stiffness dFn/dun [N/m] of contacts of materials m1, m2 and radii r1, r2 [m]
@@ -132,6 +168,12 @@ class MaterialTable:
         if self.contact == "linear":
             return p_wave_time_step(radius, mass, young)
         return rayleigh_time_step(radius, mass, young, nu)
+
+    def set_rolling(self, rolling: RollingResistance) -> None:
+        """Change the rolling resistance; every contact uses it from the next step (the moments of
+        contacts that exist are kept, and capped by the new limit at their next step)."""
+        self.rolling = rolling
+        self.rolling_array[:] = list(rolling)
 
     def set_friction(self, index: int, friction_deg: float) -> None:
         """Change one material's friction angle; every contact uses the new value from the next step."""

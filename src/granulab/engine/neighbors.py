@@ -63,6 +63,8 @@ class PairList:
         self.col_force = np.zeros((p, 3))
         self.col_torque = np.zeros((p, 3))
         self.overlap = np.zeros(p)         # overlap un, last step [m]; 0 out of contact
+        self.moment = np.empty((p, 3))     # rolling moment [N·m] (0 without rolling resistance)
+        self.twist = np.empty((p, 3))      # twisting moment [N·m] (likewise)
         self.touching = np.empty(p, dtype=np.uint32)  # scratch of the pair kernel
 
     @property
@@ -72,13 +74,13 @@ class PairList:
     def nbytes(self) -> int:
         return sum(a.nbytes for a in (self.row_start, self.neighbor, self.first, self.col_start, self.col_slot, self.col_owner, self.shear,
                                       self.normal, self.active, self.stiffness, self.force, self.overlap, self.col_force, self.col_torque,
-                                      self.touching))
+                                      self.moment, self.twist, self.touching))
 
     def kernel_arrays(self) -> bundles.Pairs:
         """The pairs' arrays for the step loop (the scratch ``touching`` goes into bundles.Scratch)."""
         return bundles.Pairs(self.row_start, self.neighbor, self.first, self.col_start, self.col_slot, self.col_owner,
                              self.stiffness, self.shear, self.normal, self.active, self.force, self.overlap,
-                             self.col_force, self.col_torque)
+                             self.col_force, self.col_torque, self.moment, self.twist)
 
     def first_of_pair(self) -> np.ndarray:
         """Slot of the first sphere of every pair."""

@@ -27,7 +27,7 @@ import h5py
 import numpy as np
 
 from .. import __version__
-from ..engine.model import Material, MaterialTable
+from ..engine.model import Material, MaterialTable, RollingResistance
 from ..engine.neighbors import NeighborList, PairList
 from ..engine.membrane import MembraneState
 from ..engine.simulation import Simulation
@@ -39,7 +39,8 @@ from .results import h5_image, write_atomically
 FORMAT = "granulab-sample"
 FORMAT_VERSION = 5  # 2: clumps; 3: per-sphere travel allowances in the neighbour lists; 4: checksums; 5: the clock
 WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
-PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap")
+PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap", "moment", "twist")
+ROLLING_ATTRS = ("rolling_stiffness", "rolling_friction", "twisting_stiffness", "twisting_friction")
 
 
 MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "chamfer", "inward_only",
@@ -52,7 +53,7 @@ NEIGHBOR_FIELDS = ("pos_at_build", "radius_at_build", "reach", "wall_start", "wa
 # content checks of _check_contents only)
 CHECKSUM = "crc32"
 ROOT_ATTRS = ("format", "format_version", "granulab_version", "dt", "damping", "step", "time", "dt_critical", "skin",
-              "reorder", "gravity", "meta", "exact", "clock_time", "clock_step", "contact_law")
+              "reorder", "gravity", "meta", "exact", "clock_time", "clock_step", "contact_law") + ROLLING_ATTRS
 
 
 def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> None:
@@ -68,6 +69,8 @@ def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> Non
     f.attrs["meta"] = json.dumps(meta or {})
     f.attrs["exact"] = exact
     f.attrs["contact_law"] = sim.materials.contact
+    for key, value in zip(ROLLING_ATTRS, sim.materials.rolling):
+        f.attrs[key] = value
     g = f.create_group("spheres")
     for name in SphereState.PER_SPHERE:
         _put(g, name, getattr(sim.spheres, name))
@@ -276,7 +279,7 @@ LAYOUT = {
     "materials": dict(young=("f", "m"), poisson=("f", "m"), friction_deg=("f", "m"), density=("f", "m")),
     "pairs": dict(row_start=("i", "N"), neighbor=("i", "p"), shear=("h", "p3"), normal=("h", "p3"),
                   active=("b", "p"), stiffness=("h", "p2"), force=("f", "p3"), overlap=("f", "p"),
-                  col_force=("f", "p3?"), col_torque=("f", "p3?")),
+                  col_force=("f", "p3?"), col_torque=("f", "p3?"), moment=("h", "p3?"), twist=("h", "p3?")),
     "wall_history": dict(shear=("h", "nw3"), active=("b", "nw"), force=("h", "nw3")),
     "neighbors": dict(pos_at_build=("f", "n3"), radius_at_build=("f", "n"), reach=("f", "n?"), wall_start=("i", "N"),
                       wall_list=("i", "q"), wall_owner=("i", "q"), wall_pos_at_build=("f", "w")),
@@ -372,9 +375,12 @@ def _check_array(label: str, values: np.ndarray, kind: str, shape: tuple, path: 
 
 def _check_active_history(data: dict, path: Path) -> None:
     """The contact history must be finite where a contact is active (elsewhere it is not read)."""
-    for group, names in (("pairs", ("shear", "normal", "stiffness")), ("wall_history", ("shear", "force"))):
+    for group, names in (("pairs", ("shear", "normal", "stiffness", "moment", "twist")),
+                         ("wall_history", ("shear", "force"))):
         on = data[group]["active"].astype(bool)
         for name in names:
+            if name not in data[group]:  # the moments, in files from before rolling resistance
+                continue
             values = data[group][name][on]
             if values.size and not np.all(np.isfinite(values)):
                 raise _damaged(path, f"{group}/{name} holds a non-finite value in an active contact")
@@ -410,9 +416,11 @@ def _build(data: dict, attrs: dict, path: Path) -> tuple[Simulation, dict]:
     contact = root.get("contact_law", "linear")  # files from before Hertz–Mindlin are linear
     contact = contact.decode() if isinstance(contact, bytes) else str(contact)
     try:
+        rolling = RollingResistance(*(float(root.get(key, default)) for key, default in
+                                      zip(ROLLING_ATTRS, (2.0, 0.0, 2.0, 0.0))))
         materials = MaterialTable([Material(float(y), float(p), float(fr), float(d), name)
                                    for y, p, fr, d, name in zip(g["young"], g["poisson"], g["friction_deg"],
-                                                                g["density"], names)], contact)
+                                                                g["density"], names)], contact, rolling)
     except SpecError as exc:
         raise _damaged(path, f"its materials do not hold: {exc}") from None
     spheres = SphereState(**{name: data["spheres"][name] for name in SphereState.PER_SPHERE if name in data["spheres"]})
@@ -437,7 +445,7 @@ def _build(data: dict, attrs: dict, path: Path) -> tuple[Simulation, dict]:
         raise SpecError("sample", str(path), "a sample whose neighbour list this granulab rebuilds identically "
                                              "(it was written by an incompatible version)")
     for name in PAIR_FIELDS[2:] + (("col_force", "col_torque") if exact else ()):
-        getattr(pairs, name)[...] = saved[name]
+        getattr(pairs, name)[...] = saved[name] if name in saved else 0.0  # no moments before rolling resistance
     for arr, name in zip(sim.wall_history, ("shear", "active", "force")):
         arr[...] = data["wall_history"][name]
     sim.step = int(root["step"])
@@ -496,7 +504,8 @@ def sample_from_packing(path: str | Path, material, dt_factor: float = 0.5) -> t
 
     packing = read_packing(path)
     materials = MaterialTable([Material(material.young, material.poisson, material.friction_deg, material.density, "grains"),
-                               Material(material.young, material.poisson, 0.0, 0.0, "walls")], material.contact)
+                               Material(material.young, material.poisson, 0.0, 0.0, "walls")], material.contact,
+                              material.rolling_resistance())
     spheres = SphereState.create(packing.positions, packing.radii, materials, material_index=0)
     walls = WallState.box(packing.lo, packing.hi, material_index=1)
     dt = dt_factor * critical_time_step(spheres, materials)

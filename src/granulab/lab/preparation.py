@@ -93,7 +93,8 @@ def initial_simulation(spec: PreparationSpec) -> Simulation:
     m, cloud, comp = spec.material, spec.cloud, spec.compaction
     lo, hi = np.zeros(3), np.array(cloud.box, dtype=np.float64)
     materials = MaterialTable([Material(m.young, m.poisson, comp.friction_deg, m.density, "grains"),
-                               Material(m.young, m.poisson, 0.0, 0.0, "walls")], m.contact)
+                               Material(m.young, m.poisson, 0.0, 0.0, "walls")], m.contact,
+                              m.rolling_resistance())
     templates, fractions = particle_templates(spec.particles)
     check_memory(spec, templates, fractions)
     clumps = None

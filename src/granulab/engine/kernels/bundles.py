@@ -23,11 +23,12 @@ StepControl.__doc__ = """What a call of the loop does: nsteps steps from step nu
 Cundall damping ratio λ [-], gravity (gx, gy, gz) [m/s²]; the membrane's slow forces are refreshed
 every mem_update_every steps."""
 
-Materials = namedtuple("Materials", "young poisson tan_friction law")
+Materials = namedtuple("Materials", "young poisson tan_friction law rolling")
 Materials.__doc__ = """Static, per material: the elastic constants E [Pa] and ν [-] (the linear law's modulus
 and ks/kn ratio, or Hertz–Mindlin's Young modulus and Poisson ratio); per pair of materials: tan φ
 of the contact friction angle (M, M); the normal law of every contact (laws.LINEAR or
-laws.HERTZ_MINDLIN)."""
+laws.HERTZ_MINDLIN); the rolling resistance of sphere pairs, (αr, ηr, αt, ηt) [-]: rolling and
+twisting stiffness and friction coefficients (none where both η are 0; laws.contact_moments)."""
 
 Spheres = namedtuple("Spheres", "radius inv_mass inv_inertia material fixed clump offset external "
                                 "pos vel angvel ori force torque")
@@ -53,13 +54,14 @@ it [N] and its contact count; per (sphere, wall): the shear force [N] and active
 contact, and the force of the sphere on the wall [N] (0 where not in contact)."""
 
 Pairs = namedtuple("Pairs", "row_start neighbor first col_start col_slot col_owner "
-                            "stiffness shear normal active force overlap col_force col_torque")
+                            "stiffness shear normal active force overlap col_force col_torque moment twist")
 Pairs.__doc__ = """The candidate sphere pairs of the half neighbour list (P), built with the lists.
 Static: row i is neighbor[row_start[i]:row_start[i + 1]] (the second spheres j > i), first[k]
 the first sphere of pair k; the transposed list's slots col_start (per sphere), col_slot (per
 pair) and col_owner (per slot). Per step: the law's constants, set when the contact forms ((kn, ks) [N/m] or (kno, kso) [N/m^1.5]), shear
 force [N], last normal, active flag, force on the first sphere [N], overlap [m]; per transposed
-slot, what the second sphere gets: the force [N] it subtracts and its torque [N·m]."""
+slot, what the second sphere gets: the force [N] it subtracts and its torque [N·m]; the rolling and
+twisting moments of the contact [N·m] (0 without rolling resistance)."""
 
 Travel = namedtuple("Travel", "sphere_pos_at_build sphere_sq wall_pos_at_build wall_sq node_sq")
 Travel.__doc__ = """The travel allowances since the last build (static between builds): a sphere

@@ -177,11 +177,11 @@ def transpose_list(n, row_start, neighbor):
 @njit(cache=True, error_model="numpy")
 def carry_history(new_slot, old, new):
     """Move each active contact of the old list to its new place: its history (shear force, normal,
-    stiffness) and its last force and overlap, so that measures read after a rebuild still see the
+    stiffness, rolling and twisting moments) and its last force and overlap, so that measures read after a rebuild still see the
     contact forces of the last step (the torque buffer is recomputed before it is read).
 
     ``new_slot[old]`` maps old slots to new ones. When the order of a pair flips, its normal, shear
-    force and force flip sign (exactly). Returns the number of active contacts that found no place
+    force, force and moments flip sign (exactly). Returns the number of active contacts that found no place
     (they can only be pairs that separated beyond the cut-off, so this is 0 in practice).
     old, new: the lists' bundles.Pairs.
     """
@@ -189,6 +189,7 @@ def carry_history(new_slot, old, new):
     old_active, old_stiffness, old_force, old_overlap = old.active, old.stiffness, old.force, old.overlap
     row_start, neighbor, shear, normal = new.row_start, new.neighbor, new.shear, new.normal
     active, stiffness, force, overlap = new.active, new.stiffness, new.force, new.overlap
+    old_moment, old_twist, moment, twist = old.moment, old.twist, new.moment, new.twist
     lost = 0
     for i in range(old_row_start.shape[0] - 1):
         for k in range(old_row_start[i], old_row_start[i + 1]):
@@ -213,6 +214,8 @@ def carry_history(new_slot, old, new):
                     shear[lo, c] = sign * old_shear[k, c]
                     normal[lo, c] = sign * old_normal[k, c]
                     force[lo, c] = sign * old_force[k, c]
+                    moment[lo, c] = sign * old_moment[k, c]
+                    twist[lo, c] = sign * old_twist[k, c]
                 overlap[lo] = old_overlap[k]
                 stiffness[lo, 0] = old_stiffness[k, 0]
                 stiffness[lo, 1] = old_stiffness[k, 1]

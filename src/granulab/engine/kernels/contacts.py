@@ -21,7 +21,7 @@ import math
 from numba import njit, prange
 
 from . import FASTMATH
-from .laws import contact_constants, contact_force, cross, rotate_shear, stiffness_at
+from .laws import contact_constants, contact_force, contact_moments, cross, rotate_shear, stiffness_at
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -70,6 +70,9 @@ def pair_forces(dt, materials, spheres, pairs, touching):
     pos, vel, angvel, radius, material = spheres.pos, spheres.vel, spheres.angvel, spheres.radius, spheres.material
     force, torque = spheres.force, spheres.torque
     young, poisson, tan_friction, law = materials.young, materials.poisson, materials.tan_friction, materials.law
+    rolling = materials.rolling
+    with_moments = rolling[1] > 0.0 or rolling[3] > 0.0
+    moment, twist = pairs.moment, pairs.twist
     row_start, neighbor, pair_first, col_slot = pairs.row_start, pairs.neighbor, pairs.first, pairs.col_slot
     shear, normal, active, stiffness = pairs.shear, pairs.normal, pairs.active, pairs.stiffness
     pair_force, pair_overlap, col_force, col_torque = pairs.force, pairs.overlap, pairs.col_force, pairs.col_torque
@@ -116,6 +119,7 @@ def pair_forces(dt, materials, spheres, pairs, touching):
                 continue
             nx, ny, nz = dx / dist, dy / dist, dz / dist
             mi, mj = material[i], material[j]
+            mbx = mby = mbz = mtx = mty = mtz = 0.0
             if active[k]:
                 ox0, oy0, oz0 = normal[k, 0], normal[k, 1], normal[k, 2]
                 ax, ay, az = cross(ox0, oy0, oz0, nx, ny, nz)
@@ -126,10 +130,18 @@ def pair_forces(dt, materials, spheres, pairs, touching):
                 fsx, fsy, fsz = rotate_shear(shear[k, 0], shear[k, 1], shear[k, 2], ax, ay, az,
                                              theta * ox0, theta * oy0, theta * oz0)
                 c1, c2 = stiffness[k, 0], stiffness[k, 1]
+                if with_moments:  # the moments turn with the contact as the shear force does
+                    mbx, mby, mbz = rotate_shear(moment[k, 0], moment[k, 1], moment[k, 2], ax, ay, az,
+                                                 theta * ox0, theta * oy0, theta * oz0)
+                    mtx, mty, mtz = rotate_shear(twist[k, 0], twist[k, 1], twist[k, 2], ax, ay, az,
+                                                 theta * ox0, theta * oy0, theta * oz0)
             else:
                 fsx, fsy, fsz = 0.0, 0.0, 0.0
                 c1, c2 = contact_constants(law, young[mi], ri, poisson[mi], young[mj], rj, poisson[mj])
                 stiffness[k, 0], stiffness[k, 1] = c1, c2
+                for c in range(3):  # the moments of a fresh contact, kept at 0 without rolling resistance
+                    moment[k, c] = 0.0
+                    twist[k, c] = 0.0
             kn, ks = stiffness_at(law, c1, c2, un)
             normal[k, 0], normal[k, 1], normal[k, 2] = nx, ny, nz
 
@@ -148,15 +160,25 @@ def pair_forces(dt, materials, spheres, pairs, touching):
             mx, my, mz = cross(nx, ny, nz, fx, fy, fz)
             lever_i = pair_torque_lever(ri, un)
             lever_j = pair_torque_lever(rj, un)
+            tix, tiy, tiz = lever_i * mx, lever_i * my, lever_i * mz
+            tjx, tjy, tjz = lever_j * mx, lever_j * my, lever_j * mz
+            if with_moments:
+                mbx, mby, mbz, mtx, mty, mtz = contact_moments(
+                    mbx, mby, mbz, mtx, mty, mtz, nx, ny, nz, angvel[j, 0] - angvel[i, 0],
+                    angvel[j, 1] - angvel[i, 1], angvel[j, 2] - angvel[i, 2], ks, ri, rj, kn * un, rolling, dt)
+                moment[k, 0], moment[k, 1], moment[k, 2] = mbx, mby, mbz
+                twist[k, 0], twist[k, 1], twist[k, 2] = mtx, mty, mtz
+                tix, tiy, tiz = tix - (mtx + mbx), tiy - (mty + mby), tiz - (mtz + mbz)
+                tjx, tjy, tjz = tjx + (mtx + mbx), tjy + (mty + mby), tjz + (mtz + mbz)
             slot = col_slot[k]
             col_force[slot, 0], col_force[slot, 1], col_force[slot, 2] = fx, fy, fz
-            col_torque[slot, 0], col_torque[slot, 1], col_torque[slot, 2] = lever_j * mx, lever_j * my, lever_j * mz
+            col_torque[slot, 0], col_torque[slot, 1], col_torque[slot, 2] = tjx, tjy, tjz
             force[i, 0] += fx
             force[i, 1] += fy
             force[i, 2] += fz
-            torque[i, 0] += lever_i * mx
-            torque[i, 1] += lever_i * my
-            torque[i, 2] += lever_i * mz
+            torque[i, 0] += tix
+            torque[i, 1] += tiy
+            torque[i, 2] += tiz
 
 
 # Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
