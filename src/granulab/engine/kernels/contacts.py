@@ -160,25 +160,29 @@ def pair_forces(dt, materials, spheres, pairs, touching):
             mx, my, mz = cross(nx, ny, nz, fx, fy, fz)
             lever_i = pair_torque_lever(ri, un)
             lever_j = pair_torque_lever(rj, un)
-            tix, tiy, tiz = lever_i * mx, lever_i * my, lever_i * mz
-            tjx, tjy, tjz = lever_j * mx, lever_j * my, lever_j * mz
+            slot = col_slot[k]
+            col_force[slot, 0], col_force[slot, 1], col_force[slot, 2] = fx, fy, fz
+            col_torque[slot, 0], col_torque[slot, 1], col_torque[slot, 2] = lever_j * mx, lever_j * my, lever_j * mz
+            force[i, 0] += fx
+            force[i, 1] += fy
+            force[i, 2] += fz
+            torque[i, 0] += lever_i * mx
+            torque[i, 1] += lever_i * my
+            torque[i, 2] += lever_i * mz
+            # (the moments are added apart, after the force's torques: written into those sums, they
+            # would change how LLVM fuses them, and the linear law's bits with them)
             if with_moments:
                 mbx, mby, mbz, mtx, mty, mtz = contact_moments(
                     mbx, mby, mbz, mtx, mty, mtz, nx, ny, nz, angvel[j, 0] - angvel[i, 0],
                     angvel[j, 1] - angvel[i, 1], angvel[j, 2] - angvel[i, 2], ks, ri, rj, kn * un, rolling, dt)
                 moment[k, 0], moment[k, 1], moment[k, 2] = mbx, mby, mbz
                 twist[k, 0], twist[k, 1], twist[k, 2] = mtx, mty, mtz
-                tix, tiy, tiz = tix - (mtx + mbx), tiy - (mty + mby), tiz - (mtz + mbz)
-                tjx, tjy, tjz = tjx + (mtx + mbx), tjy + (mty + mby), tjz + (mtz + mbz)
-            slot = col_slot[k]
-            col_force[slot, 0], col_force[slot, 1], col_force[slot, 2] = fx, fy, fz
-            col_torque[slot, 0], col_torque[slot, 1], col_torque[slot, 2] = tjx, tjy, tjz
-            force[i, 0] += fx
-            force[i, 1] += fy
-            force[i, 2] += fz
-            torque[i, 0] += tix
-            torque[i, 1] += tiy
-            torque[i, 2] += tiz
+                col_torque[slot, 0] += mtx + mbx
+                col_torque[slot, 1] += mty + mby
+                col_torque[slot, 2] += mtz + mbz
+                torque[i, 0] -= mtx + mbx
+                torque[i, 1] -= mty + mby
+                torque[i, 2] -= mtz + mbz
 
 
 # Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
