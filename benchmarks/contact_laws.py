@@ -31,7 +31,7 @@ from granulab.bench import protocol_simulation
 from granulab.engine.model import RollingResistance
 from granulab.engine.threads import use_threads
 
-ROLLING = RollingResistance(rolling_stiffness=2.0, rolling_friction=0.1, twisting_stiffness=2.0, twisting_friction=0.05)
+ROLLING = RollingResistance(rolling_stiffness=2.0, rolling_friction=0.1)
 LAWS = {
     "linear": dict(contact="linear"),
     "hertz_mindlin": dict(contact="hertz_mindlin"),

@@ -69,7 +69,7 @@ CONTACT_LAWS = {"linear": laws.LINEAR, "hertz_mindlin": laws.HERTZ_MINDLIN}
 @dataclass(frozen=True)
 class RollingResistance:
     """Rolling (and twisting) resistance of the sphere–sphere contacts, under either normal law:
-    Yade's CohFrictPhys moment law without cohesion (kernels.laws.contact_moments),
+    Yade's CohFrictPhys moment law without cohesion (kernels.laws.rolling_moment, twisting_moment),
 
         rolling moment    Mr ← Mr − kr·Δθr,  kr = αr·ks·r1·r2,  |Mr| ≤ ηr·min(r1, r2)·|Fn|
         twisting moment   Mt ← Mt − kt·Δθt,  kt = αt·ks·r1·r2,  |Mt| ≤ ηt·min(r1, r2)·|Fn|

@@ -28,7 +28,7 @@ Materials.__doc__ = """Static, per material: the elastic constants E [Pa] and ν
 and ks/kn ratio, or Hertz–Mindlin's Young modulus and Poisson ratio); per pair of materials: tan φ
 of the contact friction angle (M, M); the normal law of every contact (laws.LINEAR or
 laws.HERTZ_MINDLIN); the rolling resistance of sphere pairs, (αr, ηr, αt, ηt) [-]: rolling and
-twisting stiffness and friction coefficients (none where both η are 0; laws.contact_moments)."""
+twisting stiffness and friction coefficients (none where η is 0; laws.rolling_moment, twisting_moment)."""
 
 Spheres = namedtuple("Spheres", "radius inv_mass inv_inertia material fixed clump offset external "
                                 "pos vel angvel ori force torque")

@@ -21,7 +21,7 @@ import math
 from numba import njit, prange
 
 from . import FASTMATH
-from .laws import contact_constants, contact_force, contact_moments, cross, rotate_shear, stiffness_at
+from .laws import contact_constants, contact_force, cross, rolling_moment, rotate_shear, stiffness_at, twisting_moment
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -70,8 +70,10 @@ def pair_forces(dt, materials, spheres, pairs, touching):
     pos, vel, angvel, radius, material = spheres.pos, spheres.vel, spheres.angvel, spheres.radius, spheres.material
     force, torque = spheres.force, spheres.torque
     young, poisson, tan_friction, law = materials.young, materials.poisson, materials.tan_friction, materials.law
-    rolling = materials.rolling
-    with_moments = rolling[1] > 0.0 or rolling[3] > 0.0
+    alpha_r, eta_r, alpha_t, eta_t = materials.rolling[0], materials.rolling[1], materials.rolling[2], \
+        materials.rolling[3]
+    with_rolling, with_twisting = eta_r > 0.0, eta_t > 0.0
+    with_moments = with_rolling or with_twisting
     moment, twist = pairs.moment, pairs.twist
     row_start, neighbor, pair_first, col_slot = pairs.row_start, pairs.neighbor, pairs.first, pairs.col_slot
     shear, normal, active, stiffness = pairs.shear, pairs.normal, pairs.active, pairs.stiffness
@@ -130,9 +132,10 @@ def pair_forces(dt, materials, spheres, pairs, touching):
                 fsx, fsy, fsz = rotate_shear(shear[k, 0], shear[k, 1], shear[k, 2], ax, ay, az,
                                              theta * ox0, theta * oy0, theta * oz0)
                 c1, c2 = stiffness[k, 0], stiffness[k, 1]
-                if with_moments:  # the moments turn with the contact as the shear force does
+                if with_rolling:  # the moments turn with the contact as the shear force does
                     mbx, mby, mbz = rotate_shear(moment[k, 0], moment[k, 1], moment[k, 2], ax, ay, az,
                                                  theta * ox0, theta * oy0, theta * oz0)
+                if with_twisting:
                     mtx, mty, mtz = rotate_shear(twist[k, 0], twist[k, 1], twist[k, 2], ax, ay, az,
                                                  theta * ox0, theta * oy0, theta * oz0)
             else:
@@ -162,27 +165,37 @@ def pair_forces(dt, materials, spheres, pairs, touching):
             lever_j = pair_torque_lever(rj, un)
             slot = col_slot[k]
             col_force[slot, 0], col_force[slot, 1], col_force[slot, 2] = fx, fy, fz
-            col_torque[slot, 0], col_torque[slot, 1], col_torque[slot, 2] = lever_j * mx, lever_j * my, lever_j * mz
             force[i, 0] += fx
             force[i, 1] += fy
             force[i, 2] += fz
-            torque[i, 0] += lever_i * mx
-            torque[i, 1] += lever_i * my
-            torque[i, 2] += lever_i * mz
-            # (the moments are added apart, after the force's torques: written into those sums, they
-            # would change how LLVM fuses them, and the linear law's bits with them)
-            if with_moments:
-                mbx, mby, mbz, mtx, mty, mtz = contact_moments(
-                    mbx, mby, mbz, mtx, mty, mtz, nx, ny, nz, angvel[j, 0] - angvel[i, 0],
-                    angvel[j, 1] - angvel[i, 1], angvel[j, 2] - angvel[i, 2], ks, ri, rj, kn * un, rolling, dt)
+            if not with_moments:
+                col_torque[slot, 0], col_torque[slot, 1], col_torque[slot, 2] = lever_j * mx, lever_j * my, lever_j * mz
+                torque[i, 0] += lever_i * mx
+                torque[i, 1] += lever_i * my
+                torque[i, 2] += lever_i * mz
+                continue
+            # Yade's CohFrictPhys moment law (laws.rolling_moment, laws.twisting_moment); a branch of its
+            # own, so that the sums without moments stay as LLVM fuses them (and the linear law's bits)
+            wx = angvel[j, 0] - angvel[i, 0]
+            wy = angvel[j, 1] - angvel[i, 1]
+            wz = angvel[j, 2] - angvel[i, 2]
+            lever2 = ri * rj * ks
+            cap = min(ri, rj)
+            fn = kn * un
+            if with_rolling:
+                mbx, mby, mbz = rolling_moment(mbx, mby, mbz, nx, ny, nz, wx, wy, wz, lever2 * alpha_r,
+                                               eta_r * cap * fn, dt)
                 moment[k, 0], moment[k, 1], moment[k, 2] = mbx, mby, mbz
+            if with_twisting:
+                mtx, mty, mtz = twisting_moment(mtx, mty, mtz, nx, ny, nz, wx, wy, wz, lever2 * alpha_t,
+                                                eta_t * cap * fn, dt)
                 twist[k, 0], twist[k, 1], twist[k, 2] = mtx, mty, mtz
-                col_torque[slot, 0] += mtx + mbx
-                col_torque[slot, 1] += mty + mby
-                col_torque[slot, 2] += mtz + mbz
-                torque[i, 0] -= mtx + mbx
-                torque[i, 1] -= mty + mby
-                torque[i, 2] -= mtz + mbz
+            col_torque[slot, 0] = lever_j * mx + (mtx + mbx)
+            col_torque[slot, 1] = lever_j * my + (mty + mby)
+            col_torque[slot, 2] = lever_j * mz + (mtz + mbz)
+            torque[i, 0] += lever_i * mx - (mtx + mbx)
+            torque[i, 1] += lever_i * my - (mty + mby)
+            torque[i, 2] += lever_i * mz - (mtz + mbz)
 
 
 # Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a

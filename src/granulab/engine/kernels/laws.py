@@ -127,39 +127,34 @@ def contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks, tan_phi, dt
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def cap_norm(mx, my, mz, limit):
-    """Scale a vector back onto |M| ≤ limit (limit >= 0), as Yade caps the rolling moment: ×limit/|M|."""
-    size = math.sqrt(mx * mx + my * my + mz * mz)
-    ratio = limit / size if size > limit else 1.0
-    return mx * ratio, my * ratio, mz * ratio
+    """Scale a vector back onto |M| ≤ limit (limit >= 0), as Yade caps the rolling moment: ×limit/|M|.
+    (The square root only where the cap acts.)"""
+    size2 = mx * mx + my * my + mz * mz
+    if size2 > limit * limit:
+        ratio = limit / math.sqrt(size2)
+        return mx * ratio, my * ratio, mz * ratio
+    return mx, my, mz
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def contact_moments(mbx, mby, mbz, mtx, mty, mtz, nx, ny, nz, wx, wy, wz, ks, ri, rj, fn, rolling, dt):
-    """The rolling (bending) and twisting moments of a contact after one step, from their rotated
-    values, the normal n, the relative angular velocity w = ω2 − ω1 [rad/s], the shear stiffness ks
-    [N/m] at this step, the radii [m] and the normal force |Fn| [N]. ``rolling`` = (αr, ηr, αt, ηt).
-    Yade's CohFrictPhys moment law in its incremental form (Law2_ScGeom6D_CohFrictPhys_CohesionMoment
-    with useIncrementalForm, no cohesion):
-
-        Mr ← Mr − kr·(w − (n·w)·n)·dt,   kr = αr·ks·r1·r2,   |Mr| ≤ ηr·min(r1, r2)·|Fn|
-        Mt ← Mt − kt·((n·w)·n)·dt,        kt = αt·ks·r1·r2,   |Mt| ≤ ηt·min(r1, r2)·|Fn|
-
-    Body 1 gets the torque −(Mr + Mt), body 2 +(Mr + Mt) [N·m]."""
+def rolling_moment(mx, my, mz, nx, ny, nz, wx, wy, wz, kr, limit, dt):
+    """Mr ← Mr − kr·(w − (n·w)·n)·dt, capped at |Mr| ≤ limit: the rolling moment of a contact
+    after one step, from its rotated value, the normal n and the relative angular velocity w."""
     wn = nx * wx + ny * wy + nz * wz
-    tx, ty, tz = wn * nx, wn * ny, wn * nz  # the twisting part of w
-    lever2 = ri * rj * ks
-    kr = lever2 * rolling[0]
-    kt = lever2 * rolling[2]
-    mbx = mbx - kr * ((wx - tx) * dt)
-    mby = mby - kr * ((wy - ty) * dt)
-    mbz = mbz - kr * ((wz - tz) * dt)
-    mtx = mtx - kt * (tx * dt)
-    mty = mty - kt * (ty * dt)
-    mtz = mtz - kt * (tz * dt)
-    r_min = min(ri, rj)
-    mbx, mby, mbz = cap_norm(mbx, mby, mbz, rolling[1] * r_min * fn)
-    mtx, mty, mtz = cap_norm(mtx, mty, mtz, rolling[3] * r_min * fn)
-    return mbx, mby, mbz, mtx, mty, mtz
+    mx = mx - kr * ((wx - wn * nx) * dt)
+    my = my - kr * ((wy - wn * ny) * dt)
+    mz = mz - kr * ((wz - wn * nz) * dt)
+    return cap_norm(mx, my, mz, limit)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def twisting_moment(mx, my, mz, nx, ny, nz, wx, wy, wz, kt, limit, dt):
+    """Mt ← Mt − kt·((n·w)·n)·dt, capped at |Mt| ≤ limit: the twisting moment after one step."""
+    wn = nx * wx + ny * wy + nz * wz
+    mx = mx - kt * ((wn * nx) * dt)
+    my = my - kt * ((wn * ny) * dt)
+    mz = mz - kt * ((wn * nz) * dt)
+    return cap_norm(mx, my, mz, limit)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
