@@ -19,7 +19,8 @@ Each run is set up fresh, run --warmup steps (compilation and the first list bui
 for --steps steps. The runs are interleaved (each repeat runs every law once) so that machine
 noise hits them alike. Prints per law the median steps/s, the cost per step relative to the linear
 law (median time per step / linear's) and, for the rolling laws, relative to their normal law;
-per repeat the lowest and highest ratio. --clock cpu times the process's CPU time (1 thread on a
+per repeat the lowest and highest ratio, and best/best: the law's fastest run against the
+reference's fastest (other jobs on the machine only ever slow a run down). --clock cpu times the process's CPU time (1 thread on a
 shared machine: the time the process waited for a core does not count).
 """
 import argparse
@@ -80,20 +81,24 @@ def main(argv=None) -> None:
         for name, other in (("vs_linear", "linear"), ("vs_normal_law", NORMAL_LAW.get(law))):
             if other in runs and other != law:
                 per_repeat = [r["seconds"] / o["seconds"] for r, o in zip(rs, runs[other])]
+                best = min(r["seconds"] for r in rs) / min(o["seconds"] for o in runs[other])
                 row[name] = {"median": round(seconds[law] / seconds[other], 3),
-                             "range": [round(min(per_repeat), 3), round(max(per_repeat), 3)]}
+                             "range": [round(min(per_repeat), 3), round(max(per_repeat), 3)],
+                             "best_over_best": round(best, 3)}
         report["laws"][law] = row
     if args.json:
         print(json.dumps(report))
         return
     print(f"{args.packing}: {args.steps} steps × {args.repeats} repeats, {args.threads} thread(s), "
           f"{args.clock} clock, dt = {report['dt']:.4g} s")
-    print(f"{'law':<24}{'steps/s':>10}{'contacts':>10}  cost / linear (range)   cost / its normal law (range)")
+    print(f"{'law':<24}{'steps/s':>10}{'contacts':>10}  {'cost / linear (range; best/best)':<36}  "
+          f"cost / its normal law (range; best/best)")
     for law, row in report["laws"].items():
         def ratio(key):
             r = row.get(key)
-            return f"{r['median']:.3f} ({r['range'][0]:.3f}–{r['range'][1]:.3f})" if r else "-"
-        print(f"{law:<24}{row['steps_per_s']:>10.1f}{row['contacts']:>10}  {ratio('vs_linear'):<22}  "
+            return (f"{r['median']:.3f} ({r['range'][0]:.3f}–{r['range'][1]:.3f}; best {r['best_over_best']:.3f})"
+                    if r else "-")
+        print(f"{law:<24}{row['steps_per_s']:>10.1f}{row['contacts']:>10}  {ratio('vs_linear'):<36}  "
               f"{ratio('vs_normal_law')}")
 
 

@@ -4,13 +4,15 @@ particle sizes drawn from it.
 A grading curve is the fraction passing P(d) [-] of particles of size (diameter) at most d [m],
 by mass or by number. It is given at sieve sizes d_0 < … < d_K with P(d_0) ≥ 0 and P(d_K) = 1 and
 interpolated between two sieves linearly in log d (``"log"``, the usual semi-log plot) or in d
-(``"linear"``); nothing passes below d_0 (the fraction P(d_0) sits at d_0). For particles of one
+(``"linear"``), or not at all (``"step"``: discrete sizes, the fraction ΔP_k sits at d_k+1); nothing
+passes below d_0 (the fraction P(d_0) sits at d_0). For particles of one
 density the mass of a particle is ∝ d³, so the fraction of one basis carried by the sizes
 [d_k, d] of the other basis is, with s = 3 (number → mass), −3 (mass → number) or 0 (the same
 basis) and ΔP_k = P(d_k+1) − P(d_k):
 
     log:     W_k(d) = ΔP_k / ln(d_k+1/d_k) · (d^s − d_k^s) / s        (ln(d/d_k) for s = 0)
     linear:  W_k(d) = ΔP_k / (d_k+1 − d_k) · (d^(s+1) − d_k^(s+1)) / (s + 1)
+    step:    W_k(d) = ΔP_k · d_k+1^s where d ≥ d_k+1, else 0
 
 and P_other(d) = (Σ of W over the sieves below d) / (Σ of all W). The inverse, the size d_p at
 a fraction passing p, solves the same equations for d. Geotechnical sizes are by mass: d10, d30,
@@ -37,7 +39,7 @@ import numpy as np
 from .errors import SpecError
 
 BASES = ("mass", "number")
-INTERPOLATIONS = ("log", "linear")
+INTERPOLATIONS = ("log", "linear", "step")
 SPHERE_VOLUME = math.pi / 6.0  # volume of a sphere of diameter d is SPHERE_VOLUME·d³
 
 
@@ -65,7 +67,7 @@ class GradingCurve:
         if basis not in BASES:
             raise SpecError("basis", basis, "'mass' or 'number'")
         if interpolation not in INTERPOLATIONS:
-            raise SpecError("interpolation", interpolation, "'log' or 'linear'")
+            raise SpecError("interpolation", interpolation, "'log', 'linear' or 'step'")
         if sizes.ndim != 1 or sizes.shape != passing.shape or len(sizes) < 2:
             raise SpecError("sieves", sizes.tolist(), "at least two sieve sizes, one percent passing for each")
         if not (np.all(np.isfinite(sizes)) and sizes[0] > 0 and np.all(np.diff(sizes) > 0)):
@@ -77,6 +79,18 @@ class GradingCurve:
         passing = passing.copy()
         passing[-1] = 1.0
         return cls(sizes, passing, basis, interpolation)
+
+    @classmethod
+    def discrete(cls, sizes, percent, basis: str = "mass") -> "GradingCurve":
+        """Discrete sizes [m] (at least two, increasing) with the percent of the mass or number at
+        each (> 0, summing to 100)."""
+        sizes = np.asarray(sizes, dtype=np.float64)
+        share = np.asarray(percent, dtype=np.float64)
+        if sizes.ndim != 1 or sizes.shape != share.shape or len(sizes) < 2:
+            raise SpecError("sizes", sizes.tolist(), "at least two sizes, one percent for each")
+        if not (np.all(np.isfinite(share)) and np.all(share > 0) and math.isclose(share.sum(), 100.0, abs_tol=1e-9)):
+            raise SpecError("percent", share.tolist(), "a share greater than 0 % at each size, 100 % in all")
+        return cls.sieve(sizes, np.cumsum(share), basis=basis, interpolation="step")
 
     @classmethod
     def uniform(cls, d_min: float, d_max: float) -> "GradingCurve":
@@ -116,6 +130,8 @@ class GradingCurve:
         """W_k(x) of the module doc: the unnormalised fraction, of the basis s turns the curve's
         into, of the sizes [d_k, x] of interval(s) k (x within it)."""
         d0, d1, dp = self.sizes[k], self.sizes[k + 1], np.diff(self.passing)[k]
+        if self.interpolation == "step":
+            return np.where(x >= d1, dp * d1 ** s, 0.0)
         if self.interpolation == "log":
             return dp / np.log(d1 / d0) * (np.log(x / d0) if s == 0 else (x ** s - d0 ** s) / s)
         return dp / (d1 - d0) * (x ** (s + 1) - d0 ** (s + 1)) / (s + 1)
@@ -148,7 +164,9 @@ class GradingCurve:
         rest = np.maximum(goal - cum[k], 0.0)
         d0, d1, dp = self.sizes[k], self.sizes[k + 1], np.diff(self.passing)[k]
         with np.errstate(divide="ignore", invalid="ignore"):
-            if self.interpolation == "log":
+            if self.interpolation == "step":  # the discrete size the fraction is reached at
+                d = d1
+            elif self.interpolation == "log":
                 scale = np.log(d1 / d0) / dp
                 d = d0 * np.exp(rest * scale) if s == 0 else (d0 ** s + s * rest * scale) ** (1.0 / s)
             else:

@@ -53,7 +53,9 @@ def test_grading_keys_are_checked_with_their_key():
              ({"sieves": SIEVES, "percent_passing": [0, 25, 70, 90]}, "cloud.grading.percent_passing"),
              ({"distribution": "lognormal", "d50": 1e-3}, "cloud.grading.sigma"),
              ({"sieves": SIEVES, "percent_passing": PASSING, "d63": 1e-3}, "cloud.grading.d63"),
-             ({"sieves": SIEVES, "percent_passing": PASSING, "cut_below": 1e-3}, "cloud.grading.cut_below")]
+             ({"sieves": SIEVES, "percent_passing": PASSING, "cut_below": 1e-3}, "cloud.grading.cut_below"),
+             ({"distribution": "discrete", "sizes": [1e-3, 2e-3], "percent": [40, 50]}, "cloud.grading.percent"),
+             ({"distribution": "discrete", "sizes": [1e-3, 2e-3]}, "cloud.grading.percent")]
     for grading, key in cases:
         with pytest.raises(SpecError) as err:
             preparation_spec({"cloud": {**SPEC["cloud"], "grading": grading}})

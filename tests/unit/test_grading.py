@@ -104,3 +104,29 @@ def test_bad_curves_are_refused_with_their_key(sizes, passing, key):
     with pytest.raises(SpecError) as err:
         GradingCurve.sieve(sizes, passing)
     assert err.value.key == key and str(err.value).startswith(f"{key} = ")
+
+
+def test_discrete_sizes_with_fractions():
+    """Discrete sizes: the curve steps at each size; a sample holds exactly those sizes in the
+    number shares the mass shares give, n_k ∝ m_k/d_k³, to within one particle."""
+    sizes, percent = [1e-3, 2e-3, 4e-3], [20.0, 30.0, 50.0]
+    curve = GradingCurve.discrete(sizes, percent)
+    np.testing.assert_allclose(curve.passing_at([0.9e-3, 1e-3, 1.9e-3, 2e-3, 3.9e-3, 4e-3]),
+                               [0, 0.2, 0.2, 0.5, 0.5, 1.0], atol=1e-15)
+    assert (curve.d10, curve.d30, curve.d50, curve.d60) == (1e-3, 2e-3, 2e-3, 4e-3)
+    assert curve.cu == 4.0 and curve.cc == pytest.approx(1.0)
+    count = 20_000
+    drawn = curve.sample(count, np.random.default_rng(5))
+    values, counts = np.unique(drawn, return_counts=True)
+    np.testing.assert_array_equal(values, sizes)
+    number = np.array(percent) / np.array(sizes) ** 3
+    assert np.all(np.abs(counts - count * number / number.sum()) <= 1)
+    np.testing.assert_allclose(measured_passing(drawn, sizes), [0.2, 0.5, 1.0], atol=2e-3)
+    # mean volume by number: the mass over the count, π/6 / Σ (f_k/d_k³) for mass fractions f_k
+    assert curve.mean_volume() == pytest.approx(math.pi / 6 * 100.0 / number.sum(), rel=1e-12)
+    by_number = GradingCurve.discrete(sizes, percent, basis="number")
+    assert by_number.mean_volume() == pytest.approx(math.pi / 6 * np.dot(percent, np.array(sizes) ** 3) / 100.0,
+                                                    rel=1e-12)
+    with pytest.raises(SpecError) as err:
+        GradingCurve.discrete(sizes, [20.0, 30.0, 40.0])
+    assert err.value.key == "percent"

@@ -154,7 +154,7 @@ def _bytes(n: float) -> str:
 SieveSize = Num(0, 10, lo_open=True, unit="m")
 # the keys each distribution of [cloud.grading] takes
 GRADING_KEYS = {"sieve": ("sieves", "percent_passing"), "lognormal": ("d50", "sigma"), "rosin_rammler": ("d63", "n"),
-                "uniform": ("d_min", "d_max")}
+                "uniform": ("d_min", "d_max"), "discrete": ("sizes", "percent")}
 
 
 class GradingSpec(_Spec):
@@ -162,9 +162,9 @@ class GradingSpec(_Spec):
     diameters (a clump's: its volume-equivalent sphere's), with an optional upscaling and a cut of
     the fines; the sizes are those of the cloud (they grow during compaction, as r_mean does)."""
 
-    distribution: Literal["sieve", "lognormal", "rosin_rammler", "uniform"] = Field(
+    distribution: Literal["sieve", "lognormal", "rosin_rammler", "uniform", "discrete"] = Field(
         "sieve", description="'sieve' (sieves and percent_passing), 'lognormal' (d50, sigma), 'rosin_rammler' "
-                             "(d63, n) or 'uniform' (d_min, d_max, by number)")
+                             "(d63, n), 'uniform' (d_min, d_max, by number) or 'discrete' (sizes, percent)")
     sieves: Optional[list[SieveSize]] = Field(None, description="sieve sizes [m], increasing (distribution 'sieve')")
     percent_passing: Optional[list[Num(0, 100, unit="%")]] = Field(
         None, description="percent passing each sieve, 100 at the largest (distribution 'sieve')")
@@ -177,6 +177,9 @@ class GradingSpec(_Spec):
     n: Optional[Num(0, 100, lo_open=True)] = Field(None, description="uniformity exponent [-] ('rosin_rammler')")
     d_min: Optional[SieveSize] = Field(None, description="smallest diameter [m] ('uniform')")
     d_max: Optional[SieveSize] = Field(None, description="largest diameter [m] ('uniform')")
+    sizes: Optional[list[SieveSize]] = Field(None, description="the diameters [m], increasing (distribution 'discrete')")
+    percent: Optional[list[Num(0, 100, lo_open=True, unit="%")]] = Field(
+        None, description="percent of the mass (or number, by basis) at each size, 100 in all ('discrete')")
     scale: Num(0, 1e6, lo_open=True) = Field(1.0, description="every size × scale (an upscaled sample) [-]")
     cut_below: Optional[SieveSize] = Field(None, description="leave out the sizes below this [m], after scaling")
     cut_percent: Optional[Num(0, 100, lo_open=True, hi_open=True, unit="%")] = Field(
@@ -211,6 +214,8 @@ class GradingSpec(_Spec):
             curve = GradingCurve.lognormal(self.d50, self.sigma, basis=self.basis)
         elif self.distribution == "rosin_rammler":
             curve = GradingCurve.rosin_rammler(self.d63, self.n, basis=self.basis)
+        elif self.distribution == "discrete":
+            curve = GradingCurve.discrete(self.sizes, self.percent, basis=self.basis)
         else:
             curve = GradingCurve.uniform(self.d_min, self.d_max)
         return curve.scaled(self.scale)
