@@ -57,6 +57,33 @@ def test_rows_longer_than_the_build_capacity():
     assert list_pairs_by_id(sim) == candidate_pairs_reference(sim)
 
 
+@pytest.mark.parametrize("reorder", [True, False])
+def test_a_size_ratio_of_ten_takes_finer_cells_and_finds_every_pair(reorder):
+    """Radii 1 and 10 mm (a size ratio of 10): the grid takes cells smaller than the largest cut-off
+    and scans several layers of them, and the list is still every pair brute force finds, before
+    and after the spheres move."""
+    rng = np.random.default_rng(4)
+    n = 2500
+    radii = np.where(rng.random(n) < 0.995, 0.001, 0.01)
+    pos = rng.uniform(0.01, 0.09, (n, 3))
+    sim = make_sim(pos, radii, materials=[GRAIN], box=((0, 0, 0), (0.1, 0.1, 0.1)), reorder=reorder,
+                   skin=0.0004, vel=rng.normal(0, 0.5, (n, 3)))
+    assert not sim.neighbors.coarse_cells
+    ref = candidate_pairs_reference(sim)
+    assert len(ref) > 100
+    assert list_pairs_by_id(sim) == ref
+    builds = sim.neighbors.builds
+    sim.run(200)
+    assert sim.neighbors.builds > builds
+    assert list_pairs_by_id(sim) == candidate_pairs_reference(sim)
+
+
+def test_near_uniform_sizes_keep_the_27_cell_scan():
+    pos, radii = random_packing(300, 2)
+    sim = make_sim(pos, radii, materials=[GRAIN], box=((0, 0, 0), (0.1, 0.1, 0.1)), skin=0.002)
+    assert sim.neighbors.coarse_cells
+
+
 def test_active_contacts_equal_brute_force_overlaps():
     pos, radii = random_packing(250, 4)
     sim = make_sim(pos, radii, materials=[GRAIN], box=((0, 0, 0), (0.1, 0.1, 0.1)), skin=0.001,

@@ -23,6 +23,8 @@ from .state import SphereState, WallState, first_non_finite
 # A grid of more cells than this many per sphere means the spheres are spread out (a sample
 # that exploded); the cells are then made larger so that memory stays bounded.
 MAX_CELLS_PER_SPHERE = 8
+COLUMN_COST = 4.0        # a scanned column costs about as much as this many distance checks
+FINER_CELLS_GAIN = 0.5   # finer cells only where they halve the work of a build at least
 
 # Travel allowances (NeighborList.reaches): the list is meant to last as long as the spheres at
 # this quantile of speed take to move skin/2; a sphere gets REACH_SAFETY times what its speed
@@ -100,6 +102,7 @@ class NeighborList:
         self.radius_at_build: np.ndarray | None = None
         self.reach: np.ndarray | None = None  # travel allowance h_i of each sphere slot [m]
         self.adaptive = True  # False: h_i = skin/2 for every sphere (as lists were built before)
+        self.coarse_cells = True  # the last grid's cells were the largest cut-off's (see _grid)
         self.builds = 0
         self.wall_start: np.ndarray | None = None
         self.wall_list: np.ndarray | None = None
@@ -107,13 +110,37 @@ class NeighborList:
         self.wall_pos_at_build: np.ndarray | None = None
 
     def _grid(self, spheres: SphereState):
+        """(lo, cell size, dims) of the cell grid: cells as large as the largest pair's cut-off,
+        2·r_max + skin, each sphere scanning the 27 cells around its own; or, where the sizes are
+        so unequal that those cells would hold many small spheres, cells 2, 4 or 8 times smaller,
+        each sphere scanning as many layers of them as its cut-off with the largest needs
+        (_scan_cost picks the cheaper: a ratio of 10 between the largest and smallest radii
+        makes the 27-cell scan visit hundreds of spheres)."""
         lo, hi = bounds(spheres.pos)
-        cell = 2.0 * float(spheres.radius.max()) + self.skin
+        coarse = 2.0 * float(spheres.radius.max()) + self.skin
+        cell = coarse
+        if spheres.count:
+            costs = [self._scan_cost(spheres, lo, hi, coarse / 2 ** k) for k in range(4)]
+            best = int(np.argmin(costs))
+            if costs[best] < FINER_CELLS_GAIN * costs[0]:
+                cell = coarse / 2 ** best
         extent = np.maximum(hi - lo, cell)
         while np.prod(np.floor(extent / cell) + 1) > MAX_CELLS_PER_SPHERE * spheres.count + 27:
             cell *= 2.0
         dims = (np.floor(extent / cell).astype(np.int64) + 1)
+        self.coarse_cells = cell >= coarse
         return lo, cell, dims
+
+    def _scan_cost(self, spheres: SphereState, lo, hi, cell: float) -> float:
+        """Work of a list build on cells of size ``cell`` [m], in distance checks: each sphere
+        scans (2L + 1)² columns of 2L + 1 cells, L = ceil((e_i + e_max)/cell) with e = r + skin/2,
+        and checks the spheres in them (COLUMN_COST checks per column, the number density
+        times the cells' volume)."""
+        e = spheres.radius + 0.5 * self.skin
+        layers = np.maximum(np.ceil((e + e.max()) / cell), 1.0)
+        density = spheres.count / float(np.prod(np.maximum(hi - lo, cell)))
+        width = 2 * layers + 1
+        return float(np.sum(COLUMN_COST * width ** 2 + density * (width * cell) ** 3))
 
     def build(self, spheres: SphereState, walls: WallState, wall_history: list[np.ndarray]) -> np.ndarray:
         """(Re)build the lists; reorders ``spheres`` and the per-sphere ``wall_history`` arrays in place.
@@ -156,12 +183,16 @@ class NeighborList:
         h_i = clip(REACH_SAFETY · |v_i| · T, skin/2, min(MAX_REACH · skin/2, cell/2 − r_i)),
         T = (skin/2) / v_q the time the spheres at the REACH_QUANTILE of speed v_q take to move
         skin/2. Most spheres keep skin/2; a fast one (a rattler, a grain kicked at a free surface)
-        gets room for T too, so that it alone does not end the list early. The bound cell/2 − r_i
-        keeps every pair's cut-off r_i + h_i + r_j + h_j within one cell (the 27-cell scan)."""
+        gets room for T too, so that it alone does not end the list early. On the coarse cells, the
+        bound cell/2 − r_i keeps every pair's cut-off r_i + h_i + r_j + h_j within one cell (the
+        27-cell scan); finer cells take more layers instead."""
         half = 0.5 * self.skin
         if not self.adaptive:
             return np.full(spheres.count, half)
-        cap = np.maximum(np.minimum(MAX_REACH * half, 0.5 * cell - spheres.radius), half)
+        if self.coarse_cells:
+            cap = np.maximum(np.minimum(MAX_REACH * half, 0.5 * cell - spheres.radius), half)
+        else:  # finer cells: the scan takes as many layers as the cut-offs need
+            cap = np.full(spheres.count, MAX_REACH * half)
         return travel_allowances(spheres.vel, half, cap)
 
     def _build_wall_candidates(self, spheres: SphereState, walls: WallState, wall_history) -> None:

@@ -86,10 +86,15 @@ def _cell_coordinate(x, lo, cell_size, dim):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _scan_cells(i, pos, reach_radius, clump, lo, cell_size, dims, cell_start, out, base, room):
+def _scan_cells(i, pos, reach_radius, reach_max, clump, lo, cell_size, dims, cell_start, out, base, room):
     """Count the candidates j > i of sphere i, |xi − xj| < e_i + e_j with e = reach_radius (radius
     plus the travel each may make before the next build), and write the first ``room`` of them
     from out[base]. Members of one clump (clump[i] == clump[j] >= 0) are never candidates.
+
+    Sphere i scans the cells within L = ceil((e_i + reach_max)/cell_size) of its own along each axis
+    (reach_max: the largest e): L = 1, the 27 cells around it, where cells are as large as the
+    largest pair's cut-off; more where cells are smaller than that (samples of very unequal sizes,
+    NeighborList._grid).
 
     out[base + room] is a slack slot that takes the writes past ``room``: the loop stores every
     visited j and advances only on a hit, without a branch. The spheres are in cell order and
@@ -99,14 +104,15 @@ def _scan_cells(i, pos, reach_radius, clump, lo, cell_size, dims, cell_start, ou
     cy = _cell_coordinate(pos[i, 1], lo[1], cell_size, dims[1])
     cz = _cell_coordinate(pos[i, 2], lo[2], cell_size, dims[2])
     xi, yi, zi, ei = pos[i, 0], pos[i, 1], pos[i, 2], reach_radius[i]
+    layers = max(int(math.ceil((ei + reach_max) / cell_size)), 1)
     ci = clump[i]
     found = 0
-    for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-        for oy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+    for ox in range(max(cx - layers, 0), min(cx + layers + 1, dims[0])):
+        for oy in range(max(cy - layers, 0), min(cy + layers + 1, dims[1])):
             row = (ox * dims[1] + oy) * dims[2]
-            # the cells oz-1 .. oz+1 of one (ox, oy) column are contiguous in the sorted order
-            first = max(cell_start[row + max(cz - 1, 0)], i + 1)
-            last = cell_start[row + min(cz + 2, dims[2])]
+            # the cells oz-L .. oz+L of one (ox, oy) column are contiguous in the sorted order
+            first = max(cell_start[row + max(cz - layers, 0)], i + 1)
+            last = cell_start[row + min(cz + layers + 1, dims[2])]
             for j in range(first, last):
                 dx = pos[j, 0] - xi
                 dy = pos[j, 1] - yi
@@ -120,7 +126,7 @@ def _scan_cells(i, pos, reach_radius, clump, lo, cell_size, dims, cell_start, ou
 @njit(cache=True, parallel=True, error_model="numpy")
 def build_half_list(pos, reach_radius, clump, lo, cell_size, dims, cell_start):
     """CSR half list of a cell-ordered packing: (row_start, neighbor), neighbours sorted per row;
-    pairs closer than the sum of their reach radii (_scan_cells), each at most half a cell.
+    pairs closer than the sum of their reach radii (_scan_cells).
 
     One scan per sphere into rows of a fixed capacity, then a compaction; a row that overflows
     the capacity (rare: very unequal radii) is scanned again with the exact count.
@@ -130,9 +136,10 @@ def build_half_list(pos, reach_radius, clump, lo, cell_size, dims, cell_start):
     stride = capacity + 1  # one slack slot per row
     scratch = np.empty(n * stride, dtype=np.uint32)
     counts = np.zeros(n + 1, dtype=np.int64)
+    reach_max = reach_radius.max() if n else 0.0
     for i in prange(n):
-        counts[i + 1] = _scan_cells(i, pos, reach_radius, clump, lo, cell_size, dims, cell_start, scratch, i * stride,
-                                    capacity)
+        counts[i + 1] = _scan_cells(i, pos, reach_radius, reach_max, clump, lo, cell_size, dims, cell_start, scratch,
+                                    i * stride, capacity)
     for i in range(n):
         counts[i + 1] += counts[i]
     neighbor = np.empty(counts[n], dtype=np.uint32)
@@ -144,7 +151,7 @@ def build_half_list(pos, reach_radius, clump, lo, cell_size, dims, cell_start):
                 neighbor[first + c] = scratch[i * stride + c]
         else:
             row = np.empty(count + 1, dtype=np.uint32)
-            _scan_cells(i, pos, reach_radius, clump, lo, cell_size, dims, cell_start, row, 0, count)
+            _scan_cells(i, pos, reach_radius, reach_max, clump, lo, cell_size, dims, cell_start, row, 0, count)
             neighbor[first:first + count] = row[:count]
     return counts, neighbor
 
