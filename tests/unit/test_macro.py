@@ -34,6 +34,19 @@ def test_linear_then_plateau():
     assert r["arthur"] == pytest.approx(45 + (r["peak_friction_deg"] + r["dilatancy_deg"]) / 4)
 
 
+def test_a_peak_is_reached_only_where_q_falls_or_levels_before_the_end():
+    e1 = np.linspace(0, 0.1, 400)
+    s3 = np.full_like(e1, 200e3)
+    rising = 200e3 + 1e5 * np.tanh(e1 / 0.05)  # still rising at ε1 = 10 %
+    r = macro_results(e1, 0 * e1, rising, s3)
+    assert r["peak_reached"] is False and r["peak_strain"] == pytest.approx(0.1)
+    peaked = 200e3 + 1e5 * (e1 / 0.03) * np.exp(1 - e1 / 0.03)  # a peak at 3 %, softening after it
+    r = macro_results(e1, 0 * e1, peaked, s3)
+    assert r["peak_reached"] is True and r["peak_strain"] == pytest.approx(0.03, abs=3e-4)
+    e1, ev, s1, s3 = synthetic()  # a plateau from 1 %: its start is the peak
+    assert macro_results(e1, ev, s1, s3)["peak_reached"] is True
+
+
 def test_noise_does_not_bias_the_modulus_much():
     e1, ev, s1, s3 = synthetic(noise=2e3, n=1000, eps_yield=0.02)
     r = macro_results(e1, ev, s1, s3)

@@ -10,6 +10,9 @@ major and minor principal stresses and q = σ1 − σ3:
   dεv/dε1 (same windows), i.e. sin ψ = −s/(2 − s) for s = dεv/dε1;
 * yield strain: the first axial strain after the point of E where the tangent slope dq/dε1 falls
   below half of E (the end of the near-linear part); peak strain: ε1 at the peak;
+* peak reached: whether the maximum of q lies at least one strain window before the end of the
+  test. Where it does not, q still rises at the end: the "peak" is only the last value, a lower
+  bound of the peak strength (a longer test would find it);
 * predicted shear-band angles from the horizontal: Mohr–Coulomb 45° + φp/2, Roscoe 45° + ψ/2,
   Arthur 45° + (φp + ψ)/4.
 """
@@ -68,8 +71,8 @@ def macro_results(axial_strain, volumetric_strain, sigma1, sigma3, window: float
     q = s1 - s3
     nan = math.nan
     if len(q) < 3 or not np.any(np.isfinite(q)):
-        return dict(peak_q=nan, peak_friction_deg=nan, peak_strain=nan, e_modulus=nan, yield_strain=nan,
-                    dilatancy_deg=nan, max_dilation_strain=nan, **band_angles(nan, nan))
+        return dict(peak_q=nan, peak_friction_deg=nan, peak_strain=nan, peak_reached=False, e_modulus=nan,
+                    yield_strain=nan, dilatancy_deg=nan, max_dilation_strain=nan, **band_angles(nan, nan))
     ip = int(np.nanargmax(q))
     phi_p = float(mobilized_friction(s1[ip], s3[ip]))
     slopes = windowed_slopes(e1, q, window)
@@ -89,7 +92,9 @@ def macro_results(axial_strain, volumetric_strain, sigma1, sigma3, window: float
         dil_strain = float(e1[iv])
     else:
         psi, dil_strain = nan, nan
-    return dict(peak_q=float(q[ip]), peak_friction_deg=phi_p, peak_strain=float(e1[ip]), e_modulus=e_mod,
+    peak_reached = bool(e1[ip] <= np.nanmax(e1) - window)
+    return dict(peak_q=float(q[ip]), peak_friction_deg=phi_p, peak_strain=float(e1[ip]), peak_reached=peak_reached,
+                e_modulus=e_mod,
                 yield_strain=yield_strain, dilatancy_deg=psi, max_dilation_strain=dil_strain,
                 **band_angles(phi_p, psi))
 

@@ -427,7 +427,10 @@ def write_tables(out: Path, runs: list[dict], keys: list[str]) -> None:
         values = []
         for key, _, scale in RESULT_COLUMNS:
             v = s.get(key)
-            values.append("" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v * scale:.4g}")
+            text = "" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v * scale:.4g}"
+            if text and key in ("peak_friction_deg", "peak_strain") and s.get("peak_reached") is False:
+                text = "≥ " + text  # q still rose at the end: a lower bound
+            values.append(text)
         rows.append([r["name"]] + [_format(r["overrides"].get(k, "")) for k in all_keys] +
                     [str(s.get("status", "not run"))] + values)
     with open(out / "table.csv", "w", newline="") as f:
