@@ -14,7 +14,9 @@ import argparse
 import json
 import os
 import shlex
+import shutil
 import sys
+import textwrap
 from pathlib import Path
 
 from . import __version__
@@ -154,11 +156,13 @@ def _keys(args) -> int:
 
     model = {"run": RunSpec, "prepare": PreparationSpec, "campaign": CampaignSpec}[args.kind]
     rows = spec_reference(model)
-    width = max(len(k) for k, _, _ in rows)
-    dwidth = min(max(len(d) for _, d, _ in rows), 24)
+    # each key with its default on a line, its description wrapped below it (100 columns when piped)
+    text_width = max(shutil.get_terminal_size((100, 24)).columns - 4, 40)
     try:
         for key, default, text in rows:
-            print(f"{key:<{width}}  {default:<{dwidth}}  {text}")
+            print(f"[{key}]" if default == "(table)" else f"{key} = {default}")
+            for line in textwrap.wrap(text, text_width):
+                print("    " + line)
     except BrokenPipeError:  # piped into head: fine
         pass
     return 0

@@ -26,6 +26,21 @@ def test_version_and_help():
     assert out.returncode == 0 and "--packing" in out.stdout
 
 
+def test_keys_lists_every_key_with_its_whole_description():
+    from granulab.config import PreparationSpec, spec_reference
+
+    out = granulab("keys", "prepare")
+    assert out.returncode == 0
+    lines = out.stdout.splitlines()
+    assert max(len(line) for line in lines) <= 100  # wrapped when piped
+    heads = [line for line in lines if not line.startswith("    ")]
+    assert len(heads) == len(spec_reference(PreparationSpec))
+    assert "material.contact = 'linear'" in heads and "[cloud.grading]" in heads
+    # a table's description is its docstring's first paragraph, whole, not its first line
+    text = " ".join(granulab("keys", "run").stdout.split())
+    assert "a sample file, a preparation that is run first, or an \"x y z r\" packing file" in text
+
+
 @pytest.mark.parametrize("content", ["# box 0 0 0 1 1 1\n0.5 0.5 zz 0.1\n", None])
 def test_bench_bad_packing_is_one_error_line(tmp_path, content):
     path = tmp_path / "bad_packing.txt"

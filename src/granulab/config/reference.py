@@ -21,7 +21,7 @@ def spec_reference(model=None, prefix: str = "") -> list[tuple[str, str, str]]:
         sub = next((a for a in getattr(annotation, "__args__", (annotation,)) if isinstance(a, type)
                     and issubclass(a, _Spec)), None)
         if sub is not None:
-            rows.append((key, "(table)", (field.description or sub.__doc__ or "").strip().splitlines()[0]))
+            rows.append((key, "(table)", _first_paragraph(field.description or sub.__doc__ or "")))
             rows.extend(spec_reference(sub, key + "."))
             continue
         default = "required" if field.is_required() else repr(field.get_default(call_default_factory=True))
@@ -29,6 +29,11 @@ def spec_reference(model=None, prefix: str = "") -> list[tuple[str, str, str]]:
         text = field.description or ""
         rows.append((key, default, f"{text}; allowed: {', '.join(ranges)}" if ranges and text else text))
     return rows
+
+
+def _first_paragraph(text: str) -> str:
+    """The first paragraph of a docstring as one line (a table's description is its docstring's)."""
+    return " ".join(text.strip().split("\n\n")[0].split())
 
 
 def _ranges(annotation, metadata=()) -> list[str]:
