@@ -94,8 +94,8 @@ def _print_summary(res) -> None:
     if s.get("peak_reached", True):
         peak = f"peak friction angle {fmt('peak_friction_deg', '°')} at ε1 = {fmt('peak_strain', ' %', 100, 2)}"
     else:  # q still rises at the end: the last value is a lower bound, not a peak
-        peak = (f"no peak reached: q still rises at ε1 = {fmt('peak_strain', ' %', 100, 2)} "
-                f"(friction angle there {fmt('peak_friction_deg', '°')}: a lower bound; run further)")
+        peak = (f"peak friction angle not reached: q still rises at ε1 = {fmt('peak_strain', ' %', 100, 2)} "
+                f"(≥ {fmt('peak_friction_deg', '°')}; run further)")
     print(f"{peak}, E = {fmt('e_modulus', ' MPa', 1e-6)}, dilatancy angle {fmt('dilatancy_deg', '°')}")
     print(f"shear-band angles: Mohr–Coulomb {fmt('mohr_coulomb', '°')}, Roscoe {fmt('roscoe', '°')}, "
           f"Arthur {fmt('arthur', '°')}")
