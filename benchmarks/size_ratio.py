@@ -65,7 +65,6 @@ def main(argv=None) -> None:
         samples[kind] = sim
         print(f"{kind:>8}: {sim.spheres.count} spheres, r_max/r_min {r.max() / r.min():.1f}, prepared in "
               f"{meta['steps']} steps, {seconds:.1f} s ({meta['steps'] / seconds:.0f} steps/s)")
-    runs = {}
     with tempfile.TemporaryDirectory() as tmp:
         cases = []
         for kind, sim in samples.items():

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from .engine.model import (GRAIN_MATERIAL, WALL_MATERIAL, Material, MaterialTable, RollingResistance,
-                           p_wave_time_step)
+                           critical_step, density_of)
 from .engine.simulation import Simulation
 from .engine.state import SphereState, WallState
 from .engine.threads import POLICY, thread_report, use_threads
@@ -37,7 +37,8 @@ def protocol_simulation(packing_path: str | Path, dt: float | None = None, time_
     spheres = SphereState.create(packing.positions, packing.radii, materials, material_index=GRAIN_MATERIAL)
     walls = WallState.box(packing.lo, packing.hi, material_index=WALL_MATERIAL)
     if dt is None:
-        dt = time_step_factor * p_wave_time_step(spheres.radius, spheres.mass, BENCH_GRAINS.young)
+        dt = time_step_factor * critical_step("linear", spheres.radius, density_of(spheres.radius, spheres.mass),
+                                              BENCH_GRAINS.young, BENCH_GRAINS.poisson)
     sim = Simulation(spheres, walls, materials, dt=dt, damping=damping, skin=skin, reorder=reorder)
     sim.walls.vel[sim.walls.index("z-")] = PLATEN_SPEED
     sim.walls.vel[sim.walls.index("z+")] = -PLATEN_SPEED

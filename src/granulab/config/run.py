@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Literal, Optional, Union
 
@@ -11,6 +10,7 @@ from pydantic import Field, StrictBool, model_validator
 from .base import (Angle, DT_FACTOR_HELP, Damping, DtFactor, Fraction, Int, MAX_TEST_STEPS, Num, Positive,
                    STRESS_PER_YOUNG, Steps, Stress, _Spec, _fmt, _stress_below_young, _validate, check_test_steps,
                    dt_factor_for, load_toml)
+from ..engine.model import critical_step
 from .preparation import MaterialSpec, PreparationSpec
 
 
@@ -225,20 +225,16 @@ class RunSpec(_Spec):
     def _largest_time_step(self) -> float | None:
         """An upper bound of the test's time step for a sample prepared first [s]: dt_factor × the
         critical step of the largest cloud radius grown to the densest packing (a clump's members are
-        smaller than its equivalent sphere): r·sqrt(ρ·scaling/E) (P-wave) or, under Hertz–Mindlin, the
-        Rayleigh step π·r·sqrt(ρ·scaling/G)/(0.1631·ν + 0.8766); None for other samples."""
+        smaller than its equivalent sphere), engine.model.critical_step of the law (P-wave or Rayleigh)
+        at the density × density_scaling; None for other samples."""
         prep = self.sample.prepare
         if prep is None:
             return None
         m, cloud = prep.material, prep.cloud
         growth = (0.7405 / (1 - cloud.cloud_porosity())) ** (1 / 3)
         r = cloud.r_max() * growth
-        factor = dt_factor_for(self.test.dt_factor, m.contact)
-        density = m.density * self.test.density_scaling
-        if m.contact == "linear":
-            return factor * r * math.sqrt(density / m.young)
-        shear = m.young / (2 * (1 + m.poisson))
-        return factor * math.pi * r * math.sqrt(density / shear) / (0.1631 * m.poisson + 0.8766)
+        return dt_factor_for(self.test.dt_factor, m.contact) * critical_step(
+            m.contact, r, m.density * self.test.density_scaling, m.young, m.poisson)
 
 
 def run_spec(data: dict, where: str | None = None) -> RunSpec:

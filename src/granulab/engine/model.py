@@ -22,6 +22,7 @@ Young's modulus [Pa] and ν Poisson's ratio [-] of the grain material (kernels.l
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -86,13 +87,13 @@ class RollingResistance:
     twisting_friction: float = 0.0
 
     def __post_init__(self):
-        for key in ("rolling_stiffness", "rolling_friction", "twisting_stiffness", "twisting_friction"):
-            value = getattr(self, key)
+        for key, value in dataclasses.asdict(self).items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise SpecError(key, value, "a finite coefficient >= 0")
 
     def __iter__(self):
-        return iter((self.rolling_stiffness, self.rolling_friction, self.twisting_stiffness, self.twisting_friction))
+        """(αr, ηr, αt, ηt), the order of bundles.Materials.rolling."""
+        return iter(dataclasses.astuple(self))
 
     @property
     def active(self) -> bool:
@@ -122,6 +123,8 @@ class MaterialTable:
     ``young[m]``, ``poisson[m]`` per material and ``tan_friction[a, b] = tan(min(φa, φb))`` per pair;
     ``contact``: the normal law of every contact, "linear" or "hertz_mindlin" (see the module);
     ``rolling``: the rolling resistance of the sphere pairs (RollingResistance; none by default).
+    A new ``rolling`` holds from the next step on: the moments of existing contacts are kept, and
+    capped by the new limit at their next step.
     """
 
     def __init__(self, materials: list[Material], contact: str = "linear", rolling: RollingResistance | None = None):
@@ -130,7 +133,6 @@ class MaterialTable:
         check_contact_law(contact, materials)
         self.contact = contact
         self.rolling = rolling if rolling is not None else RollingResistance()
-        self.rolling_array = np.array(list(self.rolling), dtype=np.float64)
         self.law = CONTACT_LAWS[contact]
         self.materials = list(materials)
         self.young = np.array([m.young for m in materials], dtype=np.float64)
@@ -145,7 +147,8 @@ class MaterialTable:
         return len(self.materials)
 
     def kernel_arrays(self) -> bundles.Materials:
-        return bundles.Materials(self.young, self.poisson, self.tan_friction, self.law, self.rolling_array)
+        return bundles.Materials(self.young, self.poisson, self.tan_friction, self.law,
+                                 np.array(list(self.rolling), dtype=np.float64))
 
     def with_materials(self, materials: list[Material]) -> "MaterialTable":
         """A table of other materials under the same contact law and rolling resistance."""
@@ -164,16 +167,8 @@ class MaterialTable:
         """The critical time step of spheres of these radii [m], masses [kg] and materials [s]: the
         P-wave step under the linear law, the Rayleigh step under Hertz–Mindlin (ρ from the mass,
         so that density scaling counts)."""
-        young, nu = self.young[material], self.poisson[material]
-        if self.contact == "linear":
-            return p_wave_time_step(radius, mass, young)
-        return rayleigh_time_step(radius, mass, young, nu)
-
-    def set_rolling(self, rolling: RollingResistance) -> None:
-        """Change the rolling resistance; every contact uses it from the next step (the moments of
-        contacts that exist are kept, and capped by the new limit at their next step)."""
-        self.rolling = rolling
-        self.rolling_array[:] = list(rolling)
+        return critical_step(self.contact, radius, density_of(radius, mass), self.young[material],
+                             self.poisson[material])
 
     def set_friction(self, index: int, friction_deg: float) -> None:
         """Change one material's friction angle; every contact uses the new value from the next step."""
@@ -185,20 +180,24 @@ class MaterialTable:
             self.tan_friction[b, index] = t
 
 
-def _density(radius, mass):
-    return mass / ((4.0 / 3) * math.pi * radius ** 3)
+def critical_step(contact: str, radius, density, young, poisson) -> float:
+    """The critical time step [s] of spheres of these radii [m], densities [kg/m³] and elastic
+    constants under ``contact`` (arrays broadcast; the smallest):
 
+        linear         the P-wave step   min r·√(ρ/E)                              (Yade's PWaveTimeStep)
+        hertz_mindlin  the Rayleigh step  min π·r·√(ρ/G)/(0.1631·ν + 0.8766),  G = E/(2·(1 + ν))
 
-def p_wave_time_step(radius, mass, young) -> float:
-    """dt = min r·√(ρ/E) [s]: a P-wave's time across a grain radius (Yade's PWaveTimeStep)."""
-    return float(np.min(radius / np.sqrt(young / _density(radius, mass))))
-
-
-def rayleigh_time_step(radius, mass, young, poisson) -> float:
-    """dt = min π·r·√(ρ/G) / (0.1631·ν + 0.8766) [s], G = E/(2·(1 + ν)): a Rayleigh wave's time
+    The P-wave step is a wave's time across a grain radius, the Rayleigh step a surface wave's
     across a grain (the usual critical step of Hertz–Mindlin DEM)."""
+    if contact == "linear":
+        return float(np.min(radius / np.sqrt(young / density)))
     shear = young / (2 * (1 + poisson))
-    return float(np.min(math.pi * radius * np.sqrt(_density(radius, mass) / shear) / (0.1631 * poisson + 0.8766)))
+    return float(np.min(math.pi * radius * np.sqrt(density / shear) / (0.1631 * poisson + 0.8766)))
+
+
+def density_of(radius, mass):
+    """ρ [kg/m³] of spheres of these radii [m] and masses [kg]."""
+    return mass / ((4.0 / 3) * math.pi * radius ** 3)
 
 
 def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
@@ -207,41 +206,30 @@ def pair_stiffness(young1, radius1, poisson1, young2, radius2, poisson2):
         kn = 2·E1·r1·E2·r2 / (E1·r1 + E2·r2),   ks = 2·ks1·ks2 / (ks1 + ks2),  ksi = νi·Ei·ri
 
     (ks = 0 where both ν are 0). Scalars give floats; arrays are broadcast against each other."""
-    args = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
-                                 for a in (young1, radius1, poisson1, young2, radius2, poisson2)))
-    if args[0].ndim == 0:
-        kn, ks = laws.pair_stiffness(*(float(a) for a in args))
-        return float(kn), float(ks)
-    shape = args[0].shape
-    kn, ks = _pair_stiffness_each(*(np.ascontiguousarray(a).reshape(-1) for a in args))
-    return kn.reshape(shape), ks.reshape(shape)
+    return _contact_constants(laws.LINEAR, young1, radius1, poisson1, young2, radius2, poisson2)
 
 
 def hertz_constants(young1, radius1, poisson1, young2, radius2, poisson2):
-    """(kno, kso) [N/m^1.5] of Hertz–Mindlin contacts (kernels.laws.hertz_constants); arrays broadcast."""
-    args = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
-                                 for a in (young1, radius1, poisson1, young2, radius2, poisson2)))
-    out = _hertz_constants_each(*(np.ascontiguousarray(a).reshape(-1) for a in args))
+    """(kno, kso) [N/m^1.5] of Hertz–Mindlin contacts (kernels.laws.hertz_constants). Scalars give
+    floats; arrays are broadcast against each other."""
+    return _contact_constants(laws.HERTZ_MINDLIN, young1, radius1, poisson1, young2, radius2, poisson2)
+
+
+def _contact_constants(law, *values):
+    """laws.contact_constants of ``law`` for scalars or broadcast arrays of (E1, r1, ν1, E2, r2, ν2)."""
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in values))
+    c1, c2 = _contact_constants_each(law, *(np.ascontiguousarray(a).reshape(-1) for a in args))
     if args[0].ndim == 0:
-        return float(out[0][0]), float(out[1][0])
-    return out[0].reshape(args[0].shape), out[1].reshape(args[0].shape)
+        return float(c1[0]), float(c2[0])
+    return c1.reshape(args[0].shape), c2.reshape(args[0].shape)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _hertz_constants_each(young1, radius1, poisson1, young2, radius2, poisson2):
-    """hertz_constants of each element of six equal-length arrays."""
+def _contact_constants_each(law, young1, radius1, poisson1, young2, radius2, poisson2):
+    """laws.contact_constants of each element of six equal-length arrays."""
     n = young1.shape[0]
-    kno, kso = np.empty(n), np.empty(n)
+    c1, c2 = np.empty(n), np.empty(n)
     for i in range(n):
-        kno[i], kso[i] = laws.hertz_constants(young1[i], radius1[i], poisson1[i], young2[i], radius2[i], poisson2[i])
-    return kno, kso
-
-
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _pair_stiffness_each(young1, radius1, poisson1, young2, radius2, poisson2):
-    """pair_stiffness of each element of six equal-length arrays."""
-    n = young1.shape[0]
-    kn, ks = np.empty(n), np.empty(n)
-    for i in range(n):
-        kn[i], ks[i] = laws.pair_stiffness(young1[i], radius1[i], poisson1[i], young2[i], radius2[i], poisson2[i])
-    return kn, ks
+        c1[i], c2[i] = laws.contact_constants(law, young1[i], radius1[i], poisson1[i], young2[i], radius2[i],
+                                              poisson2[i])
+    return c1, c2

@@ -18,6 +18,7 @@ so that a damaged file is a SpecError naming it, never a crash.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import zlib
@@ -40,7 +41,7 @@ FORMAT = "granulab-sample"
 FORMAT_VERSION = 5  # 2: clumps; 3: per-sphere travel allowances in the neighbour lists; 4: checksums; 5: the clock
 WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap", "moment", "twist")
-ROLLING_ATTRS = ("rolling_stiffness", "rolling_friction", "twisting_stiffness", "twisting_friction")
+ROLLING_ATTRS = tuple(f.name for f in dataclasses.fields(RollingResistance))  # root attributes, one per coefficient
 
 
 MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "chamfer", "inward_only",
@@ -69,7 +70,7 @@ def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> Non
     f.attrs["meta"] = json.dumps(meta or {})
     f.attrs["exact"] = exact
     f.attrs["contact_law"] = sim.materials.contact
-    for key, value in zip(ROLLING_ATTRS, sim.materials.rolling):
+    for key, value in dataclasses.asdict(sim.materials.rolling).items():
         f.attrs[key] = value
     g = f.create_group("spheres")
     for name in SphereState.PER_SPHERE:
@@ -416,8 +417,8 @@ def _build(data: dict, attrs: dict, path: Path) -> tuple[Simulation, dict]:
     contact = root.get("contact_law", "linear")  # files from before Hertz–Mindlin are linear
     contact = contact.decode() if isinstance(contact, bytes) else str(contact)
     try:
-        rolling = RollingResistance(*(float(root.get(key, default)) for key, default in
-                                      zip(ROLLING_ATTRS, (2.0, 0.0, 2.0, 0.0))))
+        # files from before rolling resistance have none: the defaults
+        rolling = RollingResistance(**{key: float(root[key]) for key in ROLLING_ATTRS if key in root})
         materials = MaterialTable([Material(float(y), float(p), float(fr), float(d), name)
                                    for y, p, fr, d, name in zip(g["young"], g["poisson"], g["friction_deg"],
                                                                 g["density"], names)], contact, rolling)

@@ -152,7 +152,7 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     if spec.particle_friction_deg is not None:
         sim.materials.set_friction(GRAIN_MATERIAL, spec.particle_friction_deg)
     if spec.rolling_friction is not None:
-        sim.materials.set_rolling(dataclasses.replace(sim.materials.rolling, rolling_friction=spec.rolling_friction))
+        sim.materials.rolling = dataclasses.replace(sim.materials.rolling, rolling_friction=spec.rolling_friction)
     particle_friction = sim.materials.materials[GRAIN_MATERIAL].friction_deg
     wall_material = mats[int(w.material[w.index("x-")])]
     lateral = Material(wall_material.young, wall_material.poisson, 0.0, wall_material.density, "lateral walls")
