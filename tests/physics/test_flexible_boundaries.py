@@ -70,7 +70,7 @@ def test_a_membrane_run_writes_the_deformed_membrane_for_paraview(sample, tmp_pa
             "test": {"boundary": "membrane", "max_axial_strain": 0.004, "membrane": {"seating_steps": 300}},
             "record": {"every_steps": 500, "snapshot_every_strain": 0.002},
             "output": {"folder": str(tmp_path / "out"), "plots": False, "vtk": True}}
-    granulab.run(spec, progress=False)
+    res = granulab.run(spec, progress=False)
     vtk_dir = tmp_path / "out" / "vtk"
     files = sorted(vtk_dir.glob("membrane_*.vtu"))
     assert len(files) == 3 and (vtk_dir / "membrane.pvd").is_file()
@@ -83,6 +83,23 @@ def test_a_membrane_run_writes_the_deformed_membrane_for_paraview(sample, tmp_pa
     last = read_snapshots(tmp_path / "out" / "snapshots.h5")[-1]
     assert grid.GetNumberOfCells() == len(last.membrane_tri)
     assert np.allclose(vtk_to_numpy(grid.GetPoints().GetData()), last.membrane_pos)
+    # per node: the displacement since the first snapshot [m], the grains' contact force and the total force [N]
+    first = read_snapshots(tmp_path / "out" / "snapshots.h5")[0]
+    points = grid.GetPointData()
+    nodes = {k: vtk_to_numpy(points.GetArray(k)) for k in ("displacement", "grain_force", "total_force")}
+    assert all(v.shape == last.membrane_pos.shape for v in nodes.values())
+    assert np.allclose(nodes["displacement"], last.membrane_pos - first.membrane_pos, rtol=1e-6, atol=1e-9)
+    assert np.max(np.linalg.norm(nodes["displacement"], axis=1)) > 1e-4
+    reader.SetFileName(str(files[0]))
+    reader.Update()
+    assert not np.any(vtk_to_numpy(reader.GetOutput().GetPointData().GetArray("displacement")))
+    # the grains push each x sheet outward with about σ3 times its area d·h (the sheet is in equilibrium)
+    x = last.membrane_pos[:, 0]
+    plus = x > np.median(x)
+    d, h = last.wall_pos[3] - last.wall_pos[2], last.wall_pos[5] - last.wall_pos[4]
+    push = nodes["grain_force"][plus, 0].sum(), -nodes["grain_force"][~plus, 0].sum()
+    assert np.allclose(push, res.history["stress_x"][-1] * d * h, rtol=0.15)
+    assert np.allclose(last.membrane_force, nodes["total_force"], rtol=1e-6, atol=1e-6)
     # the walls' box is drawn round the sample, not round the parked x walls
     reader.SetFileName(str(vtk_dir / "walls_00002.vtu"))
     reader.Update()

@@ -37,8 +37,12 @@ class Snapshot:
     contact_shear_force: np.ndarray | None = None   # (K,) [N]
     contact_point: np.ndarray | None = None      # (K, 3) midway between the surfaces [m]
     wall_pos: np.ndarray | None = None           # (6,) x−, x+, y−, y+, z−, z+ [m]
+    wall_force: np.ndarray | None = None         # (6, 3) force of the particles on each wall, last step [N]
+    wall_stress: np.ndarray | None = None        # (6,) normal stress on each wall, compression + [Pa]
     membrane_pos: np.ndarray | None = None       # (M, 3) membrane nodes [m]
     membrane_tri: np.ndarray | None = None       # (T, 3) membrane triangles (node indices)
+    membrane_force: np.ndarray | None = None     # (M, 3) total force on each node, last step [N]
+    membrane_grain_force: np.ndarray | None = None  # (M, 3) contact force of the particles on each node [N]
 
     @classmethod
     def names(cls) -> tuple[str, ...]:

@@ -9,9 +9,15 @@ step, time, axial_strain and the datasets (spheres in id order, clumps in index 
     clump_pos, clump_ori, clump_vel, clump_angvel, clump_volume [m³],
     contact_pair (C, 2) sphere ids, contact_normal_force (C,) [N], contact_shear_force (C,) [N],
     contact_point (C, 3) [m] (midway between the surfaces), wall_pos (W,) [m],
-    membrane_pos (M, 3) [m] and membrane_tri (T, 3) (a membrane's nodes and triangles)
+    wall_force (W, 3) [N] (the force of the particles on each wall in the last step),
+    wall_stress (W,) [Pa] (|F·n| / the wall's area, as the history measures it),
+    membrane_pos (M, 3) [m] and membrane_tri (T, 3) (a membrane's nodes and triangles),
+    membrane_force (M, 3) [N] (the total force on each node in the last step: edge springs,
+    pressure and particle contacts) and membrane_grain_force (M, 3) [N] (the particles' part)
 
-read_snapshots gives them back as analysis.snapshot.Snapshot objects.
+read_snapshots gives them back as analysis.snapshot.Snapshot objects. Files written before
+wall_force, wall_stress, membrane_force and membrane_grain_force were stored read as well: those
+fields are then None.
 
 The datasets are stored uncompressed (fast to write during the run and to read). Snapshots are
 appended as the test goes; a resumed run first drops the snapshots written after
@@ -72,14 +78,24 @@ def ensure_space(path: str | Path, nbytes: int) -> None:
                                     f"{nbytes})", str(path))
 
 
-def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, time: float, axial_strain: float) -> None:
+def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, time: float, axial_strain: float,
+                   wall_stress: np.ndarray | None = None) -> None:
+    """Append snapshot ``index`` (the group ``/NNNNN``, replaced if there) to ``path``.
+    ``wall_stress``: the normal stress on each wall [Pa] as the test measures it (its lateral
+    extent); default lab.compaction.wall_stresses of the distances between the walls."""
+    if wall_stress is None:
+        from ..lab.compaction import wall_stresses
+
+        wall_stress = wall_stresses(sim)
     s, c = sim.spheres, sim.clumps
     ori = s.ori.copy()
     members = s.clump >= 0
     ori[members] = c.ori[s.clump[members]]
     order = np.argsort(s.ids)
     ids, fn, fs, point = contact_table(sim)
-    arrays = (s.pos, s.radius, s.clump, ori, s.vel, s.angvel, c.pos, c.ori, c.vel, c.angvel, ids, fn, fs, point)
+    m = sim.membrane
+    arrays = (s.pos, s.radius, s.clump, ori, s.vel, s.angvel, c.pos, c.ori, c.vel, c.angvel, ids, fn, fs, point,
+              sim.walls.force, m.node_pos, m.tri, m.node_force, m.node_force)
     ensure_space(path, 2 * sum(a.nbytes for a in arrays) + SPACE_MARGIN)
     with h5py.File(path, "a") as f:
         name = f"{index:05d}"
@@ -99,9 +115,13 @@ def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, tim
         g["contact_shear_force"] = fs
         g["contact_point"] = point
         g["wall_pos"] = sim.walls.pos
+        g["wall_force"] = sim.walls.force
+        g["wall_stress"] = np.asarray(wall_stress, dtype=np.float64)
         if sim.membrane.node_count:  # the deformed membrane
             g["membrane_pos"] = sim.membrane.node_pos
             g["membrane_tri"] = sim.membrane.tri
+            g["membrane_force"] = sim.membrane.node_force
+            g["membrane_grain_force"] = sim.membrane_contacts.sphere_forces(sim.membrane)
 
 
 def drop_snapshots_after(path: str | Path, step: int) -> int:
@@ -116,11 +136,11 @@ def drop_snapshots_after(path: str | Path, step: int) -> int:
         return len(f)
 
 
-# what the field analysis reads (analysis.pipeline.analyse_fields): not the angular velocities, the clumps'
-# orientations and velocities, or the contact points
+# what the field analysis and the vtk/ files read (analysis.pipeline.analyse_fields): not the angular
+# velocities, the clumps' orientations and velocities, or the contact points
 FIELD_KEYS = ("sphere_pos", "sphere_radius", "sphere_clump", "sphere_ori", "sphere_vel", "sphere_contacts",
               "clump_pos", "clump_volume", "contact_pair", "contact_normal_force", "contact_shear_force", "wall_pos",
-              "membrane_pos", "membrane_tri")
+              "wall_force", "wall_stress", "membrane_pos", "membrane_tri", "membrane_force", "membrane_grain_force")
 
 
 def read_snapshots(path: str | Path, keys=None) -> list[Snapshot]:

@@ -292,8 +292,9 @@ def attach_snapshots(test: CompressionTest, path: Path, every_strain: float, res
 
     def snapshot(_sim=None):
         try:
+            stress = wall_stresses(sim, test.boundary.extent(sim))  # as the history measures it
             write_snapshot(path, sim, counter["index"], sim.step - test.step0, sim.time - test.time0,
-                           test.axial_strain())
+                           test.axial_strain(), wall_stress=stress)
         except OSError as exc:  # (a full disk, a folder no longer writable): the run stops, its record stays
             raise SimulationError(f"{exc.strerror or exc} writing snapshot {counter['index']} into {path}; the "
                                   f"snapshots before it are kept", step=sim.step) from None  # (engine_error: the test's)
