@@ -350,14 +350,47 @@ class CompactionSpec(_Spec):
     dt_factor: Optional[DtFactor] = Field(None, description=DT_FACTOR_HELP)
     target_porosity: Optional[Fraction] = Field(
         None, description="reach this porosity by lowering the friction step by step from friction_deg, "
-                          "compacting again at the same stress after each step (REFD, docs/reference_study.md) "
-                          "[-]; none: as compacted")
+                          "compacting again at the same stress after each step (REFD, docs/reference_study.md), "
+                          "to within 0.5 % of it [-]; none: as compacted (give at most one of target_porosity, "
+                          "target_void_ratio and target_relative_density)")
+    target_void_ratio: Optional[Num(0, 10, lo_open=True)] = Field(
+        None, description="reach this void ratio e = n/(1 − n) [-] by REFD as target_porosity does (the porosity "
+                          "n = e/(1 + e), to within 0.5 % of n); a void ratio outside what the cloud reaches (e "
+                          "compacted at friction_deg, down to e compacted without friction) is an error that "
+                          "gives the range; none: as compacted")
+    target_relative_density: Optional[Num(0, 1)] = Field(
+        None, description="reach this relative density Dr = (e_max − e)/(e_max − e_min) [-] by REFD as "
+                          "target_porosity does, 0 the loosest and 1 the densest: e_max is the void ratio "
+                          "compacted at friction_deg, e_min the one compacted without friction, both measured on "
+                          "this cloud (the same seed) at stress and stored with the sample (0 keeps the sample "
+                          "compacted at friction_deg, 1 is the frictionless compaction itself); none: as compacted")
     anisotropic_stress: Optional[tuple[Stress, Stress, Stress]] = Field(
         None, description=f"after the isotropic compaction, bring x, y, z to these stresses [Pa] with the "
                           f"wall servo (each at most material.young/{STRESS_PER_YOUNG}); none: stay isotropic")
     servo_speed: Num(0, 100, lo_open=True, unit="m/s") = Field(
         0.1, description="reference speed v_ref of the wall servo [m/s]")
     max_steps: Steps = Field(2_000_000, description="give up after this many steps")
+
+    @model_validator(mode="after")
+    def _one_target(self):
+        given = [key for key in TARGET_KEYS if getattr(self, key) is not None]
+        if len(given) > 1:
+            raise SpecError(given[1], getattr(self, given[1]),
+                            f"no value with {given[0]} (give only one of {', '.join(TARGET_KEYS[:-1])} or "
+                            f"{TARGET_KEYS[-1]})")
+        if self.target_relative_density is not None and self.friction_deg == 0:
+            raise SpecError("target_relative_density", self.target_relative_density,
+                            "a compaction friction_deg above 0: e_max is the state compacted at friction_deg, which "
+                            "at 0° is e_min's (e.g. friction_deg = 30)")
+        return self
+
+    def target_key(self) -> Optional[str]:
+        """The target key given (one of TARGET_KEYS), or None: compacted as it comes."""
+        return next((key for key in TARGET_KEYS if getattr(self, key) is not None), None)
+
+
+# the keys of [compaction] that ask for a density, at most one of them
+TARGET_KEYS = ("target_porosity", "target_void_ratio", "target_relative_density")
 
 
 class PreparationSpec(_Spec):

@@ -53,6 +53,10 @@ class CompactionResult:
     seconds: float
 
 
+# REFD's band around a target porosity n*: |n − n*| <= REFD_TOLERANCE·n* [-]
+REFD_TOLERANCE = 0.005
+
+
 def box_porosity(sim: Simulation) -> float:
     """1 − (particle volume) / box volume [-]: free-standing spheres 4/3·π·r³ and clumps with
     their members' overlaps counted once; overlaps between particles are ignored."""
@@ -112,39 +116,76 @@ def compact(sim: Simulation, target_stress: float, unbalanced_max: float = 0.03,
                             seconds=time.perf_counter() - t0)
 
 
-def compact_to_porosity(sim: Simulation, target_stress: float, target_porosity: float, minimum_porosity: float,
-                        material: int = 0, tolerance: float = 0.005, **compact_options) -> CompactionResult:
+def compact_to_porosity(sim: Simulation, target_stress: float, target_porosity: float,
+                        minimum_porosity: float | Callable[[], float], material: int = 0,
+                        tolerance: float = REFD_TOLERANCE, **compact_options) -> CompactionResult:
     """Reach a target porosity at the target stress by lowering friction: REFD, Radius Expansion
     with Friction Decrease (Tong et al. 2012; docs/reference_study.md).
 
     The sample is compacted with material ``material``'s current friction (high: a loose packing),
     then tan φ is lowered step by step, re-compacting at the same stress each time, until the box
     porosity is within ``tolerance`` (relative, default 0.5 %) of the target. ``minimum_porosity``
-    is the densest the sample can get (compaction at zero friction, see :func:`minimum_porosity`);
-    a target outside [minimum, porosity at the starting friction] is a SpecError that gives the
-    reachable range. A step that overshoots (porosity below the band: compaction cannot be
-    undone) is taken back — the state before it is restored — and retried halfway, so tan φ is
-    bracketed between a value that leaves the sample too loose and one that makes it too dense.
-    Where the porosity jumps across the band at a friction change too small to resolve (a small
-    sample collapsing), the result is the closer of the states on either side.
+    is the densest the sample can get (compaction at zero friction, see :func:`minimum_porosity`),
+    or a function without arguments that measures it: it is called only where it is needed (not
+    when the first compaction is already within the band). A target outside [minimum, porosity at
+    the starting friction] is a SpecError that gives the reachable range. See
+    :func:`lower_friction_to_porosity` for the steps that follow the first compaction.
     """
-    import copy
-
     result = compact(sim, target_stress, **compact_options)
     loosest = result.porosity
     band = tolerance * target_porosity
-    if not (minimum_porosity - band <= target_porosity <= loosest + band):
+    densest = _lazy(minimum_porosity)
+    if not (abs(target_porosity - loosest) <= band or densest() - band <= target_porosity <= loosest + band):
         raise SpecError("target_porosity", target_porosity,
-                        f"a porosity this sample can reach at {target_stress:.4g} Pa: between {minimum_porosity:.4f} "
+                        f"a porosity this sample can reach at {target_stress:.4g} Pa: between {densest():.4f} "
                         f"(zero friction) and {loosest:.4f} (friction "
                         f"{sim.materials.materials[material].friction_deg:g}°)")
+    return lower_friction_to_porosity(sim, result, target_stress, target_porosity, densest, material, tolerance,
+                                      **compact_options)
+
+
+def _lazy(value: float | Callable[[], float]) -> Callable[[], float]:
+    """A function giving ``value`` (a number, or a function measuring it, called at most once)."""
+    if not callable(value):
+        return lambda: value
+    cache = []
+
+    def get() -> float:
+        if not cache:
+            cache.append(float(value()))
+        return cache[0]
+    return get
+
+
+def lower_friction_to_porosity(sim: Simulation, result: CompactionResult, target_stress: float,
+                               target_porosity: float, minimum_porosity: float | Callable[[], float],
+                               material: int = 0, tolerance: float = REFD_TOLERANCE,
+                               **compact_options) -> CompactionResult:
+    """The REFD steps after the first compaction: ``sim`` was compacted to ``target_stress`` [Pa]
+    with material ``material``'s current friction (``result``, the loosest state); tan φ is lowered
+    step by step, re-compacting at the same stress each time, until the box porosity n is within
+    the band |n − n*| <= tolerance·n* of ``target_porosity`` n*. ``minimum_porosity``: as in
+    :func:`compact_to_porosity` (needed only where n is above the band).
+
+    The share of the porosity range still to go, (n − n*)/(n − n_min), sets the size of each step
+    (tan φ × 0.7, 0.9 or 0.97). A step that overshoots (porosity below the band: compaction cannot
+    be undone) is taken back — the state before it is restored — and retried halfway, so tan φ is
+    bracketed between a value that leaves the sample too loose and one that makes it too dense.
+    Where the porosity jumps across the band at a friction change too small to resolve (a small
+    sample collapsing), the result is the closer of the states on either side. The returned
+    result counts the steps and seconds of the first compaction and of every step.
+    """
+    import copy
+
+    densest = _lazy(minimum_porosity)
+    band = tolerance * target_porosity
     steps, seconds = result.steps, result.seconds
     hi = math.tan(math.radians(sim.materials.materials[material].friction_deg))  # leaves the sample too loose
     lo = 0.0                                                                    # makes it too dense
     best = None  # the closest state below the band, if a step overshot
     while result.porosity > target_porosity + band and hi - lo > 1e-4 * max(hi, 1e-3):
         # the share of the remaining porosity range still to go sets the size of the step
-        left = (result.porosity - target_porosity) / max(result.porosity - minimum_porosity, 1e-12)
+        left = (result.porosity - target_porosity) / max(result.porosity - densest(), 1e-12)
         factor = 0.7 if left > 0.5 else (0.9 if left > 0.2 else 0.97)
         trial = max(hi * factor, 0.5 * (lo + hi)) if lo > 0 else hi * factor
         if trial < 1e-4:
@@ -176,6 +217,14 @@ def minimum_porosity(build: Callable[[], Simulation], target_stress: float, mate
                      **compact_options) -> float:
     """The densest porosity of a sample at ``target_stress``: ``build()`` makes a fresh simulation
     of the same cloud, which is compacted with material ``material``'s friction set to zero."""
+    return densest_compaction(build, target_stress, material, **compact_options)[1].porosity
+
+
+def densest_compaction(build: Callable[[], Simulation], target_stress: float, material: int = 0,
+                       **compact_options) -> tuple[Simulation, CompactionResult]:
+    """The densest state of a sample at ``target_stress`` [Pa]: ``build()`` makes a fresh
+    simulation of the same cloud, compacted with material ``material``'s friction set to zero;
+    returns (that simulation, its CompactionResult)."""
     sim = build()
     sim.materials.set_friction(material, 0.0)
-    return compact(sim, target_stress, **compact_options).porosity
+    return sim, compact(sim, target_stress, **compact_options)

@@ -11,7 +11,9 @@ friction set to the test value.
 
 from __future__ import annotations
 
+import dataclasses
 import os
+import time
 from typing import Callable
 
 import numpy as np
@@ -26,7 +28,9 @@ from ..engine.templates import ClumpTemplate, particle_a, particle_b
 from ..errors import SpecError
 from .cloud import make_cloud
 from .clump_cloud import make_clump_cloud
-from .compaction import box_porosity, compact, compact_to_porosity, minimum_porosity
+from .compaction import (REFD_TOLERANCE, box_porosity, compact, densest_compaction,
+                         lower_friction_to_porosity)
+from .density import porosity_of, relative_density, void_ratio, void_ratio_at
 from .servo import servo_to_stresses
 
 
@@ -141,18 +145,43 @@ def grading_report(spec: PreparationSpec, sim: Simulation, growth: float) -> dic
 
 
 def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = None) -> tuple[Simulation, dict]:
-    """Prepare the sample of ``spec``; returns (simulation, metadata for the sample file)."""
+    """Prepare the sample of ``spec``; returns (simulation, metadata for the sample file).
+
+    With a density target (compaction.target_porosity, target_void_ratio or
+    target_relative_density, see :func:`refd_target`) the friction is then lowered by REFD
+    (compaction.lower_friction_to_porosity). The metadata hold the sample's porosity and void
+    ratio e = n/(1 − n), and e_max / e_min where they were measured (granulab.lab.density);
+    ``steps`` and ``seconds`` are those of the sample's own compactions, ``preparation_seconds``
+    the wall-clock time of all of it (the cloud, and e_min's compaction where it was measured).
+    ``progress(info)`` receives compaction.compact's dicts with ``stage``: 'compaction' (the
+    first, at compaction.friction_deg), 'e_min' (the frictionless compaction of a fresh cloud
+    that measures e_min) or 'refd' (the friction steps)."""
+    t0 = time.perf_counter()
     comp = spec.compaction
-    options = dict(unbalanced_max=comp.unbalanced_max, max_steps=comp.max_steps, progress=progress)
+    options = dict(unbalanced_max=comp.unbalanced_max, max_steps=comp.max_steps)
     sim = initial_simulation(spec)
     meta = {}
-    if comp.target_porosity is None:
-        result = compact(sim, comp.stress, **options)
-    else:
-        densest = minimum_porosity(lambda: initial_simulation(spec), comp.stress, material=GRAIN_MATERIAL, **options)
-        result = compact_to_porosity(sim, comp.stress, comp.target_porosity, densest, material=GRAIN_MATERIAL, **options)
-        meta["minimum_porosity"] = densest
+    result = compact(sim, comp.stress, progress=_staged(progress, "compaction"), **options)
+    loosest = result
+    densest = _Densest(spec, dict(options, progress=_staged(progress, "e_min")),
+                       keep=comp.target_relative_density == 1.0,
+                       first=(sim, dataclasses.replace(result)) if comp.friction_deg == 0 else None)
+    if comp.target_key() is not None:
+        target = refd_target(spec, loosest.porosity, densest.porosity)
+        if comp.target_relative_density == 1.0:  # the densest state itself: no friction steps to it
+            sim, result = densest.state()
+        else:
+            result = lower_friction_to_porosity(sim, result, comp.stress, target, densest.porosity,
+                                                material=GRAIN_MATERIAL, progress=_staged(progress, "refd"),
+                                                **options)
+            _check_reached(spec, result, sim.materials.materials[GRAIN_MATERIAL].friction_deg, target,
+                           loosest.porosity, densest.porosity())
         meta["refd_friction_deg"] = sim.materials.materials[GRAIN_MATERIAL].friction_deg
+    if comp.friction_deg > 0:
+        meta.update(maximum_porosity=loosest.porosity, e_max=void_ratio(loosest.porosity),
+                    e_max_friction_deg=comp.friction_deg)
+    if densest.measured:
+        meta.update(minimum_porosity=densest.porosity(), e_min=void_ratio(densest.porosity()))
     if comp.anisotropic_stress is not None:
         servo = servo_to_stresses(sim, comp.anisotropic_stress, reference_speed=comp.servo_speed,
                                   unbalanced_max=comp.unbalanced_max, max_steps=comp.max_steps)
@@ -162,6 +191,9 @@ def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = Non
         result.mean_stress = float(np.mean(servo["wall_stresses"]))
         result.unbalanced_force = servo["unbalanced_force"]
         result.porosity = box_porosity(sim)
+    meta["void_ratio"] = void_ratio(result.porosity)
+    if "e_min" in meta and "e_max" in meta and meta["e_max"] > meta["e_min"]:
+        meta["relative_density"] = relative_density(meta["void_ratio"], meta["e_min"], meta["e_max"])
     sim.materials.set_friction(GRAIN_MATERIAL, spec.material.friction_deg)
     grading = grading_report(spec, sim, result.radius_multiplier)
     if grading is not None:
@@ -170,6 +202,99 @@ def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = Non
     meta.update(granulab_version=__version__, spec=spec_as_toml_dict(spec), seed=spec.cloud.seed,
                 spheres=sim.spheres.count, bodies=sim.body_count(), clumps=sim.clumps.count, stress=result.mean_stress, porosity=result.porosity,
                 unbalanced_force=result.unbalanced_force, radius_multiplier=result.radius_multiplier,
-                steps=result.steps, seconds=result.seconds, dt=sim.dt,
+                steps=result.steps, seconds=result.seconds, preparation_seconds=time.perf_counter() - t0, dt=sim.dt,
                 coordination_number=sim.coordination_number(), contacts=pairs + wall_contacts)
     return sim, meta
+
+
+def _staged(progress: Callable[[dict], None] | None, stage: str) -> Callable[[dict], None] | None:
+    """``progress`` with ``stage`` added to every dict it receives."""
+    if progress is None:
+        return None
+    return lambda info: progress(dict(info, stage=stage))
+
+
+class _Densest:
+    """The densest state of a spec's cloud, e_min's: compacted without friction from a fresh cloud
+    (the same seed) when first asked for, at most once. ``first``: the (simulation, result) of a
+    first compaction that was frictionless already (it is that state); ``keep``: keep the
+    simulation, to be the sample."""
+
+    def __init__(self, spec: PreparationSpec, options: dict, keep: bool = False, first=None):
+        self.spec, self.options, self.keep = spec, options, keep
+        self.sim, self.result = first if first is not None else (None, None)
+
+    @property
+    def measured(self) -> bool:
+        return self.result is not None
+
+    def porosity(self) -> float:
+        """The box porosity n_min [-] of the densest state."""
+        if self.result is None:
+            sim, self.result = densest_compaction(lambda: initial_simulation(self.spec), self.spec.compaction.stress,
+                                                  material=GRAIN_MATERIAL, **self.options)
+            self.sim = sim if self.keep else None
+        return self.result.porosity
+
+    def state(self) -> tuple[Simulation, object]:
+        """(simulation, CompactionResult) of the densest state (with keep)."""
+        self.porosity()
+        return self.sim, self.result
+
+
+def refd_target(spec: PreparationSpec, loosest: float, densest: Callable[[], float],
+                tolerance: float = REFD_TOLERANCE) -> float:
+    """The porosity n* [-] that REFD goes down to for the spec's density target, or a SpecError
+    (naming the key, its value and the reachable range) for one it cannot reach.
+
+    ``loosest``: the porosity n_max compacted at compaction.friction_deg [-]; ``densest()``: the
+    frictionless n_min [-] (measured when first called: only where the target is not within the
+    band of n_max, or for a relative density). target_porosity gives n* itself,
+    target_void_ratio e* gives n* = e*/(1 + e*), target_relative_density Dr gives the void ratio
+    e* = e_max − Dr·(e_max − e_min) with e = n/(1 − n) of n_max and n_min. A target is reachable
+    within the band |n* − n| <= tolerance·n* of [n_min, n_max]."""
+    comp = spec.compaction
+    key = comp.target_key()
+    value = getattr(comp, key)
+    where = (f"by internal compaction at {comp.stress / 1e3:.4g} kPa", f"(friction {comp.friction_deg:g}°)")
+    if key == "target_relative_density":
+        e_min, e_max = void_ratio(densest()), void_ratio(loosest)
+        if not e_max > e_min:
+            raise SpecError(f"compaction.{key}", value,
+                            f"a material compacted looser at friction_deg than without friction: e_max = {e_max:.3f} "
+                            f"{where[1]} is not above e_min = {e_min:.3f} (friction 0) {where[0]} (a higher "
+                            f"compaction.friction_deg)", spec.source)
+        return porosity_of(void_ratio_at(value, e_min, e_max))
+    target = value if key == "target_porosity" else porosity_of(value)
+    band = tolerance * target
+    if abs(target - loosest) <= band or densest() - band <= target <= loosest + band:
+        return target
+    if key == "target_porosity":
+        allowed = f"a porosity this material reaches {where[0]}: n between {densest():.4f} (friction 0) and " \
+                  f"{loosest:.4f} {where[1]}"
+    else:
+        allowed = f"a void ratio this material reaches {where[0]}: e between {void_ratio(densest()):.3f} " \
+                  f"(friction 0) and {void_ratio(loosest):.3f} {where[1]}"
+    raise SpecError(f"compaction.{key}", value, allowed, spec.source)
+
+
+def _check_reached(spec: PreparationSpec, result, friction_deg: float, target: float, loosest: float,
+                   densest: float) -> None:
+    """A SpecError where REFD lowered the friction to zero and the sample is still looser than the
+    band around a target void ratio or relative density (a compaction at zero friction after the
+    loose one stays looser than the frictionless compaction of the fresh cloud; small samples):
+    it gives what REFD reaches. (A target porosity ends there as before, without an error.)"""
+    comp = spec.compaction
+    key = comp.target_key()
+    if key == "target_porosity" or friction_deg > 0 or result.porosity <= target * (1 + REFD_TOLERANCE):
+        return
+    e, e_min, e_max = void_ratio(result.porosity), void_ratio(densest), void_ratio(loosest)
+    how = f"REFD reaches from friction {comp.friction_deg:g}° at {comp.stress / 1e3:.4g} kPa"
+    if key == "target_relative_density":
+        allowed = (f"a relative density {how}: at most {relative_density(e, e_min, e_max):.3f} (friction lowered to "
+                   f"0, e = {e:.3f}; e_min = {e_min:.3f}, e_max = {e_max:.3f}), or 1 (the frictionless compaction "
+                   f"itself)")
+    else:
+        allowed = (f"a void ratio {how}: down to {e:.3f} (friction lowered to 0; the frictionless compaction of the "
+                   f"cloud gives e_min = {e_min:.3f}: target_relative_density = 1)")
+    raise SpecError(f"compaction.{key}", getattr(comp, key), allowed, spec.source)
