@@ -97,8 +97,8 @@ def _print_summary(res) -> None:
         peak = (f"peak friction angle not reached: q still rises at ε1 = {fmt('peak_strain', ' %', 100, 2)} "
                 f"(≥ {fmt('peak_friction_deg', '°')}; run further)")
     print(f"{peak}, E = {fmt('e_modulus', ' MPa', 1e-6)}, dilatancy angle {fmt('dilatancy_deg', '°')}")
-    print(f"shear-band angles: Mohr–Coulomb {fmt('mohr_coulomb', '°')}, Roscoe {fmt('roscoe', '°')}, "
-          f"Arthur {fmt('arthur', '°')}")
+    print(f"shear-band angles: Mohr–Coulomb {fmt('mohr_coulomb_deg', '°')}, Roscoe {fmt('roscoe_deg', '°')}, "
+          f"Arthur {fmt('arthur_deg', '°')}")
     for b in s.get("shear_bands") or []:
         print(f"shear band: {b['inclination_deg']:.1f}° from the horizontal, {b['thickness_diameters']:.1f} grain "
               f"diameters thick (onset at ε1 = {100 * s['band_onset_strain']:.2f} %)")
@@ -159,7 +159,7 @@ def _keys(args) -> int:
     # each key with its default on a line, its description wrapped below it (100 columns when piped)
     text_width = max(shutil.get_terminal_size((100, 24)).columns - 4, 40)
     try:
-        for key, default, text in rows:
+        for key, default, text, _ in rows:
             print(f"[{key}]" if default == "(table)" else f"{key} = {default}")
             for line in textwrap.wrap(text, text_width):
                 print("    " + line)
@@ -171,7 +171,10 @@ def _keys(args) -> int:
 def _report(args) -> int:
     from . import api
 
-    res = api.report(args.folder, fields=args.fields)
+    from .progress import showing_progress
+
+    with showing_progress(sys.stderr is not None and sys.stderr.isatty()):
+        res = api.report(args.folder, fields=args.fields)
     _print_summary(res)
     return 0
 

@@ -2,13 +2,15 @@
 maps (fields.h5), the ParaView files (vtk/), the shear bands and the field pictures.
 
     from granulab.analysis.pipeline import analyse_fields
-    results = analyse_fields("granulab-demo", vtk=True, pictures=True)   # for summary.json
+    results = analyse_fields("results/demo", vtk=True, pictures=True)   # for summary.json
 """
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
+
+from ..progress import phase
 
 BAND_MARGIN = 2.5          # grain diameters along the walls left out of the band search
 BAND_MIN_THICKNESS = 2.0   # grain diameters: a thinner peak in a measured field is not a band
@@ -32,43 +34,56 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     from .porosity import LocalPorosity, default_cells
     from .shearband import BandSearch, ShearBands
 
-    clock = {} if timings is None else timings
-    t = time.perf_counter()
+    with phase("field output", total=4 + int(vtk) + int(pictures), unit="part") as bar:
+        return _analyse(Path(folder), vtk, pictures, slab_thickness, bands, animation, porosity_cells,
+                        {} if timings is None else timings, bar)
 
-    def lap(name):
-        nonlocal t
+
+def _analyse(folder, vtk, pictures, slab_thickness, bands, animation, porosity_cells, clock, bar) -> dict:
+    """analyse_fields, its parts timed into ``clock`` and counted on ``bar``."""
+    from ..io.snapshots import FIELD_KEYS, read_snapshots, write_fields
+    from .fields import ParticleFields
+    from .porosity import LocalPorosity, default_cells
+    from .shearband import BandSearch, ShearBands
+
+    t = time.perf_counter()
+    done = 0
+
+    def lap(name, next_part=""):
+        nonlocal t, done
         now = time.perf_counter()
         clock[name] = clock.get(name, 0.0) + now - t
         t = now
+        done += 1
+        bar.update(done, next=next_part) if next_part else bar.update(done)
 
-    folder = Path(folder)
     snaps = read_snapshots(folder / "snapshots.h5", keys=FIELD_KEYS)
     diameter = snaps[0].mean_grain_diameter()
     lo, hi = snaps[0].box()  # (walls moved away from the sample, as with a membrane, do not count)
     thickness = slab_thickness if slab_thickness is not None else min(hi[1] - lo[1], 6 * diameter)
     out = dict(slab_thickness=thickness, mean_grain_diameter=diameter)
-    lap("read")
+    lap("read", "strain and fields")
     if not (vtk or pictures or bands):
         return out
     fields = ParticleFields().compute(snaps)
-    lap("strain and fields")
+    lap("strain and fields", "porosity maps")
     cells = tuple(int(c) for c in porosity_cells) if porosity_cells is not None else \
         default_cells(hi - lo, diameter, POROSITY_CELL)
     porosity = LocalPorosity(cells, POROSITY_VOXEL * diameter).compute(snaps)
     write_fields(folder / "fields.h5", snaps, porosity.maps, porosity.cells, porosity.voxel)
     out.update(porosity_cells=list(cells))
-    lap("porosity")
+    lap("porosity", "shear bands" if bands else "")
     shear_bands = ShearBands(thickness, margin=BAND_MARGIN, search=BandSearch(min_thickness=BAND_MIN_THICKNESS))
     if bands:
         shear_bands.compute(snaps, fields, diameter)
     else:
         shear_bands.found = [[] for _ in snaps]  # (none looked for: the pictures draw none)
-    lap("bands")
+    lap("bands", "vtk/" if vtk else "pictures" if pictures else "")
     if vtk:
         from ..io.vtk import write_series
 
         write_series(folder / "vtk", snaps, fields, porosity)
-        lap("vtk")
+        lap("vtk", "pictures" if pictures else "")
     if pictures:
         from ..io.field_plots import plot_fields
 

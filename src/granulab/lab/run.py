@@ -24,6 +24,7 @@ from ..engine.threads import POLICY as THREADS, thread_report
 from ..errors import RunInterrupted, SimulationError, SpecError
 from ..io import results as rio
 from ..io.results import Results
+from ..progress import engine_compiled, phase, showing_progress
 from .compression import HISTORY_COLUMNS, SNAPSHOT_WRITER, operation_states, run_test, setup_test
 from .stopping import StopRequest, between_pieces, interrupted_status, trim_history
 
@@ -130,8 +131,15 @@ def load_or_prepare(spec: RunSpec, log) -> tuple:
         log(f"sample {spec.sample.file}: {meta.get('bodies', sim.spheres.count)} particles, porosity "
             f"{meta.get('porosity', math.nan):.4f}")
     else:
-        log("preparing the sample ...")
-        sim, meta = prepare(spec.sample.prepare)
+        prep = spec.sample.prepare
+        log(f"preparing the sample: {prep.cloud.body_count():,} particles compacted to {prep.compaction.stress / 1e3:g} kPa"
+            + ("" if engine_compiled() else " (this machine's first run compiles the engine first: a minute or two)"))
+        with phase("preparing", total=round(prep.compaction.stress / 1e3, 1), unit="kPa") as bar:
+            def show(info):
+                bar.update(round(info["stress"] / 1e3, 1), porosity=f"{info['porosity']:.4f}",
+                           unbalanced=f"{info['unbalanced']:.3f}", steps_per_s=f"{info['steps_per_s']:.0f}")
+
+            sim, meta = prepare(prep, progress=show)
         log(f"sample prepared: {meta['bodies']} particles, porosity {meta['porosity']:.4f}, {meta['steps']} steps "
             f"in {meta['seconds']:.1f} s")
     return sim, meta
@@ -141,9 +149,20 @@ def start_run(spec, folder: str | Path | None = None, progress: bool | None = No
               handle_signals: bool = False, stop_when=None) -> Results:
     """The run of :func:`granulab.api.run`, whose docstring says what each argument does and how
     a run stops: load or prepare the sample, claim the folder, set the test up, then ``drive``."""
+    spec = resolve_spec(spec)
+    with showing_progress(progress_enabled(spec, progress)):
+        return _start_run(spec, folder, progress, log, handle_signals, stop_when)
+
+
+def progress_enabled(spec: RunSpec, progress: bool | None) -> bool:
+    """Whether a run shows its bars: ``progress`` where given, else output.progress on a terminal."""
+    tty = sys.stderr is not None and sys.stderr.isatty()
+    return (spec.output.progress and tty) if progress is None else bool(progress)
+
+
+def _start_run(spec: RunSpec, folder, progress, log, handle_signals, stop_when) -> Results:
     from .compression import attach_recorders, attach_snapshots
 
-    spec = resolve_spec(spec)
     requested = Path(folder) if folder is not None else Path(spec.output.folder)
     existed = requested.is_dir()
     out = free_folder(requested)  # (created and claimed)
@@ -204,7 +223,8 @@ def resume_run(folder: str | Path, progress: bool | None = None, log=print, hand
                          resume_step=sim.step - test.step0, next_due=operation_states(meta["test"])[SNAPSHOT_WRITER])
     log(f"resuming {folder} at step {sim.step - test.step0} (axial strain {100 * test.axial_strain():.2f} %)")
     facts = dict(meta["facts"], resumed_at_step=sim.step - test.step0)
-    return drive(spec, folder, test, facts, fingerprint, progress, log, handle_signals, stop_when)
+    with showing_progress(progress_enabled(spec, progress)):
+        return drive(spec, folder, test, facts, fingerprint, progress, log, handle_signals, stop_when)
 
 
 def _check_checkpoint(folder: Path, sim, meta: dict, snapshots: bool) -> dict | None:
@@ -363,9 +383,7 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None,
     from .compression import steps_per_strain
 
     sim = test.sim
-    tty = sys.stderr is not None and sys.stderr.isatty()
-    enabled = (spec.output.progress and tty) if progress is None else bool(progress)
-    show = RunProgress(enabled, spec.test.max_axial_strain)
+    show = RunProgress(progress_enabled(spec, progress), spec.test.max_axial_strain)
     THREADS.tuner_for_run().reset_counts()  # the summary counts this run's steps per thread count
     resume_command = f"granulab run --resume {shlex.quote(str(out))}"
     checkpoints = Checkpoints(spec, out, test, facts, fingerprint, resume_command)

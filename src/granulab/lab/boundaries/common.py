@@ -10,6 +10,7 @@ import numpy as np
 from ...config import TestSpec
 from ...engine.bodies import body_diameters
 from ...engine.simulation import Simulation
+from ...progress import phase
 from ..compaction import wall_stresses
 
 PARK = 100.0  # a parked wall is this many sample sizes away
@@ -40,13 +41,22 @@ def park_walls(sim: Simulation, names) -> None:
         w.vel[k] = 0.0
 
 
+SEATING_PIECE = 1000  # steps between two updates of the seating's progress bar
+
+
 def seat(sim: Simulation, steps: int) -> None:
     """Let a flexible boundary settle into the sample's surface voids under its pressure, platens
     and walls at rest (the cell pressure applied before the shearing of a laboratory test)."""
     w = sim.walls
     speeds = w.vel.copy()
     w.vel[:] = 0.0
-    sim.run(steps)
+    with phase("seating the boundary", total=steps, unit="step") as bar:
+        done = 0
+        while done < steps:  # in pieces, for the bar (pieces change nothing: sim.run is resumable)
+            piece = min(SEATING_PIECE, steps - done)
+            sim.run(piece)
+            done += piece
+            bar.update(done)
     w.vel[:] = speeds
 
 
