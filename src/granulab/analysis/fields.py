@@ -103,9 +103,10 @@ class ParticleFields:
     def plot(self, ax, index: int, snapshot: Snapshot, name: str, thickness: float, limits=None, cmap="magma"):
         """Field ``name`` of snapshot ``index`` on the spheres of the central x–z slab of
         ``thickness`` [m], drawn to scale; returns the scatter (for a colour bar)."""
-        from ..io.field_plots import colour_limits, draw_slab
+        from ..io.field_plots import colour_limits, draw_slab, field_label
 
         mask = snapshot.slab(thickness)
         values = self.frames[index][name]
         limits = limits or colour_limits([values[mask]], signed=name.startswith("contacts_change"))
-        return draw_slab(ax, snapshot, mask, values, limits, cmap, f"{name}\nε1 = {100 * snapshot.axial_strain:.2f} %")
+        return draw_slab(ax, snapshot, mask, values, limits, cmap,
+                         f"{field_label(name)}\nε1 = {100 * snapshot.axial_strain:.2f} %")

@@ -10,6 +10,9 @@ porosity (analysis.porosity.LocalPorosity) is drawn as the x–z map of the grid
 slab (their mean in y), over the grid's current box. At the end: the pathlines of the slab's
 spheres, and an animation of the incremental shear strain over the test (output.animation: a GIF,
 an MP4 made by ffmpeg, from the imageio-ffmpeg package or the PATH, or none).
+
+Every colour bar names its quantity and unit; a whole-number field (the contact-number change)
+has one colour per value and whole-number ticks; every picture has its axes x [m] and z [m].
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from ..errors import SpecError  # noqa: E402
 
@@ -30,8 +34,53 @@ ANIMATIONS = ("gif", "mp4", "none")
 
 FIELDS = (("rotation_increment", "incremental rotation [rad]", "viridis", False),
           ("rotation_accumulated", "accumulated rotation [rad]", "viridis", False),
-          ("contacts_change_last", "contact-number change since the last snapshot", "coolwarm", True),
-          ("shear_strain_increment", "incremental shear strain ε_q", "magma", False))
+          ("contacts_change_last", "contact-number change since the last snapshot [-]", "coolwarm", True),
+          ("shear_strain_increment", "incremental shear strain ε_q [-]", "magma", False))
+INTEGER_FIELDS = ("contacts", "contacts_change_start", "contacts_change_last")  # whole numbers
+
+
+def field_label(name: str) -> str:
+    """A field's quantity and unit in words: its FIELDS label, else its name with spaces and
+    its unit from analysis.fields.FIELDS ("shear_strain" → "shear strain [-]")."""
+    from ..analysis.fields import FIELDS as UNITS
+
+    label = next((label for key, label, _, _ in FIELDS if key == name), None)
+    if label is not None:
+        return label
+    unit = next((unit for key, unit, _ in UNITS if key == name), None)
+    return name.replace("_", " ") + (f" [{unit}]" if unit else "")
+
+
+def integer_scale(limits: tuple[float, float], cmap: str):
+    """The colour scale of a whole-number field: the limits widened to the whole numbers round
+    them ± 0.5 (at least one step apart) and the colour map ``cmap`` cut into one colour per
+    whole number between them; returns (limits, colour map)."""
+    lo, hi = math.floor(limits[0]), math.ceil(limits[1])
+    hi = max(hi, lo + 1)
+    return (lo - 0.5, hi + 0.5), matplotlib.colormaps[cmap].resampled(hi - lo + 1)
+
+
+def colour_bar(fig, mappable, ax, label: str, integer: bool = False):
+    """A colour bar beside ``ax`` labelled ``label`` (quantity [unit]); with ``integer`` its ticks
+    are whole numbers."""
+    bar = fig.colorbar(mappable, ax=ax, shrink=0.7)
+    bar.set_label(label, fontsize=9)
+    if integer:
+        bar.ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    return bar
+
+
+def label_axes(ax) -> None:
+    """The x–z pictures' axis labels, in metres."""
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+
+
+def _save(fig, path: Path) -> Path:
+    """Write a field picture and close its figure."""
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return path
 
 
 def colour_limits(values: list[np.ndarray], signed: bool) -> tuple[float, float]:
@@ -83,8 +132,7 @@ def draw_slab(ax, snapshot, mask, values, limits, cmap, title):
     sc = ax.scatter(pos[:, 0], pos[:, 2], s=(2 * r * points_per_metre) ** 2, c=values[mask], cmap=cmap,
                     vmin=limits[0], vmax=limits[1], linewidths=0)
     ax.set_title(title, fontsize=9)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("z [m]")
+    label_axes(ax)
     return sc
 
 
@@ -108,8 +156,7 @@ def plot_porosity(ax, snapshot, porosity, thickness: float, limits, title: str):
     ax.set_ylim(z0, z1)
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=9)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("z [m]")
+    label_axes(ax)
     return mesh
 
 
@@ -131,18 +178,19 @@ def plot_fields(snapshots, fields, bands, folder: Path, thickness: float, porosi
     written = []
     for key, label, cmap, signed in FIELDS:
         limits = colour_limits([f[key][m] for f, m in zip(frames[1:], masks[1:])] or [frames[0][key]], signed)
+        integer = key in INTEGER_FIELDS
+        if integer:
+            limits, cmap = integer_scale(limits, cmap)
         for k, (snap, f, mask) in enumerate(zip(snapshots, frames, masks)):
             if k == 0 and key != "rotation_accumulated":
                 continue  # no increment at the first snapshot
             fig, ax = plt.subplots(figsize=(4.2, 7.0))
-            sc = draw_slab(ax, snap, mask, f[key], limits, cmap, f"{label}\nε1 = {100 * snap.axial_strain:.2f} %")
-            fig.colorbar(sc, ax=ax, shrink=0.7)
+            quantity = label.split(" [")[0]  # (the unit is on the colour bar)
+            sc = draw_slab(ax, snap, mask, f[key], limits, cmap, f"{quantity}\nε1 = {100 * snap.axial_strain:.2f} %")
+            colour_bar(fig, sc, ax, label, integer)
             if key in ("shear_strain_increment", "rotation_increment") and found[k]:
                 draw_bands(ax, found[k], snap)
-            path = folder / f"{key}_{k:05d}.png"
-            fig.savefig(path, dpi=100, bbox_inches="tight")
-            plt.close(fig)
-            written.append(path)
+            written.append(_save(fig, folder / f"{key}_{k:05d}.png"))
     for k, (snap, mask) in enumerate(zip(snapshots, masks)):
         ids = np.flatnonzero(mask)
         inside = np.zeros(len(mask), dtype=bool)
@@ -159,11 +207,10 @@ def plot_fields(snapshots, fields, bands, folder: Path, thickness: float, porosi
         ax.set_xlim(x0, x1)
         ax.set_ylim(z0, z1)
         ax.set_aspect("equal")
-        ax.set_title(f"force chains (width ∝ normal force)\nε1 = {100 * snap.axial_strain:.2f} %", fontsize=9)
-        path = folder / f"force_chains_{k:05d}.png"
-        fig.savefig(path, dpi=100, bbox_inches="tight")
-        plt.close(fig)
-        written.append(path)
+        ax.set_title(f"force chains: line width ∝ normal force,\nfull width at {top:.3g} N (99th percentile); "
+                     f"ε1 = {100 * snap.axial_strain:.2f} %", fontsize=9)
+        label_axes(ax)
+        written.append(_save(fig, folder / f"force_chains_{k:05d}.png"))
     # pathlines of the slab's spheres over the whole test
     mask = masks[0]
     tracks = np.stack([s.sphere_pos[mask][:, [0, 2]] for s in snapshots], axis=1)
@@ -173,21 +220,17 @@ def plot_fields(snapshots, fields, bands, folder: Path, thickness: float, porosi
     ax.set_xlim(x0, x1)
     ax.set_ylim(z0, z1)
     ax.set_aspect("equal")
-    ax.set_title("pathlines", fontsize=9)
-    path = folder / "pathlines.png"
-    fig.savefig(path, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    written.append(path)
+    ax.set_title(f"pathlines of the slab's spheres\nε1 = {100 * snapshots[0].axial_strain:.2f} to "
+                 f"{100 * snapshots[-1].axial_strain:.2f} %", fontsize=9)
+    label_axes(ax)
+    written.append(_save(fig, folder / "pathlines.png"))
     if porosity is not None:
         limits = porosity.limits()
         for k, snap in enumerate(snapshots):
             fig, ax = plt.subplots(figsize=(4.2, 7.0))
             mesh = porosity.plot(ax, k, snap, thickness, limits)
-            fig.colorbar(mesh, ax=ax, shrink=0.7)
-            path = folder / f"local_porosity_{k:05d}.png"
-            fig.savefig(path, dpi=100, bbox_inches="tight")
-            plt.close(fig)
-            written.append(path)
+            colour_bar(fig, mesh, ax, "local porosity [-]")
+            written.append(_save(fig, folder / f"local_porosity_{k:05d}.png"))
     if animation != "none":
         written.append(animate(snapshots, frames, masks, found, folder / f"shear_strain_increment.{animation}"))
     return written
@@ -230,11 +273,13 @@ def animate(snapshots, frames, masks, bands, path: Path, key: str = "shear_strai
     limits = colour_limits([f[key][m] for f, m in zip(frames[1:], masks[1:])] or [frames[0][key]], False)
     fig, ax = plt.subplots(figsize=(4.2, 7.0))
     shown = list(range(1, len(snapshots))) or [0]
+    scale = matplotlib.cm.ScalarMappable(matplotlib.colors.Normalize(*limits), "magma")
+    colour_bar(fig, scale, ax, field_label(key))  # one bar for every frame: the scale is the whole test's
 
     def draw(k):
         ax.clear()
         draw_slab(ax, snapshots[k], masks[k], frames[k][key], limits, "magma",
-                  f"incremental shear strain, ε1 = {100 * snapshots[k].axial_strain:.2f} %")
+                  f"{field_label(key).split(' [')[0]}, ε1 = {100 * snapshots[k].axial_strain:.2f} %")
         if bands[k]:
             draw_bands(ax, bands[k], snapshots[k])
 
