@@ -153,7 +153,30 @@ def _validate(model, data: dict, where: str | None):
         value = err.get("input")
         if err["type"] == "missing" and key == "sample":
             value, msg = None, "a [sample] table: one of sample.file, sample.packing or sample.prepare is needed"
+        if err["type"] == "extra_forbidden":
+            msg = _unknown_key_message(model, loc)
         raise SpecError(key, value, msg, where) from None
+
+
+def _unknown_key_message(model, loc: list[str]) -> str:
+    """What a key that the table ``loc[:-1]`` does not have should be: the closest of its keys."""
+    import difflib
+
+    table = model
+    for name in loc[:-1]:
+        field = table.model_fields.get(name) if hasattr(table, "model_fields") else None
+        sub = None
+        if field is not None:
+            args = getattr(field.annotation, "__args__", (field.annotation,))
+            sub = next((a for a in args if isinstance(a, type) and issubclass(a, BaseModel)), None)
+        if sub is None:
+            return "not a key of this table (granulab keys lists them)"
+        table = sub
+    keys = list(table.model_fields)
+    close = difflib.get_close_matches(loc[-1], keys, n=1)
+    where = f"[{'.'.join(loc[:-1])}]" if len(loc) > 1 else "the spec's top level"
+    hint = f"did you mean {close[0]}? " if close else ""
+    return f"not a key of {where} ({hint}its keys: {', '.join(keys)})"
 
 
 def read_text(path: str | Path, key: str, what: str) -> str:
