@@ -142,6 +142,9 @@ def test_the_ends_are_stored_in_the_sample_file(by_relative_density, tmp_path):
     assert (density.e_min, density.e_max, density.void_ratio) == (meta["e_min"], meta["e_max"], meta["void_ratio"])
     assert density.relative_density == meta["relative_density"] and density.e_max_friction_deg == 30.0
     assert density.stress == 200e3
+    assert density.summary() == (f"void ratio e = {meta['void_ratio']:.3f}, relative density Dr = "
+                                 f"{meta['relative_density']:.2f} (e_min = {meta['e_min']:.3f} without friction, "
+                                 f"e_max = {meta['e_max']:.3f} at friction 30°, at 200 kPa)")
 
 
 def test_a_sample_without_the_ends_reads_as_unknown():
@@ -150,6 +153,7 @@ def test_a_sample_without_the_ends_reads_as_unknown():
     density = SampleDensity.from_meta(old)
     assert density.void_ratio == pytest.approx(2 / 3)
     assert density.e_min is None and density.e_max is None and density.relative_density is None
+    assert density.summary() == "void ratio e = 0.667"
 
 
 def test_a_dense_target_below_what_refd_reaches_is_an_error_that_says_so():

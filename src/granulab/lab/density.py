@@ -82,6 +82,27 @@ class SampleDensity:
         return cls(n, e, e_min, e_max, number("e_max_friction_deg"), dr,
                    float(stress) if isinstance(stress, (int, float)) else None)
 
+    def summary(self) -> str:
+        """One line for a report: 'void ratio e = 0.712, relative density Dr = 0.37 (e_min = 0.613
+        without friction, e_max = 0.771 at friction 30°, at 200 kPa)'; what is not known is left out
+        or said so."""
+        if self.void_ratio is None:
+            return "void ratio unknown"
+        text = f"void ratio e = {self.void_ratio:.3f}"
+        if self.relative_density is not None:
+            text += f", relative density Dr = {self.relative_density:.2f}"
+        ends = []
+        if self.e_min is not None:
+            ends.append(f"e_min = {self.e_min:.3f} without friction")
+        if self.e_max is not None:
+            friction = f" at friction {self.e_max_friction_deg:g}°" if self.e_max_friction_deg is not None else ""
+            ends.append(f"e_max = {self.e_max:.3f}{friction}")
+        if self.e_min is None and self.e_max is not None:
+            ends.append("e_min not measured")
+        if ends and self.stress is not None:
+            ends.append(f"at {self.stress / 1e3:.4g} kPa")
+        return text + (f" ({', '.join(ends)})" if ends else "")
+
 
 def sample_density(sample: dict | str | Path) -> SampleDensity:
     """The SampleDensity of a sample: its metadata dict, or the path of its sample file."""
