@@ -29,9 +29,9 @@ def test_linear_then_plateau():
     assert r["dilatancy_deg"] == pytest.approx(math.degrees(math.asin(0.6 / 2.6)), rel=1e-9)
     # yield: where the windowed slope has fallen below E/2, within one window of the kink
     assert abs(r["yield_strain"] - 0.01) <= 0.0025 + 1e-12
-    assert r["mohr_coulomb"] == pytest.approx(45 + r["peak_friction_deg"] / 2)
-    assert r["roscoe"] == pytest.approx(45 + r["dilatancy_deg"] / 2)
-    assert r["arthur"] == pytest.approx(45 + (r["peak_friction_deg"] + r["dilatancy_deg"]) / 4)
+    assert r["mohr_coulomb_deg"] == pytest.approx(45 + r["peak_friction_deg"] / 2)
+    assert r["roscoe_deg"] == pytest.approx(45 + r["dilatancy_deg"] / 2)
+    assert r["arthur_deg"] == pytest.approx(45 + (r["peak_friction_deg"] + r["dilatancy_deg"]) / 4)
 
 
 def test_a_peak_is_reached_only_where_q_falls_or_levels_before_the_end():
@@ -66,6 +66,6 @@ def test_helpers():
     x = np.linspace(0, 1, 11)
     slopes = windowed_slopes(x, 3 * x + 1, 0.25)
     assert np.allclose(slopes[2:-2], 3.0) and np.all(np.isnan(slopes[[0, 1, -2, -1]]))  # windows must fit
-    assert band_angles(30.0, 10.0) == {"mohr_coulomb": 60.0, "roscoe": 50.0, "arthur": 55.0}
+    assert band_angles(30.0, 10.0) == {"mohr_coulomb_deg": 60.0, "roscoe_deg": 50.0, "arthur_deg": 55.0}
     r = macro_results([0.0], [0.0], [1.0], [1.0])
     assert math.isnan(r["peak_friction_deg"])

@@ -59,8 +59,8 @@ def windowed_slopes(x, y, window: float) -> np.ndarray:
 
 def band_angles(peak_friction_deg: float, dilatancy_deg: float) -> dict[str, float]:
     """Predicted shear-band inclinations from the horizontal [degree]."""
-    return dict(mohr_coulomb=45 + peak_friction_deg / 2, roscoe=45 + dilatancy_deg / 2,
-                arthur=45 + (peak_friction_deg + dilatancy_deg) / 4)
+    return dict(mohr_coulomb_deg=45 + peak_friction_deg / 2, roscoe_deg=45 + dilatancy_deg / 2,
+                arthur_deg=45 + (peak_friction_deg + dilatancy_deg) / 4)
 
 
 def macro_results(axial_strain, volumetric_strain, sigma1, sigma3, window: float = DEFAULT_WINDOW) -> dict:

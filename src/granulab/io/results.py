@@ -175,8 +175,15 @@ def read_history(folder: str | Path) -> dict[str, np.ndarray]:
     return {n: data[:, k].copy() for k, n in enumerate(names)}
 
 
+# summary.json says its own unit convention, so that a reader needs no other document
+SUMMARY_UNITS = ("SI units (m, s, Pa, kg, N); strains as fractions, compression positive; angles in degrees, "
+                 "only in keys ending in _deg; band thickness in mean grain diameters")
+
+
 def write_summary(folder: Path, summary: dict) -> None:
-    _atomic_write(folder / "summary.json", lambda p: p.write_text(json.dumps(_json_safe(summary), indent=2) + "\n"))
+    """summary.json: the summary with a ``units`` line first (SUMMARY_UNITS)."""
+    content = {"units": SUMMARY_UNITS, **{k: v for k, v in summary.items() if k != "units"}}
+    _atomic_write(folder / "summary.json", lambda p: p.write_text(json.dumps(_json_safe(content), indent=2) + "\n"))
 
 
 def read_summary(folder: str | Path) -> dict:
