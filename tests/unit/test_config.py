@@ -63,8 +63,8 @@ def test_every_spec_key_is_documented_with_a_description():
     for model in (RunSpec, PreparationSpec, CampaignSpec):
         rows = spec_reference(model)
         assert len(rows) > 5
-        undocumented = [key for key, _, text in rows if not text.strip()]
+        undocumented = [row.key for row in rows if not row.description.strip()]
         assert undocumented == []
-    keys = {k for k, _, _ in spec_reference(RunSpec)}
+    keys = {row.key for row in spec_reference(RunSpec)}
     assert {"test.platen_friction", "record.every_strain", "output.checkpoint_every_minutes",
             "sample.prepare.compaction.stress"} <= keys

@@ -286,7 +286,7 @@ class Simulation:
 
     # --- measures
     def unbalanced_force(self) -> float:
-        """Mean |resultant force| of free bodies (spheres and clumps) / mean |contact force| [-]:
+        """Mean ‖resultant force‖ of free bodies (spheres and clumps) / mean ‖contact force‖ [-]:
         how far the sample is from static equilibrium (0: every body's forces balance)."""
         p, s, c = self.neighbors.pairs, self.spheres, self.clumps
         return float(unbalanced_force(s.force, s.mass, s.fixed, s.clump, c.force, c.mass, c.fixed, self.gravity,
@@ -294,7 +294,7 @@ class Simulation:
 
     def kinetic_energy(self) -> float:
         """Translational plus rotational kinetic energy of the free bodies [J]
-        (½·m·|v|² + ½·I·|ω|² for a sphere, ½·M·|V|² + ½·L·ω for a clump)."""
+        (½·m·‖v‖² + ½·I·‖ω‖² for a sphere, ½·M·‖V‖² + ½·L·ω for a clump)."""
         s, c = self.spheres, self.clumps
         return float(kinetic_energy(s.vel, s.angvel, s.mass, s.inertia, s.fixed, s.clump,
                                     c.vel, c.angvel, c.angmom, c.mass, c.fixed))
@@ -305,7 +305,7 @@ class Simulation:
 
     def elastic_energy(self) -> float:
         """Energy stored in the contact springs of the last step, walls included [J]: Σ ½·kn·un² +
-        ½·|Fs|²/ks under the linear law, Σ 2/5·kno·un^(5/2) + ½·|Fs|²/(kso·√un) under Hertz–Mindlin
+        ½·‖Fs‖²/ks under the linear law, Σ 2/5·kno·un^(5/2) + ½·‖Fs‖²/(kso·√un) under Hertz–Mindlin
         (the shear spring's energy at its current tangent stiffness, as Yade's normElastEnergy and
         shear energy count it)."""
         p, s, w, m = self.neighbors.pairs, self.spheres, self.walls, self.materials
