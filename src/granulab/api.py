@@ -37,7 +37,7 @@ DEMO = {
     "test": {"type": "triaxial", "confining_stress": 200e3, "strain_rate": 0.5, "platen_friction": "frictionless",
              "max_axial_strain": 0.10},
     "record": {"every_steps": 1000, "every_strain": 0.0025},
-    "output": {"folder": "granulab-demo"},
+    "output": {"folder": "results/demo"},
 }
 
 

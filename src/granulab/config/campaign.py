@@ -13,7 +13,8 @@ class CampaignSpec(_Spec):
     """A campaign: one base run spec and the overrides of each run (a parameter sweep)."""
 
     base: Union[str, dict] = Field(description="the base run spec: a file (relative to the campaign file) or a table")
-    folder: str = Field("campaign", description="campaign folder (relative to the current directory)")
+    folder: str = Field("results/campaign", description="campaign folder, relative to the current directory (by "
+                        "default under results/, as runs are)")
     set: dict = Field(default_factory=dict, description="dotted spec key → value applied to every run (not in the names)")
     grid: dict[str, list] = Field(default_factory=dict, description="dotted spec key → values: every combination is a run")
     runs: list[dict] = Field(default_factory=list, description="explicit runs, each a table of dotted key → value "

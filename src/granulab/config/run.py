@@ -165,7 +165,9 @@ class RecordSpec(_Spec):
 class OutputSpec(_Spec):
     """Where the results go."""
 
-    folder: str = Field("results", description="results folder (relative to the current directory)")
+    folder: str = Field("results/run", description="results folder, relative to the current directory (a new run never "
+                        "overwrites one: it goes to FOLDER-2, FOLDER-3, ...); keep results under results/, which "
+                        "the repository's .gitignore keeps out of version control")
     checkpoint_every_steps: Optional[Steps] = Field(
         None, description="write a checkpoint every this many steps (none: only by time)")
     checkpoint_every_minutes: Optional[Num(0, None, lo_open=True, unit="min")] = Field(10.0, description="write a checkpoint every this many minutes of wall clock")
