@@ -19,6 +19,14 @@ file's ``meta`` attribute) under these keys, each present only where it was meas
     e_min               e compacted without friction [-], with minimum_porosity [-]
     relative_density    Dr of the sample [-], where both e_min and e_max are known (e_max > e_min)
 
+What is measured: every preparation's first compaction is at friction_deg, so e_max is known
+whenever friction_deg > 0 (and a frictionless one is e_min's state itself). e_min's own
+compaction (a fresh cloud, friction 0) is run for target_relative_density, and for
+target_porosity or target_void_ratio only where REFD has friction steps to take (the target is
+not within the band of e_max) or a target is out of range (the error gives the range). With
+anisotropic_stress, e_max and e_min are those of the isotropic compaction; void_ratio and
+relative_density are the sample's after the servo.
+
 :func:`sample_density` reads them back from a metadata dict or a sample file; a file written
 before these keys existed gives None for what it does not hold (e_min and e_max unknown).
 """
