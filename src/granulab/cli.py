@@ -196,6 +196,7 @@ def _prepare(args) -> int:
     from .engine.threads import use_threads
     from .config import load_preparation_spec
     from .io.samples import save_sample
+    from .lab.density import SampleDensity
     from .lab.preparation import prepare
 
     spec = load_preparation_spec(args.spec)
@@ -208,7 +209,8 @@ def _prepare(args) -> int:
     tty = sys.stderr is not None and sys.stderr.isatty()
 
     def show(info):
-        line = (f"step {info['step']:>8}  stress {info['stress'] / 1e3:8.1f} kPa  porosity {info['porosity']:.4f}  "
+        stage = "" if info.get("stage", "compaction") == "compaction" else f"[{info['stage']}] "
+        line = (stage + f"step {info['step']:>8}  stress {info['stress'] / 1e3:8.1f} kPa  porosity {info['porosity']:.4f}  "
                 f"unbalanced {info['unbalanced']:.3f}  {info['steps_per_s']:6.0f} steps/s")
         print(("\r" + line) if tty else line, end="" if tty else "\n", file=sys.stderr, flush=True)
 
@@ -226,6 +228,7 @@ def _prepare(args) -> int:
     bodies = f"{meta['bodies']} particles" + (f" ({meta['clumps']} clumps, {meta['spheres']} spheres)" if meta['clumps'] else "")
     print(f"sample: {bodies}, stress {meta['stress'] / 1e3:.1f} kPa, porosity {meta['porosity']:.4f}, "
           f"unbalanced force {meta['unbalanced_force']:.3f}, {meta['steps']} steps in {meta['seconds']:.1f} s")
+    print(SampleDensity.from_meta(meta).summary())
     print(f"written to {args.output}")
     if "grading" in meta:
         _print_grading(meta["grading"], Path(args.output))

@@ -58,6 +58,11 @@ class PhaseBar:
         except OSError:  # the terminal or pipe went away: the phase goes on without its bar
             self.bar = None
 
+    def set_description(self, description: str) -> None:
+        """Name the phase's current stage."""
+        if self.bar is not None and self.bar.desc != description:
+            self.bar.set_description_str(description, refresh=False)
+
     def close(self) -> None:
         try:
             if self.bar is not None:

@@ -28,12 +28,8 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     with ``pictures``, plots/fields/ (with an ``animation``: "gif", "mp4" or "none"). Only what is written is computed: with none of
     vtk, pictures and bands, nothing. ``porosity_cells`` (nx, ny, nz) of the porosity grid
     (default: cells of about POROSITY_CELL grain diameters); ``timings`` gets the seconds of each
-    part. Returns the results for summary.json."""
-    from ..io.snapshots import FIELD_KEYS, read_snapshots, write_fields
-    from .fields import ParticleFields
-    from .porosity import LocalPorosity, default_cells
-    from .shearband import BandSearch, ShearBands
-
+    part. Returns the results for summary.json. Where progress is shown (granulab run, granulab
+    report --fields) a bar counts the parts."""
     with phase("field output", total=4 + int(vtk) + int(pictures), unit="part") as bar:
         return _analyse(Path(folder), vtk, pictures, slab_thickness, bands, animation, porosity_cells,
                         {} if timings is None else timings, bar)

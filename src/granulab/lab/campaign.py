@@ -41,7 +41,7 @@ from .stopping import SignalCatcher
 
 RESULT_COLUMNS = (("peak_friction_deg", "peak friction angle [°]", 1.0), ("e_modulus", "E modulus [MPa]", 1e-6),
                   ("dilatancy_deg", "dilatancy angle [°]", 1.0), ("peak_strain", "peak strain [%]", 100.0),
-                  ("seconds", "run time [s]", 1.0))
+                  ("sample_porosity", "sample porosity [-]", 1.0), ("seconds", "run time [s]", 1.0))
 DEFAULT_WORKERS = 2
 INTERRUPTED = "interrupted (resume by running the sweep again)"
 NOT_STARTED = "interrupted before it started (run the sweep again)"

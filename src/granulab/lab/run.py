@@ -117,9 +117,15 @@ class RunProgress:
         self.bar = None
 
 
+# the preparation's stages as its bar names them (lab.preparation's progress "stage")
+PREPARATION_STAGES = {"compaction": "preparing", "e_min": "measuring e_min (frictionless)",
+                      "refd": "preparing (lowering the friction)"}
+
+
 def load_or_prepare(spec: RunSpec, log) -> tuple:
     from ..io.samples import load_sample, sample_from_packing
     from .compaction import box_porosity
+    from .density import SampleDensity
     from .preparation import prepare
 
     if spec.sample.packing is not None:
@@ -136,12 +142,13 @@ def load_or_prepare(spec: RunSpec, log) -> tuple:
             + ("" if engine_compiled() else " (this machine's first run compiles the engine first: a minute or two)"))
         with phase("preparing", total=round(prep.compaction.stress / 1e3, 1), unit="kPa") as bar:
             def show(info):
+                bar.set_description(PREPARATION_STAGES.get(info.get("stage"), "preparing"))
                 bar.update(round(info["stress"] / 1e3, 1), porosity=f"{info['porosity']:.4f}",
                            unbalanced=f"{info['unbalanced']:.3f}", steps_per_s=f"{info['steps_per_s']:.0f}")
 
             sim, meta = prepare(prep, progress=show)
         log(f"sample prepared: {meta['bodies']} particles, porosity {meta['porosity']:.4f}, {meta['steps']} steps "
-            f"in {meta['seconds']:.1f} s")
+            f"in {meta['seconds']:.1f} s; {SampleDensity.from_meta(meta).summary()}")
     return sim, meta
 
 
