@@ -13,7 +13,7 @@ PAGE = REPO / "docs" / "analysis.md"
 # a small test in the demo's folder: a cloud compacted without friction, 1 % of axial strain
 SPEC = {"sample": {"prepare": {"cloud": {"box": [0.035, 0.035, 0.07], "porosity": 0.8, "seed": 2},
                                "compaction": {"friction_deg": 0.0}}},
-        "test": {"max_axial_strain": 0.01}, "output": {"plots": False, "vtk": False, "folder": "granulab-demo"}}
+        "test": {"max_axial_strain": 0.01}, "output": {"plots": False, "vtk": False, "folder": "results/demo"}}
 
 
 def test_the_analysis_page_runs_as_written(tmp_path, capsys, monkeypatch):
