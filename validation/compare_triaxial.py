@@ -71,7 +71,7 @@ def main() -> None:
     if args.seeds_from:
         sums = [json.loads((Path(d) / "summary.json").read_text()) for d in args.seeds_from]
         scatter = {key: float(np.std([s[key] for s in sums], ddof=1)) for _, key, _ in rows}
-    print(f"| result | granulab | Yade | difference | seed scatter (1 s.d.) |\n|---|---|---|---|---|")
+    print("| result | granulab | Yade | difference | seed scatter (1 s.d.) |\n|---|---|---|---|---|")
     for label, key, scale in rows:
         sd = scatter.get(key)
         print(f"| {label} | {g[key] * scale:.3g} | {y[key] * scale:.3g} | {(g[key] - y[key]) * scale:+.3g} | "

@@ -36,26 +36,28 @@ class PhaseBar:
     """One phase's bar: ``update(done, **postfix)`` sets how much of ``total`` is done (tqdm gives
     the elapsed time and the time left) and what to show after it; ``close()`` ends the line."""
 
-    def __init__(self, description: str, total: float | None, unit: str):
+    def __init__(self, description: str, total: float | None, unit: str, enabled: bool | None = None,
+                 bar_format: str = "{desc}: {percentage:3.0f}%|{bar}| {n:g}/{total:g} {unit} "
+                                   "[{elapsed}<{remaining}{postfix}]"):
         self.bar = None
-        if progress_shown():
+        if progress_shown() if enabled is None else enabled:
             from tqdm import tqdm
 
             self.bar = tqdm(total=total, desc=description, unit=unit, file=sys.stderr, mininterval=0.5,
-                            dynamic_ncols=True, leave=True,
-                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:g}/{total:g} {unit} "
-                                       "[{elapsed}<{remaining}{postfix}]")
+                            dynamic_ncols=True, leave=True, bar_format=bar_format)
 
-    def update(self, done: float, **postfix) -> None:
+    def update(self, done: float, text: str | None = None, **fields) -> None:
+        """``done`` of the total; after the bar ``text``, or the ``fields`` as "name value"."""
         if self.bar is None:
             return
         try:
             self.bar.n = min(done, self.bar.total) if self.bar.total else done
-            if postfix:
-                self.bar.set_postfix_str(", ".join(f"{k.replace('_per_', '/')} {v}" for k, v in postfix.items()),
-                                         refresh=False)
+            if text is None and fields:
+                text = ", ".join(f"{k.replace('_per_', '/')} {v}" for k, v in fields.items())
+            if text is not None:
+                self.bar.set_postfix_str(text, refresh=False)
             self.bar.refresh()
-        except OSError:  # the terminal or pipe went away: the phase goes on without its bar
+        except OSError:  # the terminal or pipe went away (e.g. `| head`): the work goes on without the bar
             self.bar = None
 
     def set_description(self, description: str) -> None:

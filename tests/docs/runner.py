@@ -103,8 +103,9 @@ def _command(line: str, cwd: Path, timeout: int) -> subprocess.CompletedProcess:
         raise AssertionError(f"a docs command runs granulab or python, not {command!r}")
     proc = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == expected, (command, proc.returncode, proc.stdout[-2000:], proc.stderr[-3000:])
-    if expected == 2:  # bad input: one line naming what is wrong, no traceback
-        assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    if expected == 2:  # bad input: one line naming what is wrong (after any progress lines), no traceback
+        last = proc.stderr.strip().splitlines()[-1]
+        assert "Traceback" not in proc.stderr and last.startswith("granulab: error: "), proc.stderr[-3000:]
     return proc
 
 

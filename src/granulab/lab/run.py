@@ -24,7 +24,7 @@ from ..engine.threads import POLICY as THREADS, thread_report
 from ..errors import RunInterrupted, SimulationError, SpecError
 from ..io import results as rio
 from ..io.results import Results
-from ..progress import engine_compiled, phase, showing_progress
+from ..progress import PhaseBar, engine_compiled, phase, showing_progress
 from .compression import HISTORY_COLUMNS, SNAPSHOT_WRITER, operation_states, run_test, setup_test
 from .stopping import StopRequest, between_pieces, interrupted_status, trim_history
 
@@ -86,35 +86,19 @@ def _claim(folder: Path, existing: bool) -> bool:
 
 
 class RunProgress:
-    """A tqdm bar over the axial strain, with q, φmob and steps/s."""
+    """The test's bar: axial strain out of the test's maximum, with q, φmob and steps/s."""
 
     def __init__(self, enabled: bool, max_strain: float):
-        self.bar = None
-        if enabled:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=round(100 * max_strain, 2), unit="% ε1", file=sys.stderr, mininterval=0.5,
+        self.bar = PhaseBar("", round(100 * max_strain, 2), "% ε1", enabled=enabled,
                             bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} % strain [{elapsed}<{remaining}{postfix}]")
 
     def __call__(self, info: dict) -> None:
-        if self.bar is None:
-            return
-        self.bar.n = round(min(100 * info["axial_strain"], self.bar.total), 2)
         rate = info["steps"] / info["seconds"] if info["seconds"] > 0 else math.nan
-        self.bar.set_postfix_str(f"q {info['q'] / 1e3:.1f} kPa, φmob {info['friction']:.1f}°, {rate:.0f} steps/s",
-                                 refresh=False)
-        try:
-            self.bar.refresh()
-        except OSError:  # the terminal or pipe went away (e.g. `| head`): the run goes on without the bar
-            self.bar = None
+        self.bar.update(round(100 * info["axial_strain"], 2),
+                        f"q {info['q'] / 1e3:.1f} kPa, φmob {info['friction']:.1f}°, {rate:.0f} steps/s")
 
     def close(self):
-        try:
-            if self.bar is not None:
-                self.bar.close()
-        except OSError:
-            pass
-        self.bar = None
+        self.bar.close()
 
 
 # the preparation's stages as its bar names them (lab.preparation's progress "stage")
