@@ -65,6 +65,23 @@ def test_follows_a_change_of_load(fake_counts):
     assert tuner.best == 2
 
 
+def test_a_busy_machine_loses_almost_nothing_to_the_probes(fake_counts):
+    """Beside a busy process two threads run at a tenth of one thread's speed: a probe of them ends
+    after its first piece, so an 8-second run (two rounds of probes) at the pieces the tuner asks
+    for keeps 98.5 % of one thread's speed (10-step probes of a whole window kept 96.7 %): the
+    default must not lose to one thread."""
+    one, two = 1 / 750, 1 / 66  # seconds per step: the benchmark packing with one core busy
+    machine = FakeMachine({1: one, 2: two})
+    tuner = machine.tuner([1, 2])
+    steps = 0
+    while machine.now < 8.0:
+        piece = min(tuner.piece_steps(), 500)
+        machine.run(tuner, 1, steps=piece)
+        steps += piece
+    assert tuner.best == 1 and tuner.rounds >= 2
+    assert steps / machine.now > 0.985 / one
+
+
 def test_a_fixed_count_is_never_changed(fake_counts):
     machine = FakeMachine({1: 1e-3, 2: 5e-3})
     tuner = machine.tuner([2])

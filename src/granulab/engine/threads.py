@@ -6,7 +6,8 @@ thread that shares its core gets only part of it and the other spins at every ba
 for it: two threads then ran at a tenth of one thread's speed on the benchmark packing. No
 setting chosen before the run knows what the machine will be doing during it, so "auto"
 measures: it starts at one thread, runs the loop at each candidate count for a short window (a
-tenth of a second), keeps the fastest, and measures again from time to time (after 3 s of
+tenth of a second; a probe that runs at less than half the chosen count's rate ends after its
+first piece of two steps), keeps the fastest, and measures again from time to time (after 3 s of
 running, then at doubling intervals up to a minute while the choice holds; back to 3 s when it
 changes). A later measurement is skipped while the chosen count is the most and its threads
 have their cores to themselves (CPU time per thread at least FULL_USE of the wall time), so an
@@ -34,8 +35,9 @@ import numba
 
 AUTO = "auto"
 WINDOW_SECONDS = 0.1       # s: each measurement window at one thread count
-PROBE_PIECE = 10           # steps of a piece at a count not measured yet (two threads beside a busy
+PROBE_PIECE = 2            # steps of a piece at a count not measured yet (two threads beside a busy
                            # process can run at a tenth of one thread's speed)
+PROBE_GIVE_UP = 0.5        # a probe that runs below this fraction of the chosen count's rate ends at once
 FIRST_PROBE_SECONDS = 3.0  # s of running before the choice is measured again
 MAX_PROBE_SECONDS = 60.0   # s: the longest interval between two measurements
 SETTLED_PIECE_SECONDS = 0.5  # s: the longest piece of the loop between two rounds of probes
@@ -114,12 +116,21 @@ class ThreadTuner:
         w[0] += int(steps)
         w[1] += seconds
         w[2] += cpu
-        if w[1] < WINDOW_SECONDS:
+        if w[1] < WINDOW_SECONDS and not self._hopeless_probe():
             return
         self.rate[self.current] = w[0] / w[1]
         self.use[self.current] = w[2] / (w[1] * self.current)
         self._window = [0, 0.0, 0.0]
         self._next()
+
+    def _hopeless_probe(self) -> bool:
+        """Whether the window under way probes another count than the chosen one and already runs
+        at less than PROBE_GIVE_UP of the chosen count's rate: it cannot win, and on a busy machine
+        each of its steps costs up to ten of the chosen count's, so it ends after its first piece."""
+        best_rate = self.rate.get(self.best)
+        steps, seconds = self._window[0], self._window[1]
+        return (self.current != self.best and best_rate is not None and seconds > 0
+                and steps / seconds < PROBE_GIVE_UP * best_rate)
 
     def _next(self) -> None:
         """A window ended: begin the first round of probes, probe the next candidate, settle on
