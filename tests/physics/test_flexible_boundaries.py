@@ -42,6 +42,12 @@ def test_membrane_starts_on_the_walls_box_and_applies_sigma3(sample, boundary):
     # the seated membrane has settled into the surface voids: less than the box, not more (about
     # 1 mm of penetration per face, which is 6 % of this 3.5 cm sample for two faces, 11 % for four)
     assert 0.85 * box < test.boundary.volume0 < box
+    # the strains start from the seated sample, as εv does: all zero at the first row, and the
+    # seated sizes hold V0 (w·d·h = V0)
+    first = test.measure()
+    for key in ("strain_x", "strain_y", "volumetric_strain", "axial_strain"):
+        assert first[key] == pytest.approx(0.0, abs=1e-12), key
+    assert float(np.prod(test.size0)) == pytest.approx(test.boundary.volume0, rel=1e-12)
     attach_recorders(test, 100, 0.0025)
     sim.run(300)
     row = test.measure()

@@ -177,9 +177,10 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
                                            f"instability guard")
     warnings = time_step_warnings(sim, spec)
     sim.damping = spec.damping
-    size0 = w.extent()
+    box = w.extent()  # (before install, which parks the walls a flexible boundary replaces)
     boundary = make_boundary(spec)
     boundary.install(sim, spec)
+    size0 = boundary.start_size(sim, box)
     v = spec.strain_rate * size0[2]
     w.vel[:] = 0.0
     if spec.loading == "both":

@@ -62,6 +62,10 @@ class Boundary(Protocol):
     def extent(self, sim: Simulation) -> np.ndarray:
         """The sample's sizes (w, d, h) [m] with w·d·h = V."""
 
+    def start_size(self, sim: Simulation, box: np.ndarray) -> np.ndarray:
+        """The sizes (w, d, h) [m] the test's strains are measured from, once installed: the walls'
+        ``box`` where the boundary starts there, the seated sizes where seating changed them."""
+
     def lateral(self, sim: Simulation) -> Lateral:
         """The sample's lateral state for one history row."""
 

@@ -160,6 +160,9 @@ class EquivalentForceBoundary:
         k = math.sqrt(0.5 * (vx + vy) / (h * wx * dy))
         return np.array([k * wx, k * dy, h])
 
+    def start_size(self, sim: Simulation, box: np.ndarray) -> np.ndarray:
+        return box  # (extent is scaled to start there)
+
     def extent(self, sim: Simulation) -> np.ndarray:
         """(w, d, h) [m]: the column estimate scaled to start at the walls' box (module doc)."""
         size = self.raw_size(sim)

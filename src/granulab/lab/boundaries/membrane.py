@@ -96,6 +96,11 @@ class MembraneBoundary:
         """Volume enclosed by the membrane, the platens (and the y walls) [m³]."""
         return sim.membrane_volume()
 
+    def start_size(self, sim: Simulation, box: np.ndarray) -> np.ndarray:
+        """The seated sample's sizes: seating lets the membrane into the surface voids, which V0
+        counts, so the lateral strains start from the same state as εv (0 at the first row)."""
+        return self.extent(sim)
+
     def extent(self, sim: Simulation) -> np.ndarray:
         w = sim.walls
         h = w.pos[w.index("z+")] - w.pos[w.index("z-")]

@@ -27,6 +27,9 @@ class RigidBoundary:
     def extent(self, sim: Simulation) -> np.ndarray:
         return sim.walls.extent()
 
+    def start_size(self, sim: Simulation, box: np.ndarray) -> np.ndarray:
+        return box
+
     def lateral(self, sim: Simulation) -> Lateral:
         size = self.extent(sim)
         return Lateral(size=size, volume=float(np.prod(size)), stress_x=mean_wall_stress(sim, size, "x"),
