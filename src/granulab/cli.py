@@ -97,7 +97,8 @@ def _print_summary(res) -> None:
         peak = (f"peak friction angle not reached: q still rises at ε1 = {fmt('peak_strain', ' %', 100, 2)} "
                 f"(≥ {fmt('peak_friction_deg', '°')}; run further)")
     print(f"{peak}, E = {fmt('e_modulus', ' MPa', 1e-6)}, dilatancy angle {fmt('dilatancy_deg', '°')}")
-    print(f"shear-band angles: Mohr–Coulomb {fmt('mohr_coulomb_deg', '°')}, Roscoe {fmt('roscoe_deg', '°')}, "
+    bound = "" if s.get("peak_reached", True) else " (from the lower bound of φp)"
+    print(f"shear-band angles{bound}: Mohr–Coulomb {fmt('mohr_coulomb_deg', '°')}, Roscoe {fmt('roscoe_deg', '°')}, "
           f"Arthur {fmt('arthur_deg', '°')}")
     for b in s.get("shear_bands") or []:
         print(f"shear band: {b['inclination_deg']:.1f}° from the horizontal, {b['thickness_diameters']:.1f} grain "
@@ -197,7 +198,7 @@ def _prepare(args) -> int:
     from .config import load_preparation_spec
     from .io.samples import save_sample
     from .lab.density import SampleDensity
-    from .lab.preparation import prepare
+    from .lab.preparation import prepare, time_in_all
 
     spec = load_preparation_spec(args.spec)
     if args.packing_out and spec.particles.shape != "A":
@@ -227,7 +228,8 @@ def _prepare(args) -> int:
         print(f"packing written to {args.packing_out}")
     bodies = f"{meta['bodies']} particles" + (f" ({meta['clumps']} clumps, {meta['spheres']} spheres)" if meta['clumps'] else "")
     print(f"sample: {bodies}, stress {meta['stress'] / 1e3:.1f} kPa, porosity {meta['porosity']:.4f}, "
-          f"unbalanced force {meta['unbalanced_force']:.3f}, {meta['steps']} steps in {meta['seconds']:.1f} s")
+          f"unbalanced force {meta['unbalanced_force']:.3f}, {meta['steps']} steps in {meta['seconds']:.1f} s"
+          + time_in_all(meta))
     print(SampleDensity.from_meta(meta).summary())
     print(f"written to {args.output}")
     if "grading" in meta:

@@ -350,7 +350,7 @@ class CompactionSpec(_Spec):
     dt_factor: Optional[DtFactor] = Field(None, description=DT_FACTOR_HELP)
     target_porosity: Optional[Fraction] = Field(
         None, description="reach this porosity by lowering the friction step by step from friction_deg, "
-                          "compacting again at the same stress after each step (REFD, docs/reference_study.md), "
+                          "compacting again at the same stress after each step (REFD, Radius Expansion with Friction Decrease), "
                           "to within 0.5 % of it [-]; none: as compacted (give at most one of target_porosity, "
                           "target_void_ratio and target_relative_density)")
     target_void_ratio: Optional[Num(0, 10, lo_open=True)] = Field(

@@ -91,7 +91,8 @@ def plot_history(history: dict[str, np.ndarray], summary: dict, folder: Path, ti
     detail = "q and φmob"
     if peak is not None and np.isfinite(peak):
         ax2.axhline(peak, color="C1", lw=0.6, ls="--")
-        detail += f", φp = {peak:.1f}°"
+        # q still rising at the end: the last value is a lower bound, not a peak
+        detail += f", φp = {peak:.1f}°" if summary.get("peak_reached", True) else f", φp ≥ {peak:.1f}° (not reached)"
     out.append(_save(fig, folder / "q_friction_vs_axial_strain.png", _titled(ax, title, detail)))
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
@@ -145,7 +146,7 @@ def plot_s_t(history: dict[str, np.ndarray], summary: dict, path: Path, title: s
     if peak is not None and np.isfinite(peak) and np.any(np.isfinite(s)):
         top = float(np.nanmax(s)) / 1e3
         ax.plot([0, top], [0, top * np.sin(np.radians(peak))], "k--", lw=0.8,
-                label=f"t = s·sin φp (φp = {peak:.1f}°)")
+                label=f"t = s·sin φp (φp {'=' if summary.get('peak_reached', True) else '≥'} {peak:.1f}°)")
         ax.legend()
     ax.set_xlim(left=0)
     ax.set_ylim(bottom=min(0.0, float(np.nanmin(t)) / 1e3) if np.any(np.isfinite(t)) else 0.0)

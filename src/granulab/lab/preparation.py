@@ -298,3 +298,12 @@ def _check_reached(spec: PreparationSpec, result, friction_deg: float, target: f
         allowed = (f"a void ratio {how}: down to {e:.3f} (friction lowered to 0; the frictionless compaction of the "
                    f"cloud gives e_min = {e_min:.3f}: target_relative_density = 1)")
     raise SpecError(f"compaction.{key}", getattr(comp, key), allowed, spec.source)
+
+
+def time_in_all(meta: dict) -> str:
+    """' (52.8 s in all, with the frictionless compaction that measured e_min)' where a
+    preparation took more than its sample's own compactions (meta["seconds"]), else ''."""
+    total = meta.get("preparation_seconds")
+    if total is None or total < meta["seconds"] + 1.0:
+        return ""
+    return f" ({total:.1f} s in all, with the frictionless compaction that measured e_min)"

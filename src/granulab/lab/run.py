@@ -110,7 +110,7 @@ def load_or_prepare(spec: RunSpec, log) -> tuple:
     from ..io.samples import load_sample, sample_from_packing
     from .compaction import box_porosity
     from .density import SampleDensity
-    from .preparation import prepare
+    from .preparation import prepare, time_in_all
 
     if spec.sample.packing is not None:
         sim, meta = sample_from_packing(spec.sample.packing, spec.sample.material)
@@ -132,7 +132,7 @@ def load_or_prepare(spec: RunSpec, log) -> tuple:
 
             sim, meta = prepare(prep, progress=show)
         log(f"sample prepared: {meta['bodies']} particles, porosity {meta['porosity']:.4f}, {meta['steps']} steps "
-            f"in {meta['seconds']:.1f} s; {SampleDensity.from_meta(meta).summary()}")
+            f"in {meta['seconds']:.1f} s{time_in_all(meta)}; {SampleDensity.from_meta(meta).summary()}")
     return sim, meta
 
 
