@@ -69,9 +69,9 @@ def test_readme_example(tmp_path):
     page = tmp_path / "README.md"
     page.write_text((REPO / "README.md").read_text())
     done = run_page(page, tmp_path)
-    s = summary(tmp_path / "results" / "loose_b_membrane")
+    s = summary(tmp_path / "results" / "loose_b_dr02")
     assert s["status"] == "finished" and s["clumps"] > 0
-    assert "results/loose_b_membrane" in done["python block 0"].stdout
+    assert "results/loose_b_dr02" in done["python block 0"].stdout
 
 
 def test_density(tmp_path):
