@@ -47,3 +47,11 @@ def test_the_history_columns_are_listed(site):
     text = (site / "measurements.html").read_text()
     for name, _, _ in HISTORY_COLUMNS:
         assert name in text, name
+
+
+def test_no_page_is_left_unfinished():
+    """No placeholder, no to-do: a page a reader meets is finished."""
+    for page in [REPO / "README.md", *(REPO / "docs").rglob("*.md")]:
+        text = page.read_text()
+        for mark in ("PLACEHOLDER", "TODO", "FIXME", "XXX"):
+            assert mark not in text, (page.name, mark)
