@@ -32,8 +32,8 @@ import tomli_w
 
 REPO = Path(__file__).resolve().parents[2]
 DOCS = REPO / "docs"
-TINY_BODIES = 400
-TINY_STRAIN = 0.015
+TINY_BODIES = 300
+TINY_STRAIN = 0.01
 TINY_SEATING = 1000
 BLOCK = re.compile(r"^```(\w+)[^\n]*\n(.*?)^```", flags=re.S | re.M)
 EXIT = re.compile(r"#\s*exit (\d+)\s*$")
