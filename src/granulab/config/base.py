@@ -106,6 +106,13 @@ class _Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+def sub_table(annotation) -> type[_Spec] | None:
+    """The spec table a field holds (its annotation's _Spec class, also inside an Optional or a
+    Union), or None for a plain value."""
+    return next((a for a in getattr(annotation, "__args__", (annotation,)) if isinstance(a, type)
+                 and issubclass(a, _Spec)), None)
+
+
 def _stress_below_young(key: str, stress: float, young: float, young_key: str) -> None:
     """A SpecError unless ``stress`` is at most young/STRESS_PER_YOUNG [Pa]."""
     if stress > young / STRESS_PER_YOUNG:
@@ -164,14 +171,10 @@ def _unknown_key_message(model, loc: list[str]) -> str:
 
     table = model
     for name in loc[:-1]:
-        field = table.model_fields.get(name) if hasattr(table, "model_fields") else None
-        sub = None
-        if field is not None:
-            args = getattr(field.annotation, "__args__", (field.annotation,))
-            sub = next((a for a in args if isinstance(a, type) and issubclass(a, BaseModel)), None)
-        if sub is None:
+        field = table.model_fields.get(name)
+        table = sub_table(field.annotation) if field is not None else None
+        if table is None:
             return "not a key of this table (granulab keys lists them)"
-        table = sub
     keys = list(table.model_fields)
     close = difflib.get_close_matches(loc[-1], keys, n=1)
     where = f"[{'.'.join(loc[:-1])}]" if len(loc) > 1 else "the spec's top level"

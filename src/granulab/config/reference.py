@@ -8,7 +8,7 @@ from typing import Annotated, Literal, NamedTuple
 
 from pydantic import BeforeValidator
 
-from .base import Range, _Spec
+from .base import Range, sub_table
 from .run import RunSpec
 
 
@@ -28,8 +28,7 @@ def spec_reference(model=None, prefix: str = "") -> list[KeyRow]:
     for name, field in model.model_fields.items():
         key = f"{prefix}{name}"
         annotation = field.annotation
-        sub = next((a for a in getattr(annotation, "__args__", (annotation,)) if isinstance(a, type)
-                    and issubclass(a, _Spec)), None)
+        sub = sub_table(annotation)
         if sub is not None:
             rows.append(KeyRow(key, "(table)", _first_paragraph(field.description or sub.__doc__ or ""), "table"))
             rows.extend(spec_reference(sub, key + "."))

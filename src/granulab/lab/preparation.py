@@ -301,9 +301,12 @@ def _check_reached(spec: PreparationSpec, result, friction_deg: float, target: f
 
 
 def time_in_all(meta: dict) -> str:
-    """' (52.8 s in all, with the frictionless compaction that measured e_min)' where a
-    preparation took more than its sample's own compactions (meta["seconds"]), else ''."""
+    """' (52.8 s in all, with the cloud and the frictionless compaction that measured e_min)' where a
+    preparation took a second or more beyond its sample's own compactions (meta["seconds"]), else ''.
+    e_min had a compaction of its own where e_max was measured too (a compaction friction above 0)."""
     total = meta.get("preparation_seconds")
     if total is None or total < meta["seconds"] + 1.0:
         return ""
-    return f" ({total:.1f} s in all, with the frictionless compaction that measured e_min)"
+    extra = "the cloud and the frictionless compaction that measured e_min" if "e_min" in meta and "e_max" in meta \
+        else "the cloud"
+    return f" ({total:.1f} s in all, with {extra})"

@@ -88,8 +88,8 @@ def _claim(folder: Path, existing: bool) -> bool:
 class RunProgress:
     """The test's bar: axial strain out of the test's maximum, with q, φmob and steps/s."""
 
-    def __init__(self, enabled: bool, max_strain: float):
-        self.bar = PhaseBar("", round(100 * max_strain, 2), "% ε1", enabled=enabled,
+    def __init__(self, max_strain: float):
+        self.bar = PhaseBar("", round(100 * max_strain, 2), "% ε1",  # shown where showing_progress says
                             bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} % strain [{elapsed}<{remaining}{postfix}]")
 
     def __call__(self, info: dict) -> None:
@@ -142,7 +142,7 @@ def start_run(spec, folder: str | Path | None = None, progress: bool | None = No
     a run stops: load or prepare the sample, claim the folder, set the test up, then ``drive``."""
     spec = resolve_spec(spec)
     with showing_progress(progress_enabled(spec, progress)):
-        return _start_run(spec, folder, progress, log, handle_signals, stop_when)
+        return _start_run(spec, folder, log, handle_signals, stop_when)
 
 
 def progress_enabled(spec: RunSpec, progress: bool | None) -> bool:
@@ -151,7 +151,7 @@ def progress_enabled(spec: RunSpec, progress: bool | None) -> bool:
     return (spec.output.progress and tty) if progress is None else bool(progress)
 
 
-def _start_run(spec: RunSpec, folder, progress, log, handle_signals, stop_when) -> Results:
+def _start_run(spec: RunSpec, folder, log, handle_signals, stop_when) -> Results:
     from .compression import attach_recorders, attach_snapshots
 
     requested = Path(folder) if folder is not None else Path(spec.output.folder)
@@ -183,7 +183,7 @@ def _start_run(spec: RunSpec, folder, progress, log, handle_signals, stop_when) 
     attach_recorders(test, spec.record.every_steps, spec.record.every_strain)
     if spec.record.snapshots:
         attach_snapshots(test, out / "snapshots.h5", spec.record.snapshot_every_strain)
-    return drive(spec, out, test, facts, fingerprint, progress, log, handle_signals, stop_when)
+    return drive(spec, out, test, facts, fingerprint, log, handle_signals, stop_when)
 
 
 def resume_run(folder: str | Path, progress: bool | None = None, log=print, handle_signals: bool = False,
@@ -215,7 +215,7 @@ def resume_run(folder: str | Path, progress: bool | None = None, log=print, hand
     log(f"resuming {folder} at step {sim.step - test.step0} (axial strain {100 * test.axial_strain():.2f} %)")
     facts = dict(meta["facts"], resumed_at_step=sim.step - test.step0)
     with showing_progress(progress_enabled(spec, progress)):
-        return drive(spec, folder, test, facts, fingerprint, progress, log, handle_signals, stop_when)
+        return drive(spec, folder, test, facts, fingerprint, log, handle_signals, stop_when)
 
 
 def _check_checkpoint(folder: Path, sim, meta: dict, snapshots: bool) -> dict | None:
@@ -362,9 +362,10 @@ def _write_outputs(spec: RunSpec, out: Path, history: dict, facts: dict, error, 
     return res, error
 
 
-def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None, progress, log,
+def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None, log,
           handle_signals: bool = False, stop_when=None) -> Results:
-    """Run ``test`` to its end with checkpoints, then write history, summary and plots.
+    """Run ``test`` to its end with checkpoints, then write history, summary and plots (its bar
+    shows where the caller's showing_progress says).
     ``fingerprint``: the folder's (io.results.write_fingerprint), stored in every checkpoint.
 
     A stop (a signal with ``handle_signals``, ``stop_when``, a KeyboardInterrupt) writes the
@@ -374,7 +375,7 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None,
     from .compression import steps_per_strain
 
     sim = test.sim
-    show = RunProgress(progress_enabled(spec, progress), spec.test.max_axial_strain)
+    show = RunProgress(spec.test.max_axial_strain)
     THREADS.tuner_for_run().reset_counts()  # the summary counts this run's steps per thread count
     resume_command = f"granulab run --resume {shlex.quote(str(out))}"
     checkpoints = Checkpoints(spec, out, test, facts, fingerprint, resume_command)
