@@ -1,5 +1,5 @@
-"""Command line: ``granulab run``, ``granulab sweep``, ``granulab report``, ``granulab prepare``,
-``granulab bench``.
+"""Command line: ``granulab run``, ``granulab sweep``, ``granulab calibrate``, ``granulab report``,
+``granulab prepare``, ``granulab bench``.
 
 Thin by design: parse, call the library, print. A SpecError becomes one readable line and exit
 code 2; a SimulationError exit code 3; a campaign with failed runs exit code 4; an interrupted
@@ -71,11 +71,23 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=None, help="runs at the same time (default: the file's)")
     sweep.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local processes)")
 
+    cal = sub.add_parser("calibrate", help="calibrate parameters against measured curves (optuna search of runs)",
+                         description="Search the parameters of the calibration file's base run spec that "
+                                     "reproduce its measured curves: batches of simulations proposed by optuna and "
+                                     "run as campaigns, until the budget is spent or the fit no longer improves; "
+                                     "writes trials.csv/md, summary.json, best.toml and plots/. Run it again to go "
+                                     "on after an interruption (finished simulations are not redone).")
+    cal.add_argument("calibration", help="TOML calibration file (base, [[parameters]], [[curves]], [budget], ...)")
+    cal.add_argument("--synthetic", action="store_true",
+                     help="write the curves' CSV files from granulab at [synthetic] parameters plus noise, and stop")
+    cal.add_argument("--workers", type=int, default=None, help="simulations at the same time (default: the file's)")
+    cal.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local processes)")
+
     keys = sub.add_parser("keys", help="list every spec key with its default and unit",
                           description="Print the reference of the spec files: every key, its default and its "
                                       "meaning with the unit.")
-    keys.add_argument("kind", nargs="?", choices=["run", "prepare", "campaign"], default="run",
-                      help="run spec (default), preparation spec, or campaign file")
+    keys.add_argument("kind", nargs="?", choices=["run", "prepare", "campaign", "calibration"], default="run",
+                      help="run spec (default), preparation spec, campaign file, or calibration file")
 
     rep = sub.add_parser("report", help="re-make the summary and plots of a results folder",
                          description="Recompute summary.json and plots/*.png from a results folder's history.")
@@ -152,10 +164,43 @@ def _sweep(args) -> int:
     return 0 if not failed else 4
 
 
-def _keys(args) -> int:
-    from .config import CampaignSpec, PreparationSpec, RunSpec, spec_reference
+def _calibrate(args) -> int:
+    from .config import calibration_spec, load_toml
+    from .lab.calibration import make_synthetic, run_calibration
 
-    model = {"run": RunSpec, "prepare": PreparationSpec, "campaign": CampaignSpec}[args.kind]
+    path = Path(args.calibration)
+    spec = calibration_spec(load_toml(path), where=str(path))
+    updates = {k: v for k, v in (("workers", args.workers), ("scheduler", args.scheduler)) if v is not None}
+    if updates:
+        spec = calibration_spec({**spec.model_dump(exclude_none=True), **updates}, where=str(path))
+    if args.synthetic:
+        make_synthetic(spec, path.parent, handle_signals=True)
+        return 0
+    s = run_calibration(spec, path.parent, handle_signals=True)
+    print(f"{s['trials']} trials ({s['simulations']} simulations) in {s['seconds']:.0f} s; {s['stop_reason']}")
+    for key, p in s["parameters"].items():
+        if "best" not in p:
+            continue
+        true = f" (true {p['true']:.4g}: {'inside' if p['true_in_credible'] else 'outside'})" if "true" in p else ""
+        print(f"  {key} = {p['best']:.4g}, credible range [{p['credible'][0]:.4g}, {p['credible'][1]:.4g}]{true}"
+              + (f"; {p['warning']}" if "warning" in p else ""))
+    if s["best_misfit"] is not None:
+        print(f"best misfit {s['best_misfit']:.4g} (trial {s['best_trial']}; {s['good_trials']} good sets); "
+              f"results in {s['folder']}/ (trials.md, best.toml, plots/)")
+    else:
+        print(f"no simulation finished; see {s['folder']}/trials.md")
+    if s["status"] == "interrupted":
+        again = ["granulab", "calibrate", args.calibration] + [f"--{k}={v}" for k, v in updates.items()]
+        print(f"interrupted; go on with: {shlex.join(again)}")
+        return 130
+    return 0 if s["best_misfit"] is not None else 4
+
+
+def _keys(args) -> int:
+    from .config import CalibrationSpec, CampaignSpec, PreparationSpec, RunSpec, spec_reference
+
+    model = {"run": RunSpec, "prepare": PreparationSpec, "campaign": CampaignSpec,
+             "calibration": CalibrationSpec}[args.kind]
     rows = spec_reference(model)
     # each key with its default on a line, its description wrapped below it (100 columns when piped)
     text_width = max(shutil.get_terminal_size((100, 24)).columns - 4, 40)
@@ -263,6 +308,8 @@ def _interrupted_note(args) -> str:
         return "the run had not started its steps or was writing its results: run it again"
     if args.command == "sweep":
         return f"run the campaign again to go on: granulab sweep {shlex.quote(args.campaign)}"
+    if args.command == "calibrate":
+        return f"run the calibration again to go on: granulab calibrate {shlex.quote(args.calibration)}"
     return "nothing was written"
 
 
@@ -324,7 +371,7 @@ def _main(argv: list[str] | None) -> int:
         return 0
     try:
         return {"bench": _bench, "prepare": _prepare, "run": _run, "report": _report,
-                "sweep": _sweep, "keys": _keys}[args.command](args)
+                "sweep": _sweep, "keys": _keys, "calibrate": _calibrate}[args.command](args)
     except SpecError as exc:
         print(f"granulab: error: {exc}", file=sys.stderr)
         return 2

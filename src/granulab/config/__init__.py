@@ -13,12 +13,14 @@ A test spec has ``[sample]`` (a sample file, or a preparation run first), ``[tes
     preparation.py  MaterialSpec, ParticlesSpec, CloudSpec, CompactionSpec → PreparationSpec
     run.py          SampleSpec, TestSpec (with MembraneSpec, EquivalentForceSpec), RecordSpec, OutputSpec → RunSpec
     campaign.py     CampaignSpec
+    calibration.py  CalibrationSpec (with ParameterSpec, CurveSpec, MisfitSpec, SearchSpec, BudgetSpec, ...)
     reference.py    spec_reference: every key with its default, meaning and range
 """
 
 from .base import (BYTES_PER_SPHERE, CLOUD_FIXED_BYTES, MAX_BODIES, MAX_TEST_STEPS, MIN_BODIES, MIN_CLOUD_POROSITY,
                    STRESS_PER_YOUNG, Int, Num, Range, check_test_steps, dt_factor_for, load_toml, read_text,
                    spec_as_toml_dict)
+from .calibration import CalibrationSpec, calibration_spec
 from .campaign import CampaignSpec, campaign_spec
 from .preparation import (CloudSpec, CompactionSpec, MaterialSpec, ParticlesSpec, PreparationSpec, TemplateSpec,
                           cell_capacity, cloud_memory, count_for_porosity, load_preparation_spec, mean_sphere_volume,
@@ -29,7 +31,7 @@ from .run import (EquivalentForceSpec, MembraneSpec, OutputSpec, RecordSpec, Run
 
 __all__ = ["BYTES_PER_SPHERE", "CLOUD_FIXED_BYTES", "MAX_BODIES", "MAX_TEST_STEPS", "MIN_BODIES", "MIN_CLOUD_POROSITY",
            "STRESS_PER_YOUNG", "Int", "Num", "Range", "check_test_steps", "dt_factor_for", "load_toml", "read_text", "spec_as_toml_dict",
-           "CampaignSpec", "campaign_spec", "CloudSpec", "CompactionSpec", "MaterialSpec", "ParticlesSpec",
+           "CalibrationSpec", "calibration_spec", "CampaignSpec", "campaign_spec", "CloudSpec", "CompactionSpec", "MaterialSpec", "ParticlesSpec",
            "PreparationSpec", "TemplateSpec", "cell_capacity", "cloud_memory", "count_for_porosity",
            "load_preparation_spec", "mean_sphere_volume", "preparation_spec", "spec_reference",
            "EquivalentForceSpec", "MembraneSpec", "OutputSpec", "RecordSpec", "RunSpec", "SampleSpec", "TestSpec",
