@@ -104,4 +104,9 @@ def summarize(history: dict[str, np.ndarray], facts: dict) -> dict:
     recomputed from the history, so an old summary can be passed as the facts)."""
     derived = macro_results(history["axial_strain"], history["volumetric_strain"], history["stress_axial"],
                             history["sigma3"]) if len(history["step"]) else {}
+    if isinstance(facts.get("stages"), list) and "stage" in history:  # a multi-stage test
+        from .stages import critical_state, stage_results
+
+        derived["stages"] = stage_results(history, facts["stages"])
+        derived["critical_state"] = critical_state(history, facts["stages"])
     return {**derived, **{k: v for k, v in facts.items() if k not in derived}}

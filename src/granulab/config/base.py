@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated
@@ -146,14 +147,14 @@ def _validate(model, data: dict, where: str | None):
         return model.model_validate(data)
     except ValidationError as exc:
         err = exc.errors()[0]
-        loc = [str(p) for p in err["loc"]]
+        loc = _dotted(err["loc"])
         cause = (err.get("ctx") or {}).get("error")
         if isinstance(cause, SpecError):  # a check across keys: its key is relative to the table it ran on
             key = ".".join(loc + [cause.key])
             raise SpecError(key, cause.value, cause.allowed, where) from None
         msg = err["msg"].replace("Value error, ", "")
         # a union field reports the member it tried: keep the field's own key and say all it takes
-        while loc and ("[" in loc[-1] or loc[-1] in ("float", "int", "str")):
+        while loc and (("[" in loc[-1] and not _ITEM.fullmatch(loc[-1])) or loc[-1] in ("float", "int", "str")):
             loc.pop()
         key = ".".join(loc) or "spec"
         msg = UNION_MESSAGES.get(key.removeprefix("sample.prepare."), msg)
@@ -165,13 +166,28 @@ def _validate(model, data: dict, where: str | None):
         raise SpecError(key, value, msg, where) from None
 
 
+_ITEM = re.compile(r"\w+\[\d+\]")  # an item of an array of tables ("stages[2]"), not a union member's label
+
+
+def _dotted(loc) -> list[str]:
+    """An error's location as key parts, an item of an array of tables counted from 1 and joined
+    to its array's key: ("test", "stages", 1, "until_q") → ["test", "stages[2]", "until_q"]."""
+    parts = []
+    for p in loc:
+        if isinstance(p, int) and parts:
+            parts[-1] += f"[{p + 1}]"
+        else:
+            parts.append(str(p))
+    return parts
+
+
 def _unknown_key_message(model, loc: list[str]) -> str:
     """What a key that the table ``loc[:-1]`` does not have should be: the closest of its keys."""
     import difflib
 
     table = model
     for name in loc[:-1]:
-        field = table.model_fields.get(name)
+        field = table.model_fields.get(name.split("[")[0])
         table = sub_table(field.annotation) if field is not None else None
         if table is None:
             return "not a key of this table (granulab keys lists them)"

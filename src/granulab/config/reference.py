@@ -30,8 +30,11 @@ def spec_reference(model=None, prefix: str = "") -> list[KeyRow]:
         annotation = field.annotation
         sub = sub_table(annotation)
         if sub is not None:
-            rows.append(KeyRow(key, "(table)", _first_paragraph(field.description or sub.__doc__ or ""), "table"))
-            rows.extend(spec_reference(sub, key + "."))
+            many = typing.get_origin(annotation) is list  # an array of tables, [[key]] in TOML
+            rows.append(KeyRow(key, "[] (tables)" if many else "(table)",
+                               _first_paragraph(field.description or sub.__doc__ or ""),
+                               "list of tables" if many else "table"))
+            rows.extend(spec_reference(sub, key + ("[]." if many else ".")))
             continue
         default = "required" if field.is_required() else repr(field.get_default(call_default_factory=True))
         ranges = _ranges(field.annotation, field.metadata)

@@ -12,6 +12,7 @@ from .base import (Angle, DT_FACTOR_HELP, Damping, DtFactor, Fraction, Int, MAX_
                    dt_factor_for, load_toml)
 from ..engine.model import critical_step
 from .preparation import MaterialSpec, PreparationSpec
+from .stages import StageSpec
 
 
 class SampleSpec(_Spec):
@@ -137,6 +138,19 @@ class TestSpec(_Spec):
                              "by cell ([test.equivalent_force])")
     membrane: MembraneSpec = MembraneSpec()
     equivalent_force: EquivalentForceSpec = EquivalentForceSpec()
+    stages: list[StageSpec] = Field(
+        default_factory=list, description="a multi-stage test: its stages in order ([[test.stages]] tables; none: one "
+                                          "drained compression at strain_rate to max_axial_strain, as without stages); "
+                                          "max_axial_strain then only stops a test whose axial strain goes beyond it")
+
+    @model_validator(mode="after")
+    def _staged(self):
+        if self.stages and self.boundary != "rigid":
+            raise ValueError(f"test.stages need test.boundary = 'rigid' (a staged test controls all six walls; "
+                             f"{self.boundary!r} is for single-stage tests)")
+        if self.stages and self.stop_peak_drop is not None:
+            raise ValueError("test.stop_peak_drop is for a single-stage test: end a stage with its until_q")
+        return self
 
     @model_validator(mode="after")
     def _stresses(self):

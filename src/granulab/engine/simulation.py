@@ -108,6 +108,7 @@ class Simulation:
             self.clumps.refresh_members(spheres)
             self._build_membrane_candidates()
         self.updaters: list[Operation] = []  # change the state, run first
+        self.halt_requested = False  # set by an updater (halt()) to end run() after the current step
         self.writers: list[Operation] = []   # only read it, run after the updaters
 
     # --- the clock: time = t0 + (step − s0)·dt with clock = (t0, s0) set where dt or time is set, so
@@ -233,8 +234,14 @@ class Simulation:
         pairs.stiffness[pairs.active.astype(bool)] *= law_factor  # the others are set when they touch
         self.dt_critical = critical_time_step(s, self.materials)
 
+    def halt(self) -> None:
+        """End the current run() after this step's updaters and writers (an updater calls it when
+        what it controls has reached its end, e.g. a test stage)."""
+        self.halt_requested = True
+
     def run(self, nsteps: int) -> None:
-        """Advance ``nsteps`` steps, calling the updaters and then the writers when they are due."""
+        """Advance up to ``nsteps`` steps, calling the updaters and then the writers when they are
+        due; fewer when an updater calls halt()."""
         if not (isinstance(nsteps, (int, np.integer)) and nsteps >= 0):
             raise SpecError("nsteps", nsteps, "a whole number of steps >= 0")
         target = self.step + int(nsteps)
@@ -264,6 +271,9 @@ class Simulation:
             for op in self.operations():
                 if op.trigger.fire(self.step):
                     op.fn(self)
+            if self.halt_requested:  # an updater ended the run here (after this step's operations)
+                self.halt_requested = False
+                return
 
     def _advance(self, nsteps: int, limits: tuple[np.ndarray, float] | None = None) -> tuple[int, int]:
         """Run the compiled loop; it stops early when a sphere or wall travelled beyond its limit

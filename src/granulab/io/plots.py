@@ -18,6 +18,8 @@ import numpy as np  # noqa: E402
 
 TEST_TITLES = {"triaxial": "Triaxial compression", "plane_strain": "Plane-strain compression",
                "true_triaxial": "True triaxial compression"}
+STAGED_TITLES = {"triaxial": "Multi-stage triaxial test", "plane_strain": "Multi-stage plane-strain test",
+                 "true_triaxial": "Multi-stage true triaxial test"}
 
 
 def type_in_words(test_type: str | None) -> str:
@@ -72,11 +74,15 @@ def plot_history(history: dict[str, np.ndarray], summary: dict, folder: Path, ti
         stress_path_s_t.png                t = (σ1 − σ3)/2 against s = (σ1 + σ3)/2 [kPa]
         void_ratio_vs_log_p.png            e [-] against p [kPa] on a log axis
         platen_stresses.png                top, bottom and their difference [kPa] against ε1 [%]
+
+    and for a multi-stage test the plots of plot_stages.
     """
     folder.mkdir(parents=True, exist_ok=True)
     test_type = summary.get("test_type")
     if not title or title in TEST_TITLES or title == test_type:
         title = type_in_words(title if title in TEST_TITLES else test_type)
+        if summary.get("stages"):
+            title = STAGED_TITLES.get(test_type, title)
     e1 = 100 * history["axial_strain"]
     out = []
 
@@ -133,6 +139,62 @@ def plot_history(history: dict[str, np.ndarray], summary: dict, folder: Path, ti
     ax.set_ylabel("platen stress [kPa]")
     ax.legend()
     out.append(_save(fig, folder / "platen_stresses.png", _titled(ax, title, "platen stresses")))
+    if summary.get("stages"):
+        out += plot_stages(history, summary, folder, title)
+    return out
+
+
+def _stage_pieces(history: dict[str, np.ndarray], summary: dict):
+    """(label, row indices) of each stage, each piece starting at the row before it (where the
+    stage started), so that the pieces join up."""
+    stage = np.asarray(history["stage"])
+    names = {s["number"]: s.get("name") or f"{s['number']}: {s['type']}" for s in summary["stages"]}
+    for number in np.unique(stage):
+        rows = np.flatnonzero(stage == number)
+        first = rows[0] - 1 if rows[0] > 0 else rows[0]
+        yield names.get(int(number), f"{int(number)}"), np.arange(first, rows[-1] + 1)
+
+
+def plot_stages(history: dict[str, np.ndarray], summary: dict, folder: Path, title: str = "") -> list[Path]:
+    """The plots of a multi-stage test, each stage in its own colour (stresses in kPa, strains in %):
+
+        stages_p_q.png              q against the mean effective stress p
+        stages_void_ratio_log_p.png e against p on a log axis
+        stages_q_vs_axial_strain.png  q against ε1 (the loops of a cyclic stage)
+        stages_pore_pressure.png    u and ru = u/p0 against ε1 (only with an undrained stage)
+    """
+    title = title or STAGED_TITLES.get(summary.get("test_type"), type_in_words(summary.get("test_type")))
+    pieces = list(_stage_pieces(history, summary))
+    out = []
+    for name, x, y, xlabel, ylabel, detail, logx in (
+            ("stages_p_q.png", "p", "q", "mean effective stress p' [kPa]", "deviatoric stress q [kPa]",
+             "stress path by stage", False),
+            ("stages_void_ratio_log_p.png", "p", "void_ratio", "mean effective stress p' [kPa] (log scale)",
+             "void ratio e [-]", "void ratio against log p by stage", True),
+            ("stages_q_vs_axial_strain.png", "axial_strain", "q", "axial strain ε1 [%]", "deviatoric stress q [kPa]",
+             "q against axial strain by stage", False)):
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        for label, rows in pieces:
+            xs = np.asarray(history[x])[rows] * (100 if x == "axial_strain" else 1e-3)
+            ys = np.asarray(history[y])[rows] * (1e-3 if y == "q" else 1)
+            (ax.semilogx if logx else ax.plot)(xs, ys, label=label)
+        if logx:
+            ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=7)
+        out.append(_save(fig, folder / name, _titled(ax, title, detail)))
+    undrained = [s for s in summary["stages"] if s.get("drained") is False]
+    if undrained and "pore_pressure" in history:
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        for label, rows in pieces:
+            ax.plot(100 * np.asarray(history["axial_strain"])[rows], np.asarray(history["pore_pressure"])[rows] / 1e3,
+                    label=label)
+        ax.set_xlabel("axial strain ε1 [%]")
+        ax.set_ylabel("pore pressure u = σ3,0 − σ3 [kPa]")
+        ax.legend(fontsize=7)
+        out.append(_save(fig, folder / "stages_pore_pressure.png", _titled(ax, title, "pore pressure by stage")))
     return out
 
 

@@ -36,8 +36,10 @@ from ..engine.bodies import solid_volume
 from .boundaries import Boundary, RigidBoundary, make_boundary
 from .compaction import wall_stresses
 from .servo import StiffnessServo, WallStressServo
+from .stages import StageControl
 
-SERVO_EVERY = 10  # steps between two updates of the lateral walls' speeds
+SERVO_EVERY = 10  # steps between two updates of the lateral walls' speeds (and of a staged test's walls)
+STAGE_CONTROL = "stage control"  # the name of a staged test's controller, which keys its trigger in checkpoints
 FAR_FROM_CONFINING = 2.0  # a sample's lateral stress this many times above or below σ3 is far from it
 
 HISTORY_COLUMNS = (
@@ -62,6 +64,9 @@ HISTORY_COLUMNS = (
     ("coordination", "-", "contacts per particle, walls included"),
     ("unbalanced_force", "-", "mean |resultant| / mean |contact force|"),
     ("kinetic_energy", "J", "translational + rotational"),
+    ("stage", "-", "the stage of a multi-stage test (1, 2, ...; 1 in a single-stage test)"),
+    ("pore_pressure", "Pa", "u = σ3,0 − σ3 in an undrained stage (the total mean stress's change minus the effective "
+                            "one's at a constant cell pressure; σ3,0 the stage's start); 0 in a drained one"),
 )
 
 
@@ -81,6 +86,7 @@ class CompressionTest:
     at_end: list = field(default_factory=list)  # callables run when the test reaches its end
     start_stress: float = math.nan  # mean stress on the x walls when the test was set up [Pa] (0: no forces)
     warnings: list = field(default_factory=list)  # legal but doubtful settings, for the summary
+    control: StageControl | None = None  # the stages of a multi-stage test (None: one compression)
 
     @property
     def walls(self):
@@ -116,7 +122,9 @@ class CompressionTest:
                     friction_mobilized=math.degrees(math.asin(max(-1.0, min(1.0, ratio)))) if math.isfinite(ratio) else math.nan,
                     porosity=porosity, void_ratio=porosity / (1 - porosity) if porosity < 1 else math.inf,
                     coordination=sim.coordination_number(),
-                    unbalanced_force=sim.unbalanced_force(), kinetic_energy=sim.kinetic_energy())
+                    unbalanced_force=sim.unbalanced_force(), kinetic_energy=sim.kinetic_energy(),
+                    stage=1 if self.control is None else self.control.index + 1,
+                    pore_pressure=0.0 if self.control is None else self.control.pore_pressure(s3))
 
     def record(self, sim: Simulation | None = None) -> None:
         """Append a history row (once per step: the final row may fall on a recording step)."""
@@ -183,6 +191,14 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     size0 = boundary.start_size(sim, box)
     v = spec.strain_rate * size0[2]
     w.vel[:] = 0.0
+    if spec.stages:
+        test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=v, servo=None, step0=sim.step,
+                               time0=sim.time, boundary=boundary, start_stress=start_stress)
+        test.control = StageControl(test, spec.stages, SERVO_EVERY)
+        sim.add_updater(test.control, every=SERVO_EVERY, name=STAGE_CONTROL)
+        test.control.begin(sim, 0)
+        test.warnings = warnings
+        return test
     if spec.loading == "both":
         w.vel[w.index("z-")] = 0.5 * v
         w.vel[w.index("z+")] = -0.5 * v
@@ -329,7 +345,8 @@ def checkpoint_state(test: CompressionTest) -> dict:
         servo_state = dict(integral={str(w): v for w, v in servo.integral.items()}, last_time=servo.last_time)
     return dict(size0=test.size0.tolist(), platen_speed=test.platen_speed, step0=test.step0, time0=test.time0,
                 start_stress=test.start_stress, history=test.history, servo=servo_state, boundary=test.boundary.state(),
-                operations={op.name: op.trigger.state() for op in test.sim.operations()})
+                operations={op.name: op.trigger.state() for op in test.sim.operations()},
+                stages=None if test.control is None else test.control.state())
 
 
 def operation_states(state: dict) -> dict:
@@ -355,16 +372,31 @@ def resume_test(sim: Simulation, spec: TestSpec, state: dict, every_steps: int, 
         servo.last_time = state["servo"]["last_time"]
     test = CompressionTest(sim=sim, spec=spec, size0=size0, platen_speed=float(state["platen_speed"]), servo=servo,
                            step0=int(state["step0"]), time0=float(state["time0"]),
-                           history={k: list(v) for k, v in state["history"].items()}, boundary=boundary,
+                           history=_history_of(state["history"]), boundary=boundary,
                            start_stress=float(state.get("start_stress", math.nan)))
-    if servo is not None:
+    if servo is not None and not spec.stages:
         sim.add_updater(servo, every=SERVO_EVERY, name="lateral servo")
+    if spec.stages:
+        test.servo = None
+        test.control = StageControl(test, spec.stages, SERVO_EVERY)
+        test.control.restore(sim, state["stages"])
+        sim.add_updater(test.control, every=SERVO_EVERY, name=STAGE_CONTROL)
     _add_recorder(test, every_steps, every_strain)
     saved = operation_states(state)
     for op in sim.operations():  # when each is next due comes from the checkpoint
         if op.name in saved:
             op.trigger.restore(saved[op.name])
     return test
+
+
+def _history_of(saved: dict) -> dict:
+    """A checkpoint's history as lists, with the columns an older version did not record (stage,
+    pore_pressure) filled with their single-stage values."""
+    history = {k: list(v) for k, v in saved.items()}
+    rows = len(history.get("step", []))
+    for name, value in (("stage", 1.0), ("pore_pressure", 0.0)):
+        history.setdefault(name, [value] * rows)
+    return history
 
 
 def check_stability(test: CompressionTest) -> None:
@@ -438,15 +470,20 @@ def run_test(test: CompressionTest, chunk: int, progress: Callable[[dict], None]
     "wall clock", "interrupted"). On a SimulationError the last state is recorded (if it can be)
     and the error re-raised."""
     sim, spec = test.sim, test.spec
-    end_steps = steps_per_strain(test, spec.max_axial_strain)
+    control = test.control
+    end_steps = steps_per_strain(test, spec.max_axial_strain) if control is None else None
     t0 = time.perf_counter()
     done0 = sim.step - test.step0
     done = done0
-    reason = "axial strain"
+    reason = "axial strain" if control is None else "stages"
     try:
-        while done < end_steps:
+        while (done < end_steps) if control is None else not control.finished:
             try:
-                sim.run(min(chunk, end_steps - done))
+                if control is not None and control.ended:  # (between pieces: a checkpoint holds one stage)
+                    test.record()
+                    control.next_stage(sim)
+                    continue
+                sim.run(chunk if control is not None else min(chunk, end_steps - done))
             except SimulationError as exc:
                 raise engine_error(test, exc) from None
             done = sim.step - test.step0
@@ -455,9 +492,13 @@ def run_test(test: CompressionTest, chunk: int, progress: Callable[[dict], None]
             if progress is not None:
                 progress(dict(axial_strain=test.axial_strain(), q=q[-1] if q else math.nan,
                               friction=test.history["friction_mobilized"][-1] if q else math.nan,
-                              steps=done - done0, end_steps=end_steps, seconds=time.perf_counter() - t0))
+                              steps=done - done0, end_steps=end_steps, seconds=time.perf_counter() - t0,
+                              stage=None if control is None else control.index + 1))
             if spec.stop_peak_drop is not None and q and q[-1] < (1 - spec.stop_peak_drop) * max(q) and max(q) > 0:
                 reason = "peak drop"
+                break
+            if control is not None and abs(test.axial_strain()) > spec.max_axial_strain:
+                reason = "axial strain"
                 break
             if spec.max_seconds is not None and time.perf_counter() - t0 > spec.max_seconds:
                 reason = "wall clock"

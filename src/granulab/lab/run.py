@@ -94,8 +94,9 @@ class RunProgress:
 
     def __call__(self, info: dict) -> None:
         rate = info["steps"] / info["seconds"] if info["seconds"] > 0 else math.nan
+        stage = f"stage {info['stage']}, " if info.get("stage") else ""
         self.bar.update(round(100 * info["axial_strain"], 2),
-                        f"q {info['q'] / 1e3:.1f} kPa, φmob {info['friction']:.1f}°, {rate:.0f} steps/s")
+                        f"{stage}q {info['q'] / 1e3:.1f} kPa, φmob {info['friction']:.1f}°, {rate:.0f} steps/s")
 
     def close(self):
         self.bar.close()
@@ -400,6 +401,8 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None,
             status, message = interrupted_status(who, out, kept, resume_command if resumable else None)
         else:
             status = "finished"
+        if test.control is not None:  # a multi-stage test: how each stage ended (analysis.stages)
+            facts["stages"] = list(test.control.log)
         facts = dict(facts, **thread_report(), status=status, stop_reason=reason, steps=steps, seconds=seconds,
                      steps_per_s=(sim.step - step_start) / seconds if seconds > 0 else None,
                      final_axial_strain=float(history["axial_strain"][-1]) if len(history["step"]) else None)

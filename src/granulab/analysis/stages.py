@@ -1,0 +1,145 @@
+"""Results of each stage of a multi-stage test, and the critical state at its end.
+
+Each stage's rows are those of its ``stage`` number in the history (compression positive; p the
+history's mean stress, e the void ratio, Δ the change from the stage's first row to its last):
+
+* every stage: its start and end (ε1, εv, p, q, e), the secant modulus Δq/Δε1, how it ended;
+* isotropic, anisotropic: bulk modulus K = Δp/Δεv, the e–ln p slope λ = −de/d ln p (a
+  least-squares line; on unloading it is the swelling slope κ), the end's K = σ3/σ1;
+* oedometer: K0 = σ3/σ1 at the end and the incremental K0 = dσ3/dσ1 (least squares), the
+  constrained modulus M = Δσ1/Δε1 and λ against ln σ1;
+* drained compression (the platens compressing): φp, E, ψ as for a whole test, from the stage's
+  start (analysis.macro); an unloading or reloading stage's Δq/Δε1 is its unload–reload modulus;
+* undrained: the peak q, the end's pore pressure u and ru = u/p0, the least mean effective
+  stress (the phase transformation), and whether the effective path ends above its start
+  (dilative) or below it (contractive);
+* cyclic: the cycles run (the ε1, q and ru of every turning point are the log's ``turns``), the
+  largest ru, the double-amplitude strain of the last cycle, and the cycles to
+  liquefaction when the stage ended on ru or on the double-amplitude strain.
+
+The critical state is read at the end of the last drained or undrained compression stage: p',
+q, e, M = q/p' and φcs = asin(3M/(6 + M)); it counts as reached when, over the last
+CRITICAL_WINDOW of axial strain, q changed by at most 5 % and (drained) the volumetric strain
+by at most a tenth of the axial strain, or (undrained) p' by at most 5 %.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .macro import macro_results
+
+CRITICAL_WINDOW = 0.02  # the axial strain over which the end of a test must be steady [-]
+STEADY = 0.05           # relative change of q (and of p' undrained) that counts as steady over it
+SHEARING = ("drained", "undrained")
+
+
+def _slope(x, y) -> float:
+    """Least-squares slope dy/dx (NaN with fewer than two distinct x)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    keep = np.isfinite(x) & np.isfinite(y)
+    x, y = x[keep], y[keep]
+    if len(x) < 2 or np.ptp(x) == 0:
+        return math.nan
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if b != 0 and math.isfinite(b) else math.nan
+
+
+def stage_results(history: dict[str, np.ndarray], log: list[dict]) -> list[dict]:
+    """One dict per stage of ``log`` (the controller's record of each ended stage: number, type,
+    name, end_reason, direction, drained, cycles, turns) with the results of the module doc."""
+    out = []
+    stage = np.asarray(history.get("stage", []))
+    for entry in log:
+        rows = np.flatnonzero(stage == entry["number"])
+        result = dict(entry)  # (a summary's entry can be passed again: its results are recomputed)
+        if rows.size:
+            # the row before a stage is where it started (its start state), where there is one
+            first = rows[0] - 1 if rows[0] > 0 else rows[0]
+            sel = np.arange(first, rows[-1] + 1)
+            result.update(_common(history, sel))
+            result.update(_by_type(history, sel, entry))
+        out.append(result)
+    return out
+
+
+def _col(history, name, sel):
+    return np.asarray(history[name], dtype=float)[sel]
+
+
+def _common(history, sel) -> dict:
+    e1, ev, p, q, e = (_col(history, n, sel) for n in ("axial_strain", "volumetric_strain", "p", "q", "void_ratio"))
+    return dict(rows=int(sel.size), start_axial_strain=float(e1[0]), end_axial_strain=float(e1[-1]),
+                start_volumetric_strain=float(ev[0]), end_volumetric_strain=float(ev[-1]),
+                start_p=float(p[0]), end_p=float(p[-1]), start_q=float(q[0]), end_q=float(q[-1]),
+                start_void_ratio=float(e[0]), end_void_ratio=float(e[-1]),
+                secant_modulus=_ratio(q[-1] - q[0], e1[-1] - e1[0]))
+
+
+def _by_type(history, sel, entry) -> dict:
+    kind = entry["type"]
+    e1, ev = _col(history, "axial_strain", sel), _col(history, "volumetric_strain", sel)
+    s1, s3 = _col(history, "stress_axial", sel), _col(history, "sigma3", sel)
+    p, q, e = _col(history, "p", sel), _col(history, "q", sel), _col(history, "void_ratio", sel)
+    if kind in ("isotropic", "anisotropic"):
+        positive = p > 0
+        return dict(bulk_modulus=_ratio(p[-1] - p[0], ev[-1] - ev[0]),
+                    e_log_p_slope=-_slope(np.log(p[positive]), e[positive]),
+                    stress_ratio_end=_ratio(s3[-1], s1[-1]))
+    if kind == "oedometer":
+        positive = s1 > 0
+        return dict(k0=_ratio(s3[-1], s1[-1]), k0_incremental=_slope(s1, s3),
+                    constrained_modulus=_ratio(s1[-1] - s1[0], e1[-1] - e1[0]),
+                    e_log_sigma1_slope=-_slope(np.log(s1[positive]), e[positive]))
+    if kind == "drained":
+        if entry.get("direction", 1) > 0 and np.ptp(e1) > 0:
+            macro = macro_results(e1 - e1[0], ev - ev[0], s1, s3)
+            return {k: macro[k] for k in ("peak_q", "peak_friction_deg", "peak_strain", "peak_reached", "e_modulus",
+                                          "dilatancy_deg")}
+        return dict(unload_reload_modulus=_ratio(q[-1] - q[0], e1[-1] - e1[0]))
+    u = _col(history, "pore_pressure", sel)
+    p0 = p[0] if p[0] > 0 else math.nan
+    if kind == "undrained":
+        return dict(peak_q=float(np.nanmax(q)) if entry.get("direction", 1) > 0 else float(np.nanmin(q)),
+                    pore_pressure_end=float(u[-1]), pore_pressure_ratio_end=float(u[-1] / p0),
+                    min_p=float(np.nanmin(p)), axial_strain_at_min_p=float(e1[int(np.nanargmin(p))]),
+                    behaviour="dilative" if p[-1] > p[0] else "contractive")
+    # cyclic
+    turns = entry.get("turns", [])
+    liquefied = entry.get("end_reason") in ("pore pressure ratio", "double amplitude strain", "liquefied")
+    result = dict(cycles=float(entry.get("cycles", 0.0)),
+                  max_pore_pressure_ratio=float(np.nanmax(u / p0)) if not entry.get("drained") else 0.0,
+                  double_amplitude_strain=float(np.ptp([t[0] for t in turns[-2:]] + [e1[-1]])) if turns else math.nan)
+    result["cycles_to_liquefaction"] = float(entry.get("cycles", 0.0)) if liquefied else None
+    return result
+
+
+def critical_state(history: dict[str, np.ndarray], log: list[dict]) -> dict | None:
+    """The end of the last drained or undrained compression stage as a critical state (module
+    doc), or None when the test has none."""
+    shearing = [s for s in log if s["type"] in SHEARING and s.get("direction", 1) > 0]
+    if not shearing:
+        return None
+    entry = shearing[-1]
+    rows = np.flatnonzero(np.asarray(history["stage"]) == entry["number"])
+    if rows.size < 3:
+        return None
+    e1, ev = _col(history, "axial_strain", rows), _col(history, "volumetric_strain", rows)
+    p, q, e = _col(history, "p", rows), _col(history, "q", rows), _col(history, "void_ratio", rows)
+    m = float(_ratio(q[-1], p[-1]))
+    window = e1 >= e1[-1] - CRITICAL_WINDOW
+    span = float(e1[-1] - e1[window][0])
+    steady_q = abs(q[-1] - q[window][0]) <= STEADY * abs(q[-1])
+    if entry["type"] == "drained":
+        steady = steady_q and abs(ev[-1] - ev[window][0]) <= 0.1 * span
+    else:
+        steady = steady_q and abs(p[-1] - p[window][0]) <= STEADY * p[-1]
+    return dict(stage=entry["number"], drainage=entry["type"], p=float(p[-1]), q=float(q[-1]),
+                void_ratio=float(e[-1]), stress_ratio=m,
+                friction_deg=math.degrees(math.asin(max(-1.0, min(1.0, 3 * m / (6 + m))))) if math.isfinite(m) else math.nan,
+                reached=bool(steady and span >= 0.999 * CRITICAL_WINDOW))
