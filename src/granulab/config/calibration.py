@@ -104,8 +104,9 @@ class BudgetSpec(_Spec):
 
 
 class CredibleSpec(_Spec):
-    """The credible range of each parameter: the range of the values among the good sets, those
-    whose misfit is at most (1 + tolerance) × the best misfit."""
+    """The credible range of each parameter: the good sets are those whose misfit is at most
+    (1 + tolerance) × the best; the range is bracketed by the nearest values tried on either side
+    of theirs by sets that are not good (or the ends of the searched range)."""
 
     tolerance: Num(0, None, lo_open=True) = Field(
         1.0, description="a set is good when its misfit ≤ (1 + tolerance) × the best (1: the RMS distance at most "
@@ -156,7 +157,7 @@ class CalibrationSpec(_Spec):
         keys = [p.key for p in self.parameters]
         for i, key in enumerate(keys):
             if key in keys[:i]:
-                raise SpecError(f"parameters[{i}].key", key, "a key not calibrated twice")
+                raise SpecError(f"parameters[{i + 1}].key", key, "a key not calibrated twice")
         names = [c.name for c in self.curves if c.name is not None]
         for i, name in enumerate(names):
             if name in names[:i]:
@@ -168,16 +169,5 @@ class CalibrationSpec(_Spec):
 
 def calibration_spec(data: dict, where: str | None = None) -> CalibrationSpec:
     """Validate a calibration dict; a bad value is a SpecError naming its key (an item of an
-    array of tables as parameters[1].low)."""
-    try:
-        return _validate(CalibrationSpec, data, where)
-    except SpecError as exc:
-        parts = exc.key.split(".")
-        key = ".".join(parts)
-        for i, part in enumerate(parts[:-1]):
-            if part in ("parameters", "curves") and parts[i + 1].isdigit():
-                key = ".".join(parts[:i + 1]) + f"[{parts[i + 1]}]" + "".join("." + p for p in parts[i + 2:])
-                break
-        if key != exc.key:
-            raise SpecError(key, exc.value, exc.allowed, where) from None
-        raise
+    array of tables counted from 1: parameters[2].low)."""
+    return _validate(CalibrationSpec, data, where)

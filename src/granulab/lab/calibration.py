@@ -22,9 +22,12 @@ The folder gets ``trials.csv`` and ``trials.md`` (every set, its misfits and sta
 best simulation; ``best_<curve>.toml`` for each curve when there are several) and ``plots/``
 (measured and simulated curves overlaid; the parameters' pairwise scatter coloured by misfit).
 
-Credible range of a parameter: the smallest and largest value among the good sets, those whose
-misfit is at most (1 + credible.tolerance) × the best. A profile-like range, read off the
-simulated sets (it can be no wider than the sets the search tried), not a Bayesian posterior.
+Credible range of a parameter: the good sets are those whose misfit is at most
+(1 + credible.tolerance) × the best; the range runs from the largest value tried below the good
+sets' values by a set that is not good (or the search's low end) to the smallest such value above
+them (or the high end): the stretch where the misfit's profile is not known to exceed the
+threshold. A profile-like range read off the simulated sets, not a Bayesian posterior: it narrows
+as the search tries sets on either side of the best.
 """
 
 from __future__ import annotations
@@ -141,20 +144,20 @@ def run_data(spec: CalibrationSpec, base: dict, i: int, values: dict) -> dict:
 
 def check_parameters(spec: CalibrationSpec, base: dict) -> None:
     """Every parameter's key takes its low and high value in every curve's run (a SpecError on
-    parameters[k].low or .high otherwise), and every curve's run is valid at the ranges' middles."""
+    parameters[k].low or .high otherwise, k from 1), and every curve's run is valid at the ranges' middles."""
     middle = {p.key: _middle(p) for p in spec.parameters}
     for i in range(len(spec.curves)):
         try:
             run_spec(run_data(spec, base, i, middle))
         except SpecError as exc:
-            raise SpecError(f"curves[{i}].set", spec.curves[i].set,
+            raise SpecError(f"curves[{i + 1}].set", spec.curves[i].set,
                             f"keys that give a valid run spec with the base ({exc})") from None
         for k, p in enumerate(spec.parameters):
             for end in ("low", "high"):
                 try:
                     run_spec(run_data(spec, base, i, {**middle, p.key: getattr(p, end)}))
                 except SpecError as exc:
-                    raise SpecError(f"parameters[{k}].{end}", getattr(p, end),
+                    raise SpecError(f"parameters[{k + 1}].{end}", getattr(p, end),
                                     f"a value of {p.key} that the run spec takes ({exc})") from None
 
 
@@ -278,7 +281,7 @@ class Calibration:
         check_parameters(spec, self.base)
         self.names = [curve_name(spec, i) for i in range(len(spec.curves))]
         self.measured = [read_curve(curve_path(spec, i, self.cal_dir), c.strain_unit, c.stress_unit,
-                                    key=f"curves[{i}].file") for i, c in enumerate(spec.curves)]
+                                    key=f"curves[{i + 1}].file") for i, c in enumerate(spec.curves)]
         self.print = fingerprint(spec, self.base, self.cal_dir)
         self.folder = claim_folder(Path(spec.folder), self.print)
         self.sims = self.folder / "simulations"
@@ -441,8 +444,7 @@ class Calibration:
         for p in spec.parameters:
             entry = dict(low=p.low, high=p.high, scale=p.scale)
             if best:
-                values = [t["values"][p.key] for t in good]
-                entry.update(best=best["values"][p.key], credible=[min(values), max(values)])
+                entry.update(best=best["values"][p.key], credible=credible_range(p, finite, good))
                 width = (math.log(p.high / p.low) if p.scale == "log" else p.high - p.low)
                 pos = (math.log(entry["best"] / p.low) if p.scale == "log" else entry["best"] - p.low) / width
                 if pos < 0.02 or pos > 0.98:
@@ -498,6 +500,18 @@ class Calibration:
         (self.folder / "trials.md").write_text("\n".join(lines) + "\n")
 
 
+def credible_range(p, finite: list[dict], good: list[dict]) -> list[float]:
+    """The credible range of parameter ``p`` (module doc): from the largest value of a set that is
+    not good below the good sets' smallest value (else p.low) to the smallest such value above
+    their largest (else p.high): where the misfit's profile is not known to exceed the
+    threshold."""
+    values = [t["values"][p.key] for t in good]
+    lo, hi = min(values), max(values)
+    numbers = {t["number"] for t in good}
+    others = [t["values"][p.key] for t in finite if t["number"] not in numbers]
+    return [max([v for v in others if v < lo], default=p.low), min([v for v in others if v > hi], default=p.high)]
+
+
 def run_calibration(spec: CalibrationSpec, cal_dir: Path, log=print, handle_signals: bool = False,
                     after_batch=None) -> dict:
     """Run (or go on with) the calibration ``spec`` whose file is in ``cal_dir``; returns its
@@ -524,7 +538,7 @@ def make_synthetic(spec: CalibrationSpec, cal_dir: Path, log=print, handle_signa
     paths = [curve_path(spec, i, cal_dir) for i in range(len(spec.curves))]
     for i, path in enumerate(paths):
         if path.is_file() and not path.read_text(errors="replace").startswith(SYNTHETIC_MARK):
-            raise SpecError(f"curves[{i}].file", str(path), "a file that is not there yet, or one that --synthetic "
+            raise SpecError(f"curves[{i + 1}].file", str(path), "a file that is not there yet, or one that --synthetic "
                                                             "made (this one is not: it is not overwritten)")
     runs = [{**c.set, **syn.parameters} for c in spec.curves]
     for i, ov in enumerate(runs):
