@@ -11,8 +11,8 @@ import html
 PAGE = "reference/spec"
 
 INTRO = """
-Every key of granulab's three spec files, generated from the models that read them (the same list
-as `granulab keys run`, `granulab keys prepare` and `granulab keys campaign`). Units are SI (m, Pa,
+Every key of granulab's spec files, generated from the models that read them (the same list
+as `granulab keys run`, `granulab keys prepare`, `granulab keys campaign` and `granulab keys calibration`). Units are SI (m, Pa,
 kg/m³, s) unless a key's name ends in `_deg` (degrees); each key's line says its unit and the
 range it accepts. A key left out takes its default; a key that is not listed here is an error.
 
@@ -20,6 +20,8 @@ range it accepts. A key left out takes its default; a key that is not listed her
 - [Preparation spec](#preparation-spec) (`granulab prepare SPEC.toml`): `[material]`,
   `[particles]`, `[cloud]`, `[compaction]`; the same tables go under `[sample.prepare]` of a run spec.
 - [Campaign file](#campaign-file) (`granulab sweep CAMPAIGN.toml`).
+- [Calibration file](#calibration-file) (`granulab calibrate CALIBRATION.toml`); `[[parameters]]` and
+  `[[curves]]` are arrays of tables (one table per parameter, per curve).
 """
 
 
@@ -46,13 +48,15 @@ def _section(title: str, command: str, rows) -> list[str]:
 
 def spec_reference_page() -> str:
     """The Markdown of the spec reference page."""
-    from granulab.config import CampaignSpec, PreparationSpec, RunSpec, spec_reference
+    from granulab.config import CalibrationSpec, CampaignSpec, PreparationSpec, RunSpec, spec_reference
 
     lines = [INTRO]
     lines += _section("Run spec", "Read by `granulab run SPEC.toml` and `granulab.api.run`.", spec_reference(RunSpec))
     lines += _section("Preparation spec", "Read by `granulab prepare SPEC.toml`.",
                       spec_reference(PreparationSpec))
     lines += _section("Campaign file", "Read by `granulab sweep CAMPAIGN.toml`.", spec_reference(CampaignSpec))
+    lines += _section("Calibration file", "Read by `granulab calibrate CALIBRATION.toml` "
+                      "([calibration](../tutorial_calibration.md)).", spec_reference(CalibrationSpec))
     return "\n".join(lines) + "\n"
 
 

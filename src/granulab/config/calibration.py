@@ -134,8 +134,6 @@ class CalibrationSpec(_Spec):
                                                "table; any test type")
     folder: str = Field("results/calibration", description="calibration folder, relative to the current directory; "
                         "one that holds another calibration is not overwritten (FOLDER-2, ...)")
-    set: dict = Field(default_factory=dict, description="dotted spec key → value for every simulation (by default "
-                                                        "record.snapshots, output.vtk and output.plots are false)")
     parameters: Annotated[list[ParameterSpec], Field(min_length=1)] = Field(
         description="the parameters to calibrate ([[parameters]] tables)")
     curves: Annotated[list[CurveSpec], Field(min_length=1)] = Field(
@@ -151,6 +149,8 @@ class CalibrationSpec(_Spec):
                                                                                      "simulation")
     scheduler: Optional[str] = Field(None, description="Dask scheduler address (tcp://host:port); none: a local "
                                                        "process pool")
+    set: dict = Field(default_factory=dict, description="dotted spec key → value for every simulation (by default "
+                                                        "record.snapshots, output.vtk and output.plots are false)")
 
     @model_validator(mode="after")
     def _distinct(self):

@@ -120,14 +120,13 @@ def plot_parameters(cal, evaluated: list[dict], best: dict, params: dict) -> Pat
                 ax.set_ylabel(ky)
                 ax.legend(fontsize=7)
             ax.set_xlabel(kx)
-    if scatter is not None:
-        bar = fig.colorbar(scatter, ax=[axes[r, c] for r in range(n) for c in range(n) if c < r], shrink=0.8)
-        bar.set_label("misfit [-]", fontsize=9)
     title = f"Calibration {cal.folder.name}: {len(done)} sets, coloured by misfit"
     fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    if scatter is not None:  # in the empty top-right corner
+        bar = fig.colorbar(scatter, cax=axes[0, n - 1].inset_axes([0.1, 0.1, 0.06, 0.8]))
+        bar.set_label("misfit [-]", fontsize=9)
     path = cal.folder / "plots" / "parameters.png"
-    if scatter is None:
-        fig.tight_layout()
     fig.savefig(path, dpi=120, metadata={"Title": title})
     plt.close(fig)
     return path
