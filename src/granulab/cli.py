@@ -98,6 +98,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def _print_summary(res) -> None:
     s = res.summary
+    if s.get("stages"):  # a multi-stage test: a line per stage, and the critical state
+        _print_stages(res)
+        return
 
     def fmt(key, unit="", scale=1.0, digits=1):
         v = s.get(key)
@@ -117,6 +120,21 @@ def _print_summary(res) -> None:
               f"diameters thick (onset at ε1 = {100 * s['band_onset_strain']:.2f} %)")
     print(f"{s.get('steps')} steps in {fmt('seconds', ' s')} ({fmt('steps_per_s', ' steps/s', 1, 0)}); "
           f"results in {res.folder}/")
+
+
+def _print_stages(res) -> None:
+    from .analysis.stages import CRITICAL_WINDOW, stage_line
+
+    s = res.summary
+    for stage in s["stages"]:
+        print(stage_line(stage))
+    cs = s.get("critical_state")
+    if cs:
+        print(f"end of stage {cs['stage']} ({cs['drainage']}): p' {cs['p'] / 1e3:.4g} kPa, q {cs['q'] / 1e3:.4g} kPa, "
+              f"e {cs['void_ratio']:.4f}, M = {cs['stress_ratio']:.3f}, φ = {cs['friction_deg']:.1f}° "
+              f"({'a critical state: steady' if cs['reached'] else 'not yet steady'} over its last "
+              f"{100 * CRITICAL_WINDOW:g} % of axial strain)")
+    print(f"{s.get('steps')} steps in {s.get('seconds', float('nan')):.1f} s; results in {res.folder}/")
 
 
 def _run(args) -> int:
@@ -238,6 +256,18 @@ def _bench(args) -> int:
     return 0
 
 
+def _output_folder(option: str, path: str) -> None:
+    """Create the folder of an output file (SpecError on ``option`` where it cannot be)."""
+    from pathlib import Path
+
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from .errors import SpecError
+
+        raise SpecError(option, path, f"a file in a folder granulab can create ({exc.strerror})") from None
+
+
 def _prepare(args) -> int:
     from .engine.threads import use_threads
     from .config import load_preparation_spec
@@ -251,6 +281,9 @@ def _prepare(args) -> int:
 
         raise SpecError("--packing-out", args.packing_out, "particles.shape = 'A': the 'x y z r' format holds "
                                                             "spheres only, not clumps (the sample file has them)")
+    _output_folder("-o", args.output)  # before the preparation, which may take long
+    if args.packing_out:
+        _output_folder("--packing-out", args.packing_out)
     use_threads(args.threads)
     tty = sys.stderr is not None and sys.stderr.isatty()
 

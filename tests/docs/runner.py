@@ -13,7 +13,8 @@ The pages follow three conventions, which the tests hold them to:
 "Tiny": before anything runs, every TOML file in the folder (the page's and the copied examples)
 is cut down so that a page runs in seconds: a cloud of at most TINY_BODIES bodies (its box shrunk
 with it, so the cloud's porosity stays), tests to at most TINY_STRAIN axial strain, seating of at
-most TINY_SEATING steps; `granulab run` alone (the built-in demo) runs the same spec from the
+most TINY_SEATING steps, a test stage's strains at most TINY_STRAIN (its strain amplitude a
+quarter of it) and its cycles at most TINY_CYCLES; `granulab run` alone (the built-in demo) runs the same spec from the
 (shrunk) examples/demo_triaxial.toml. The commands and the keys are the page's; only those
 numbers change.
 """
@@ -35,6 +36,7 @@ DOCS = REPO / "docs"
 TINY_BODIES = 300
 TINY_STRAIN = 0.01
 TINY_SEATING = 1000
+TINY_CYCLES = 2
 BLOCK = re.compile(r"^```(\w+)[^\n]*\n(.*?)^```", flags=re.S | re.M)
 EXIT = re.compile(r"#\s*exit (\d+)\s*$")
 FILE = re.compile(r"^#\s*file:\s*(\S+)\s*$")
@@ -76,6 +78,12 @@ def tiny(spec: dict) -> dict:
             spec[key] = min(value, TINY_STRAIN)
         elif key == "seating_steps":
             spec[key] = min(value, TINY_SEATING)
+        elif key == "until_axial_strain":  # a stage's end (its sign says compression or extension)
+            spec[key] = math.copysign(min(abs(value), TINY_STRAIN), value)
+        elif key == "strain_amplitude":
+            spec[key] = min(value, TINY_STRAIN / 4)
+        elif key == "cycles":
+            spec[key] = min(value, TINY_CYCLES)
         elif isinstance(value, list) and value and isinstance(value[0], dict):
             for item in value:
                 tiny(item)

@@ -100,3 +100,21 @@ def test_paraview(tmp_path):
     done = run_page("tutorial_paraview.md", tmp_path)
     out = done["python block 0"].stdout
     assert "spheres with" in out and "clump_id" in out and "displacement_magnitude" in out
+
+
+def test_stages_tutorial(tmp_path):
+    done = run_page("tutorial_stages.md", tmp_path)
+    results = tmp_path / "results"
+    iso = summary(results / "isotropic")
+    assert [s["end_reason"] for s in iso["stages"]] == ["target stress reached"] * 4
+    assert "K = " in done["granulab run examples/stages_isotropic.toml"].stdout
+    oed = summary(results / "oedometer")
+    assert [s["end_reason"] for s in oed["stages"]] == ["stress_axial"] * 2 and 0 < oed["stages"][0]["k0"] < 1.5
+    for name in ("undrained_loose", "undrained_dense", "cyclic_undrained"):
+        s = summary(results / name)
+        assert s["status"] == "finished" and s["stages"][1]["type"] in ("undrained", "cyclic"), name
+        assert (results / name / "plots" / "stages_pore_pressure.png").is_file(), name
+    assert "undrained_loose" in done["python block 0"].stdout and (tmp_path / "undrained_paths.png").is_file()
+    campaign = results / "critical_state_campaign"
+    assert (campaign / "critical_states.md").is_file() and (campaign / "plots" / "critical_state_line.png").is_file()
+    assert "φcs = " in done["python block 1"].stdout

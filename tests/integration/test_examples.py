@@ -46,6 +46,9 @@ def test_example_runs_at_a_tiny_size(path, tmp_path):
         assert meta["unbalanced_force"] < 0.03 and 0.2 < meta["porosity"] < 0.6
         return
     run_spec(data)  # the example as written is valid
+    if "file" in data["sample"]:  # a test of a sample another example prepares: its tutorial runs both
+        assert (path.parent / data["sample"]["file"]).name in {p.name for p in tutorial_samples()}
+        return
     data = copy.deepcopy(data)
     if "prepare" in data["sample"]:
         data["sample"]["prepare"] = shrink_preparation(data["sample"]["prepare"])
@@ -56,3 +59,11 @@ def test_example_runs_at_a_tiny_size(path, tmp_path):
     assert res.summary["status"] == "finished"
     assert res.history["axial_strain"][-1] == pytest.approx(0.004, abs=2e-4)
     assert (tmp_path / "out" / "plots" / "stress_path.png").is_file()
+
+
+def tutorial_samples() -> list[Path]:
+    """The sample files the docs' tutorials tell `granulab prepare` to write (its -o)."""
+    import re
+
+    docs = Path(__file__).resolve().parents[2] / "docs"
+    return [Path(m) for page in docs.glob("*.md") for m in re.findall(r"granulab prepare \S+ -o (\S+)", page.read_text())]

@@ -15,8 +15,8 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "prepare_small.toml
 
 @pytest.mark.slow
 def test_prepare_writes_a_sample_that_loads(tmp_path):
-    out = tmp_path / "small.h5"
-    packing = tmp_path / "small.txt"
+    out = tmp_path / "samples" / "small.h5"  # (folders that do not exist yet: prepare makes them)
+    packing = tmp_path / "packings" / "small.txt"
     proc = subprocess.run([sys.executable, "-m", "granulab.cli", "prepare", str(EXAMPLE), "-o", str(out),
                            "--threads", "1", "--packing-out", str(packing)], capture_output=True, text=True,
                           timeout=600)
@@ -44,3 +44,12 @@ def test_prepare_bad_spec_is_one_error_line(tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("granulab: error:") and "cloud.r_mean" in lines[0]
+
+
+def test_prepare_into_a_folder_it_cannot_make_fails_before_preparing(tmp_path):
+    (tmp_path / "a_file").write_text("not a folder")
+    proc = subprocess.run([sys.executable, "-m", "granulab.cli", "prepare", str(EXAMPLE), "-o",
+                           str(tmp_path / "a_file" / "small.h5")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("granulab: error: -o = ") and "porosity" not in proc.stderr

@@ -20,7 +20,8 @@ history's mean stress, e the void ratio, Δ the change from the stage's first ro
 The critical state is read at the end of the last drained or undrained compression stage: p',
 q, e, M = q/p' and φcs = asin(3M/(6 + M)); it counts as reached when, over the last
 CRITICAL_WINDOW of axial strain, q changed by at most 5 % and (drained) the volumetric strain
-by at most a tenth of the axial strain, or (undrained) p' by at most 5 %.
+by at most a tenth of the axial strain, or (undrained) p' by at most 5 %. Several tests' critical
+states give the critical-state line (fit_critical_state_line): q = M·p' and e = Γ − λ·ln p'.
 """
 
 from __future__ import annotations
@@ -143,3 +144,63 @@ def critical_state(history: dict[str, np.ndarray], log: list[dict]) -> dict | No
                 void_ratio=float(e[-1]), stress_ratio=m,
                 friction_deg=math.degrees(math.asin(max(-1.0, min(1.0, 3 * m / (6 + m))))) if math.isfinite(m) else math.nan,
                 reached=bool(steady and span >= 0.999 * CRITICAL_WINDOW))
+
+
+def fit_critical_state_line(points: list[dict]) -> dict | None:
+    """The critical-state line through the critical states of several tests (each a dict with p,
+    q, void_ratio): M of q = M·p' (least squares through the origin), φcs = asin(3M/(6 + M)), and
+    Γ, λ of e = Γ − λ·ln(p'/1 kPa) (least squares), with the count of points; None with fewer than
+    two points (λ needs two distinct p')."""
+    pts = [(float(c["p"]), float(c["q"]), float(c["void_ratio"])) for c in points
+           if c and all(math.isfinite(float(c[k])) for k in ("p", "q", "void_ratio")) and c["p"] > 0]
+    if len(pts) < 2:
+        return None
+    p, q, e = (np.array(v) for v in zip(*pts))
+    m = float(np.sum(p * q) / np.sum(p * p))
+    fit = dict(points=len(pts), stress_ratio=m,
+               friction_deg=math.degrees(math.asin(max(-1.0, min(1.0, 3 * m / (6 + m))))))
+    if np.ptp(p) > 0:
+        slope, gamma = np.polyfit(np.log(p / 1e3), e, 1)
+        fit.update(lambda_=float(-slope), gamma=float(gamma))
+    return fit
+
+
+def _num(value, scale=1.0, digits=3, unit="") -> str:
+    return "n/a" if value is None or not math.isfinite(float(value)) else f"{float(value) * scale:.{digits}g}{unit}"
+
+
+END_WORDS = {"target stress reached": "its stress target", "axial strain": "its axial strain", "q": "its q",
+             "stress_axial": "its σ1", "p": "its p", "pore pressure ratio": "its ru", "cycles": "its cycles",
+             "liquefied": "liquefaction (p' below 1 % of its start)",
+             "double amplitude strain": "its double-amplitude strain"}
+
+
+def stage_line(result: dict) -> str:
+    """One line of a stage's results, as `granulab run` prints it."""
+    r = result
+    named = r.get("name") and r["name"] != f"{r['number']}: {r['type']}"
+    reason = r.get("end_reason")
+    head = f"stage {r['number']} ({r['type']}{', ' + r['name'] if named else ''}): ended at " \
+           f"{END_WORDS.get(reason, reason) if reason else 'the end of the test'}"
+    if "end_p" not in r:
+        return head
+    state = f"p {_num(r['end_p'], 1e-3, 4, ' kPa')}, q {_num(r['end_q'], 1e-3, 4, ' kPa')}, e {_num(r['end_void_ratio'], 1, 4)}"
+    kind = r["type"]
+    if kind in ("isotropic", "anisotropic"):
+        more = f"K = {_num(r.get('bulk_modulus'), 1e-6, 3, ' MPa')}, λ = −de/d ln p = {_num(r.get('e_log_p_slope'), 1, 3)}"
+    elif kind == "oedometer":
+        more = f"K0 = {_num(r.get('k0'), 1, 3)} (incremental {_num(r.get('k0_incremental'), 1, 3)}), " \
+               f"M = {_num(r.get('constrained_modulus'), 1e-6, 3, ' MPa')}"
+    elif kind == "drained" and "peak_friction_deg" in r:
+        more = f"φp {'=' if r.get('peak_reached') else '≥'} {_num(r['peak_friction_deg'], 1, 3, '°')}, " \
+               f"E = {_num(r.get('e_modulus'), 1e-6, 3, ' MPa')}, ψ = {_num(r.get('dilatancy_deg'), 1, 3, '°')}"
+    elif kind == "drained":
+        more = f"unload–reload modulus {_num(r.get('unload_reload_modulus'), 1e-6, 3, ' MPa')}"
+    elif kind == "undrained":
+        more = f"peak q {_num(r.get('peak_q'), 1e-3, 4, ' kPa')}, u {_num(r.get('pore_pressure_end'), 1e-3, 4, ' kPa')} " \
+               f"(ru {_num(r.get('pore_pressure_ratio_end'), 1, 3)}), {r.get('behaviour')}"
+    else:
+        liquefied = r.get("cycles_to_liquefaction")
+        more = f"{_num(r.get('cycles'), 1, 3)} cycles, max ru {_num(r.get('max_pore_pressure_ratio'), 1, 3)}" + \
+            (f", liquefied after {_num(liquefied, 1, 3)} cycles" if liquefied is not None else "")
+    return f"{head}; {state}; {more}"

@@ -55,7 +55,8 @@ class StageSpec(_Spec):
     type: Literal[STAGE_TYPES] = Field(description="isotropic, anisotropic, oedometer, drained, undrained or cyclic "
                                                    "(what each controls: the stages how-to)")
     name: Optional[str] = Field(None, description="the stage's name in the summary and the plots (default: its type)")
-    mean_stress: Optional[Stress] = Field(None, description="isotropic: the stress every wall is brought to [Pa]")
+    mean_stress: Optional[Stress] = Field(None, description="isotropic: the stress every wall is brought to [Pa] "
+                                                            "(default: test.confining_stress)")
     axial_stress: Optional[Stress] = Field(
         None, description="anisotropic, oedometer, drained: the platens' target stress σ1 [Pa] (a stress-controlled "
                           "stage; without it oedometer and drained stages are strain-controlled)")
@@ -102,15 +103,14 @@ class StageSpec(_Spec):
 
     @model_validator(mode="after")
     def _keys_of_type(self):
-        given = {k for k in self.model_fields_set if getattr(self, k) is not None} - COMMON_KEYS
+        # (a key at its default counts as not given: a resolved spec, written with every default, reads back)
+        given = {k for k, f in type(self).model_fields.items() if getattr(self, k) != f.default} - COMMON_KEYS
         extra = sorted(given - STAGE_KEYS[self.type])
         if extra:
             raise ValueError(f"{', '.join(extra)} not a key of a stage of type {self.type!r} (its keys: "
                              f"{', '.join(sorted(STAGE_KEYS[self.type] | COMMON_KEYS))})")
         need = None
-        if self.type == "isotropic" and self.mean_stress is None:
-            need = "an isotropic stage needs mean_stress"
-        elif self.type == "anisotropic" and (self.axial_stress is None or self.stress_ratio is None):
+        if self.type == "anisotropic" and (self.axial_stress is None or self.stress_ratio is None):
             need = "an anisotropic stage needs axial_stress and stress_ratio"
         elif self.type in ("oedometer", "drained", "undrained") and self.axial_stress is None and \
                 not any(getattr(self, k, None) is not None for k in STRAIN_ENDS):

@@ -272,3 +272,31 @@ def plot_grading(report: dict, path: Path) -> Path:
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     return _save(fig, Path(path), title)
+
+
+def plot_critical_state_line(states: list[dict], fit: dict, path: Path) -> Path:
+    """The critical states of several tests in q–p' and e–ln p' with the fitted critical-state
+    line (analysis.stages.fit_critical_state_line): q = M·p', e = Γ − λ·ln(p'/kPa)."""
+    p = np.array([c["p"] for c in states]) / 1e3
+    q = np.array([c["q"] for c in states]) / 1e3
+    e = np.array([c["void_ratio"] for c in states])
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
+    a.plot(p, q, "o", label="end of each test")
+    line = np.linspace(0, 1.1 * p.max(), 50)
+    a.plot(line, fit["stress_ratio"] * line, "k--", lw=0.8,
+           label=f"q = {fit['stress_ratio']:.3f}·p' (φcs = {fit['friction_deg']:.1f}°)")
+    a.set_xlabel("mean effective stress p' [kPa]")
+    a.set_ylabel("deviatoric stress q [kPa]")
+    a.legend(fontsize=8)
+    b.semilogx(p, e, "o")
+    if "gamma" in fit:
+        ps = np.geomspace(p.min() / 1.2, p.max() * 1.2, 50)
+        b.semilogx(ps, fit["gamma"] - fit["lambda_"] * np.log(ps), "k--", lw=0.8,
+                   label=f"e = {fit['gamma']:.3f} − {fit['lambda_']:.4f}·ln p'")
+        b.legend(fontsize=8)
+    b.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    b.set_xlabel("mean effective stress p' [kPa] (log scale)")
+    b.set_ylabel("void ratio e [-]")
+    title = "Critical-state line"
+    fig.suptitle(title)
+    return _save(fig, Path(path), title)

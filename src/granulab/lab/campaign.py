@@ -269,13 +269,17 @@ def _gather(futures: dict, stop: _CampaignStop):
             stop.request("KeyboardInterrupt")
 
 
-def _spec_runs(spec: CampaignSpec, base: dict) -> list[dict]:
-    """The runs (name, overrides, spec data), each spec validated."""
+def _spec_runs(spec: CampaignSpec, base: dict, campaign_dir: Path | None = None) -> list[dict]:
+    """The runs (name, overrides, spec data), each spec validated; a sample file or packing an
+    override names is taken relative to ``campaign_dir`` (the campaign file's folder), as the
+    base's is relative to the base file."""
     runs = []
     for k, ov in enumerate(expand_runs(spec)):
         data = copy.deepcopy(base)
         for key, value in {**spec.set, **ov}.items():
             set_dotted(data, key, value)
+        if campaign_dir is not None:
+            _absolute_paths(data, campaign_dir)
         name = run_name(k, ov)
         try:
             run_spec(data)
@@ -378,7 +382,7 @@ def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print, handle_signa
     is raised again after the tables are written."""
     base = load_base(spec, campaign_dir)
     out = Path(spec.folder)
-    runs = _spec_runs(spec, base)
+    runs = _spec_runs(spec, base, campaign_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     (out / "campaign.json").write_text(json.dumps(dict(base=base, runs=[dict(name=r["name"], overrides=r["overrides"])
                                                                        for r in runs]), indent=2, default=str))
@@ -405,6 +409,7 @@ def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print, handle_signa
             finally:
                 executor.close()
         write_tables(out, runs, list(spec.grid) or sorted({k for r in runs for k in r["overrides"]}))
+        write_critical_states(out, runs)
         plot_sweeps(out, runs)
     if stop.reason is not None:
         log(f"campaign interrupted by {stop.reason} after {time.perf_counter() - t0:.0f} s: table in "
@@ -440,6 +445,44 @@ def write_tables(out: Path, runs: list[dict], keys: list[str]) -> None:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(c.replace("|", "/") for c in row) + " |" for row in rows]
     (out / "table.md").write_text("\n".join(lines) + "\n")
+
+
+CRITICAL_COLUMNS = (("p", "p' [kPa]", 1e-3), ("q", "q [kPa]", 1e-3), ("void_ratio", "e [-]", 1.0),
+                    ("stress_ratio", "M = q/p' [-]", 1.0), ("friction_deg", "φcs [°]", 1.0))
+
+
+def write_critical_states(out: Path, runs: list[dict]) -> dict | None:
+    """critical_states.csv and .md (the critical state at the end of each finished multi-stage run
+    that has one, analysis.stages.critical_state), the critical-state line fitted through them
+    (critical_state_line.json) and its plot (plots/critical_state_line.png). Nothing where no run
+    has a critical state; returns the fit (None: fewer than two states)."""
+    from ..analysis.stages import fit_critical_state_line
+    from ..io.plots import plot_critical_state_line
+
+    states = [(r["name"], r.get("summary", {}).get("critical_state")) for r in runs
+              if str(r.get("summary", {}).get("status")) == "finished"]
+    states = [(name, c) for name, c in states if c]
+    if not states:
+        return None
+    header = ["run", "drainage"] + [label for _, label, _ in CRITICAL_COLUMNS] + ["steady at the end"]
+    rows = [[name, c["drainage"]] + [f"{c[k] * scale:.4g}" for k, _, scale in CRITICAL_COLUMNS] +
+            ["yes" if c["reached"] else "no"] for name, c in states]
+    with open(out / "critical_states.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(rows)
+    fit = fit_critical_state_line([c for _, c in states])
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    if fit is not None:
+        lines += ["", f"Critical-state line through {fit['points']} points: M = {fit['stress_ratio']:.3f} "
+                      f"(φcs = {fit['friction_deg']:.1f}°)" +
+                  (f", e = {fit['gamma']:.4f} − {fit['lambda_']:.4f}·ln(p'/kPa)" if "gamma" in fit else "")]
+        (out / "critical_state_line.json").write_text(json.dumps(fit, indent=2) + "\n")
+        (out / "plots").mkdir(exist_ok=True)
+        plot_critical_state_line([c for _, c in states], fit, out / "plots" / "critical_state_line.png")
+    (out / "critical_states.md").write_text("\n".join(lines) + "\n")
+    return fit
 
 
 def plot_sweeps(out: Path, runs: list[dict]) -> list[Path]:

@@ -39,6 +39,9 @@ from .servo import StiffnessServo
 AXIS_WALLS = {"x": ("x-", "x+"), "y": ("y-", "y+"), "z": ("z-", "z+")}
 LANDED = 1e-9  # an axial strain this close to its target has reached it [-]
 LIQUEFIED = 0.01  # an undrained stage whose mean stress falls below this × its start's has liquefied: it ends
+Q_TURN = 0.005  # a cyclic stage turns when q is within this fraction of its amplitude from the turning point
+Q_APPROACH = 0.1  # the platens slow down over this last fraction of a cyclic stage's q amplitude
+Q_SLOWEST = 0.1  # the least fraction of the platens' speed while q lands on a turning point
 STRESS_CONTROL_SPEED = 2.0  # a stress-controlled stage's walls move at most this × the platen speed of test.strain_rate
 
 
@@ -209,8 +212,25 @@ class StageControl:
                 return 0.0
             if abs(left) * h0 <= abs(v) * self.every * dt:  # land on it at the next call
                 v = left * h0 / (self.every * dt)
+        if st.type == "cyclic" and st.q_amplitude is not None:
+            v *= self._q_landing(st, m)
+        start["q_prev"] = m["q"]
         self._set_platens(sim, v)
         return v
+
+    def _q_landing(self, st: StageSpec, m: dict) -> float:
+        """The fraction of the platens' speed with which q approaches its turning point: slowing
+        down over the last Q_APPROACH of the amplitude in proportion to what is left, and no
+        more than brings q to it at the next call at q's change over the last interval (at least
+        Q_SLOWEST, so that a noisy q cannot stall the platens)."""
+        start = self.start
+        sign = start["direction"]
+        change = sign * (m["q"] - start.get("q_prev", m["q"]))
+        left = sign * (start["q"] + sign * st.q_amplitude - m["q"])
+        factor = min(1.0, left / (Q_APPROACH * st.q_amplitude))
+        if change > 0 and left < change:
+            factor = min(factor, left / change)
+        return max(factor, Q_SLOWEST)
 
     def _strain_target(self, st: StageSpec) -> float | None:
         if st.type == "cyclic":
@@ -243,7 +263,7 @@ class StageControl:
             return
         if st.q_amplitude is not None:
             q_turn = start["q"] + start["direction"] * st.q_amplitude
-            if (m["q"] - q_turn) * start["direction"] >= 0:
+            if (m["q"] - q_turn) * start["direction"] >= -Q_TURN * st.q_amplitude:
                 self._reverse(m)
 
     def _reverse(self, m: dict) -> None:
@@ -271,7 +291,8 @@ class StageControl:
         """The servo targets {axis: σ*} of a stress-controlled stage at this time [Pa]."""
         start = self.start
         if st.type == "isotropic":
-            final = dict(x=st.mean_stress, y=st.mean_stress, z=st.mean_stress)
+            mean = st.mean_stress if st.mean_stress is not None else self.test.spec.confining_stress
+            final = dict(x=mean, y=mean, z=mean)
         elif st.type == "anisotropic":
             final = dict(x=st.stress_ratio * st.axial_stress, y=st.stress_ratio * st.axial_stress, z=st.axial_stress)
         else:
