@@ -136,6 +136,43 @@ def open_history(folder):
     return set(np.atleast_1d(data["stage"]).astype(int).tolist()) if data.size else None
 
 
+def test_stress_controlled_stages_reach_their_targets(sample, tmp_path):
+    res = run_stages(sample, tmp_path, [
+        {"type": "anisotropic", "axial_stress": 300e3, "stress_ratio": 0.7, "stress_rate": 3e7},
+        {"type": "drained", "axial_stress": 350e3, "stress_rate": 3e7}])
+    h = res.history
+    first, second = rows_of(res, 1)[-1], rows_of(res, 2)[-1]
+    assert h["stress_axial"][first] == pytest.approx(300e3, rel=0.01)
+    assert h["stress_x"][first] == pytest.approx(210e3, rel=0.01) and h["stress_y"][first] == pytest.approx(210e3, rel=0.01)
+    assert h["stress_axial"][second] == pytest.approx(350e3, rel=0.01)
+    assert h["sigma3"][second] == pytest.approx(h["sigma3"][first], rel=0.01)  # constant σ3 meanwhile
+    assert [s["end_reason"] for s in res.summary["stages"]] == ["target stress reached"] * 2
+
+
+@pytest.mark.parametrize("test_type", ["plane_strain", "true_triaxial"])
+def test_plane_strain_and_true_triaxial_stages_hold_their_y_walls(sample, tmp_path, test_type):
+    spec = {"sample": {"file": str(sample)},
+            "test": {"type": test_type, "strain_rate": STRAIN_RATE, "stages": [
+                {"type": "isotropic", "mean_stress": 200e3},
+                {"type": "drained", "until_axial_strain": 0.004}] + (
+                [{"type": "undrained", "until_axial_strain": 0.006}] if test_type == "plane_strain" else []),
+                **({"stress_y": 250e3} if test_type == "true_triaxial" else {})},
+            "record": {"every_steps": 100, "snapshots": False},
+            "output": {"folder": str(tmp_path / test_type), "plots": False, "vtk": False}}
+    res = granulab.run(spec, progress=False, log=lambda m: None)
+    h = res.history
+    shear = np.flatnonzero(h["stage"] >= 2)
+    start = shear[0] - 1
+    if test_type == "plane_strain":
+        assert np.all(h["strain_y"][shear] == h["strain_y"][start])  # the y walls stand still
+        undrained = rows_of(res, 3)
+        volume = 1 - h["volumetric_strain"]
+        assert np.max(np.abs(volume[undrained] / volume[undrained[0] - 1] - 1)) < 1e-6
+    else:
+        assert np.mean(h["stress_y"][shear[len(shear) // 2:]]) == pytest.approx(250e3, rel=0.02)
+        assert np.mean(h["stress_x"][shear[len(shear) // 2:]]) == pytest.approx(h["stress_x"][start], rel=0.02)
+
+
 def test_single_stage_spec_is_one_stage(sample, tmp_path):
     spec = {"sample": {"file": str(sample)}, "test": {"max_axial_strain": 0.002},
             "record": {"every_steps": 100, "snapshots": False},
@@ -164,3 +201,36 @@ def test_stages_need_rigid_walls():
     with pytest.raises(SpecError, match="rigid"):
         granulab.config.run_spec({"sample": {"file": "x.h5"}, "test": {
             "boundary": "membrane", "stages": [{"type": "isotropic", "mean_stress": 1e5}]}})
+
+
+@pytest.fixture(scope="module")
+def dense_sample(tmp_path_factory):
+    """The small sample compacted without friction: its densest state."""
+    import json
+
+    from granulab.config import PreparationSpec
+    from granulab.io.samples import save_sample
+    from granulab.lab.preparation import prepare
+    from tests.helpers import SMALL_SAMPLE
+
+    spec = json.loads(json.dumps(SMALL_SAMPLE))
+    spec["compaction"]["friction_deg"] = 0.0
+    sim, meta = prepare(PreparationSpec.model_validate(spec))
+    path = tmp_path_factory.mktemp("dense") / "dense.h5"
+    save_sample(path, sim, meta)
+    return path
+
+
+@pytest.mark.slow
+def test_undrained_dense_sample_dilates_and_loose_one_contracts(sample, dense_sample, tmp_path):
+    """The effective stress path of undrained compression climbs for a dense sample (it would
+    dilate: the pore pressure falls) and falls for a loose one (it would contract)."""
+    stages = [{"type": "isotropic", "mean_stress": 200e3}, {"type": "undrained", "until_axial_strain": 0.03}]
+    ends = {}
+    for name, path in (("loose", sample), ("dense", dense_sample)):
+        res = run_stages(path, tmp_path, stages, name=name)
+        undrained = res.summary["stages"][1]
+        ends[name] = undrained
+        assert undrained["behaviour"] == ("dilative" if name == "dense" else "contractive"), name
+    assert ends["dense"]["end_p"] > 1.5 * ends["dense"]["start_p"] and ends["dense"]["pore_pressure_end"] < 0
+    assert ends["loose"]["end_p"] < 0.7 * ends["loose"]["start_p"] and ends["loose"]["pore_pressure_end"] > 0

@@ -171,7 +171,7 @@ def _num(value, scale=1.0, digits=3, unit="") -> str:
 
 END_WORDS = {"target stress reached": "its stress target", "axial strain": "its axial strain", "q": "its q",
              "stress_axial": "its σ1", "p": "its p", "pore pressure ratio": "its ru", "cycles": "its cycles",
-             "liquefied": "liquefaction (p' below 1 % of its start)",
+             "liquefied": "liquefaction (p' below 5 % of its start)",
              "double amplitude strain": "its double-amplitude strain"}
 
 

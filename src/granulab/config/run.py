@@ -148,6 +148,11 @@ class TestSpec(_Spec):
         if self.stages and self.boundary != "rigid":
             raise ValueError(f"test.stages need test.boundary = 'rigid' (a staged test controls all six walls; "
                              f"{self.boundary!r} is for single-stage tests)")
+        undrained = [k + 1 for k, st in enumerate(self.stages)
+                     if st.type == "undrained" or (st.type == "cyclic" and st.drainage == "undrained")]
+        if undrained and self.type == "true_triaxial":
+            raise ValueError(f"test.stages[{undrained[0]}] is undrained, which needs test.type 'triaxial' or "
+                             f"'plane_strain' (its lateral walls keep the ratio w/d, or d in plane strain)")
         if self.stages and self.stop_peak_drop is not None:
             raise ValueError("test.stop_peak_drop is for a single-stage test: end a stage with its until_q")
         return self

@@ -17,7 +17,10 @@ where h' is the height the platens give after the next ``every`` steps, so that 
 V0 again at each call (between calls it departs from V0 by the square of an interval's strain).
 The pore pressure of an undrained stage is the change of the total mean stress minus that of the
 effective one at a constant total cell pressure, u = Δp_total − Δp' = σ3,0 − σ3 (σ3,0 the σ3 the
-stage started at), and ru = u/p0.
+stage started at), and ru = u/p0; an undrained stage whose p falls below LIQUEFIED of its start
+has liquefied and ends. A cyclic stage reverses its platens at q0 ± the q amplitude (slowing down
+over the last Q_APPROACH of it, and to no more than brings q there at the next call) or at
+ε0 ± the strain amplitude (landing on it as on ``until_axial_strain``); each reversal is a row.
 
 When the stage's end is reached the controller stops the run (sim.halt); the test then records
 a row and starts the next stage (``next_stage``), between two pieces of steps, so that a
@@ -38,7 +41,7 @@ from .servo import StiffnessServo
 
 AXIS_WALLS = {"x": ("x-", "x+"), "y": ("y-", "y+"), "z": ("z-", "z+")}
 LANDED = 1e-9  # an axial strain this close to its target has reached it [-]
-LIQUEFIED = 0.01  # an undrained stage whose mean stress falls below this × its start's has liquefied: it ends
+LIQUEFIED = 0.05  # an undrained stage whose mean stress falls below this × its start's has liquefied: it ends (ru ≈ 0.95)
 Q_TURN = 0.005  # a cyclic stage turns when q is within this fraction of its amplitude from the turning point
 Q_APPROACH = 0.1  # the platens slow down over this last fraction of a cyclic stage's q amplitude
 Q_SLOWEST = 0.1  # the least fraction of the platens' speed while q lands on a turning point
@@ -102,10 +105,6 @@ class StageControl:
                      turns=[])
         self.start = start
         self._stop_walls(sim)  # each stage sets the speeds of the walls it moves
-        if st.type == "undrained" or (st.type == "cyclic" and st.drainage == "undrained"):
-            if self.test.spec.type == "true_triaxial":
-                raise SimulationError(f"{self.key('type')} = {st.type!r} (undrained) needs test.type 'triaxial' or "
-                                      f"'plane_strain' (the undrained lateral walls keep w/d or d)")
         if st.until_axial_strain is not None and self._is_strain_controlled():
             ahead = (st.until_axial_strain - m["strain"]) * start["direction"]
             if ahead < -LANDED:
@@ -131,25 +130,29 @@ class StageControl:
                 return 1 if target >= now else -1
         return 1
 
-    def _make_servo(self, sim: Simulation):
-        names = []
+    def _servo_axes(self) -> str:
+        """The axes whose walls the stage's servo drives: the platens (z) of a stress-controlled
+        stage, and the lateral walls that hold a stress (not in an oedometer or undrained stage;
+        in plane strain the y walls only while consolidating)."""
         st = self.stage
-        if not self._is_strain_controlled() or st.type in ("isotropic", "anisotropic"):
-            names += list(AXIS_WALLS["z"])
-        if st.type in ("isotropic", "anisotropic") or (st.type in ("drained",) or
-                                                      (st.type == "cyclic" and st.drainage == "drained")):
-            names += list(AXIS_WALLS["x"])
-            if st.type in ("isotropic", "anisotropic") or self.test.spec.type != "plane_strain":
-                names += list(AXIS_WALLS["y"])
-        if not names:
+        if st.type in ("isotropic", "anisotropic"):
+            return "xyz"
+        lateral = "" if st.type == "oedometer" or self.undrained() else \
+            "x" if self.test.spec.type == "plane_strain" else "xy"
+        return lateral + ("" if self._is_strain_controlled() else "z")
+
+    def _make_servo(self, sim: Simulation) -> StiffnessServo | None:
+        axes = self._servo_axes()
+        if not axes:
             return None
         w = sim.walls
         # the targets are set at every call; the start values only make the servo valid. Walls that
         # hold a strain-controlled stage's σ3 may move as fast as a single-stage test's; where the
         # servo drives the platens, no wall moves faster than the test's strain rate allows
         # (STRESS_CONTROL_SPEED), so that the sample is loaded as quasi-statically as by strain
-        fast = self._is_strain_controlled() and st.type not in ("isotropic", "anisotropic")
-        return StiffnessServo({w.index(n): 1.0 for n in names}, reference_speed=self.test.platen_speed,
+        fast = self._is_strain_controlled()
+        return StiffnessServo({w.index(n): 1.0 for a in axes for n in AXIS_WALLS[a]},
+                              reference_speed=self.test.platen_speed,
                               max_speed_factor=10.0 if fast else STRESS_CONTROL_SPEED)
 
     # --- the update
@@ -352,21 +355,14 @@ class StageControl:
         return targets
 
     def _lateral(self, sim: Simulation, st: StageSpec, m: dict, v: float) -> None:
-        """Set the lateral walls' speeds (stress-controlled stages set them with the platens)."""
-        w = sim.walls
-        if not self._is_strain_controlled():
+        """Set the lateral walls' speeds (stress-controlled stages set them with the platens; an
+        oedometer's stay at rest, stopped when the stage began)."""
+        if not self._is_strain_controlled() or st.type == "oedometer":
             return
         if self.undrained():
             self._constant_volume(sim, m, v)
-        elif st.type == "oedometer":
-            for a in ("x", "y"):
-                for name in AXIS_WALLS[a]:
-                    w.vel[w.index(name)] = 0.0
-        else:  # drained, cyclic drained: the servo along the path
+        else:  # drained, cyclic drained: the servo along the path (plane strain: its y walls stay at rest)
             self._apply_servo(sim, self._lateral_targets(st, m))
-            if self.test.spec.type == "plane_strain":
-                for name in AXIS_WALLS["y"]:
-                    w.vel[w.index(name)] = 0.0
 
     def _constant_volume(self, sim: Simulation, m: dict, v: float) -> None:
         """Lateral speeds that bring the box back to the stage's start volume after the next
