@@ -9,7 +9,8 @@ history's mean stress, e the void ratio, Δ the change from the stage's first ro
 * oedometer: K0 = σ3/σ1 at the end and the incremental K0 = dσ3/dσ1 (least squares), the
   constrained modulus M = Δσ1/Δε1 and λ against ln σ1;
 * drained compression (the platens compressing): φp, E, ψ as for a whole test, from the stage's
-  start (analysis.macro); an unloading or reloading stage's Δq/Δε1 is its unload–reload modulus;
+  start (analysis.macro); a stage of opening platens: its Δq/Δε1 as the unload–reload modulus,
+  and where q turns negative (extension) the least q with sin φp = (σ3 − σ1)/(σ3 + σ1);
 * undrained: the peak q, the end's pore pressure u and ru = u/p0, the least mean effective
   stress (the phase transformation), and whether the effective path ends above its start
   (dilative) or below it (contractive);
@@ -102,7 +103,11 @@ def _by_type(history, sel, entry) -> dict:
             macro = macro_results(e1 - e1[0], ev - ev[0], s1, s3)
             return {k: macro[k] for k in ("peak_q", "peak_friction_deg", "peak_strain", "peak_reached", "e_modulus",
                                           "dilatancy_deg")}
-        return dict(unload_reload_modulus=_ratio(q[-1] - q[0], e1[-1] - e1[0]))
+        result = dict(unload_reload_modulus=_ratio(q[-1] - q[0], e1[-1] - e1[0]))
+        if np.nanmin(q) < 0:  # extension: its peak is the least q, sin φp = (σ3 − σ1)/(σ3 + σ1)
+            k = int(np.nanargmin(q))
+            result.update(peak_q=float(q[k]), peak_friction_deg=math.degrees(math.asin(-q[k] / (s1[k] + s3[k]))))
+        return result
     u = _col(history, "pore_pressure", sel)
     p0 = p[0] if p[0] > 0 else math.nan
     if kind == "undrained":
