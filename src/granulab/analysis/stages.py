@@ -18,11 +18,12 @@ history's mean stress, e the void ratio, Δ the change from the stage's first ro
   largest ru, the double-amplitude strain of the last cycle, and the cycles to
   liquefaction when the stage ended on ru or on the double-amplitude strain.
 
-The critical state is read at the end of the last drained or undrained compression stage: p',
-q, e, M = q/p' and φcs = asin(3M/(6 + M)); it counts as reached when, over the last
-CRITICAL_WINDOW of axial strain, q changed by at most 5 % and (drained) the volumetric strain
-by at most a tenth of the axial strain, or (undrained) p' by at most 5 %. Several tests' critical
-states give the critical-state line (fit_critical_state_line): q = M·p' and e = Γ − λ·ln p'.
+The critical state is read at the end of the last drained or undrained compression stage, as the
+means over its last CRITICAL_WINDOW of axial strain (one row's stresses are noisy): p', q, e,
+M = q/p' and φcs = asin(3M/(6 + M)); it counts as reached when, over that window, the
+least-squares slopes say that q changes by at most 5 % and (drained) |dεv/dε1| ≤ 0.1, or
+(undrained) p' changes by at most 5 %. Several tests' critical states give the critical-state line
+(fit_critical_state_line): q = M·p' and e = Γ − λ·ln p'.
 """
 
 from __future__ import annotations
@@ -33,8 +34,9 @@ import numpy as np
 
 from .macro import macro_results
 
-CRITICAL_WINDOW = 0.02  # the axial strain over which the end of a test must be steady [-]
-STEADY = 0.05           # relative change of q (and of p' undrained) that counts as steady over it
+CRITICAL_WINDOW = 0.05  # the last axial strain over which the end of a test is averaged and must be steady [-]
+STEADY = 0.05           # relative change of q (and of p' undrained) over it that counts as steady
+STEADY_DILATANCY = 0.1  # and the largest |dεv/dε1| (drained)
 SHEARING = ("drained", "undrained")
 
 
@@ -137,16 +139,16 @@ def critical_state(history: dict[str, np.ndarray], log: list[dict]) -> dict | No
         return None
     e1, ev = _col(history, "axial_strain", rows), _col(history, "volumetric_strain", rows)
     p, q, e = _col(history, "p", rows), _col(history, "q", rows), _col(history, "void_ratio", rows)
-    m = float(_ratio(q[-1], p[-1]))
     window = e1 >= e1[-1] - CRITICAL_WINDOW
     span = float(e1[-1] - e1[window][0])
-    steady_q = abs(q[-1] - q[window][0]) <= STEADY * abs(q[-1])
+    p_end, q_end, e_end = (float(np.mean(v[window])) for v in (p, q, e))  # (one row's stresses are noisy)
+    m = float(_ratio(q_end, p_end))
+    steady = abs(_slope(e1[window], q[window])) * CRITICAL_WINDOW <= STEADY * abs(q_end)
     if entry["type"] == "drained":
-        steady = steady_q and abs(ev[-1] - ev[window][0]) <= 0.1 * span
+        steady = steady and abs(_slope(e1[window], ev[window])) <= STEADY_DILATANCY
     else:
-        steady = steady_q and abs(p[-1] - p[window][0]) <= STEADY * p[-1]
-    return dict(stage=entry["number"], drainage=entry["type"], p=float(p[-1]), q=float(q[-1]),
-                void_ratio=float(e[-1]), stress_ratio=m,
+        steady = steady and abs(_slope(e1[window], p[window])) * CRITICAL_WINDOW <= STEADY * p_end
+    return dict(stage=entry["number"], drainage=entry["type"], p=p_end, q=q_end, void_ratio=e_end, stress_ratio=m,
                 friction_deg=math.degrees(math.asin(max(-1.0, min(1.0, 3 * m / (6 + m))))) if math.isfinite(m) else math.nan,
                 reached=bool(steady and span >= 0.999 * CRITICAL_WINDOW))
 
