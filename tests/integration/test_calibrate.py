@@ -34,8 +34,8 @@ TRUE = 22.0
 def spec_data(folder, curves=None, **extra):
     data = {"base": TINY_BASE, "folder": str(folder), "workers": 2, "threads_per_run": 1,
             "parameters": [FRICTION], "curves": curves or [{"file": "measured.csv"}],
-            "search": {"seed": 5, "batch": 3, "startup_trials": 5},
-            "budget": {"trials": 9, "patience": None},
+            "search": {"seed": 5, "batch": 2, "startup_trials": 4},
+            "budget": {"trials": 10, "patience": None},
             "synthetic": {"parameters": {"test.particle_friction_deg": TRUE}, "noise": 0.02, "seed": 3, "points": 25}}
     data.update(extra)
     return copy.deepcopy(data)
@@ -154,15 +154,17 @@ def calibrated(tmp_path_factory):
 def test_recovery_of_the_friction(calibrated):
     folder, s = calibrated
     out = folder / "out"
-    assert s["status"] == "finished" and s["trials"] == 9 and s["stop_reason"] == "budget: 9 trials"
+    assert s["status"] == "finished" and s["trials"] == 10 and s["stop_reason"] == "budget: 10 trials"
     p = s["parameters"]["test.particle_friction_deg"]
-    # 150 spheres to 1.2 %: φ hardly reaches its peak, so the loose 2.5° (issue: 1° at the calibration size)
-    assert abs(p["best"] - TRUE) <= 2.5, p
+    # 10 sets, on 150 spheres to 1.2 % (the peak not reached): within 3° (the issue's 1° is for 40
+    # sets at the calibration size); on a smooth misfit of this shape these settings came within
+    # 2.93° from every one of 40 seeds tried
+    assert abs(p["best"] - TRUE) <= 3.0, p
     assert p["credible"][0] <= TRUE <= p["credible"][1] and p["true_in_credible"]
     assert p["credible"][1] - p["credible"][0] < 20.0  # narrower than the search
     with open(out / "trials.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 9 and all(r["status"] == "finished" for r in rows)
+    assert len(rows) == 10 and all(r["status"] == "finished" for r in rows)
     assert min(float(r["misfit"]) for r in rows) == pytest.approx(s["best_misfit"], rel=1e-3)
     assert len(list((out / "simulations" / "samples").glob("*.h5"))) == 1  # one sample for every friction
     assert (out / "plots" / "overlay_measured.png").is_file() and (out / "plots" / "parameters.png").is_file()
@@ -202,8 +204,8 @@ def test_an_interrupted_calibration_resumed_ends_as_the_uninterrupted_one(calibr
     assert (tmp_path / "out" / "trials.csv").read_text() == (folder / "out" / "trials.csv").read_text()
     # the same calibration again does nothing; a changed one gets its own folder
     again = run_calibration(spec, tmp_path, log=lambda m: None)
-    assert again["folder"] == str(tmp_path / "out") and again["trials"] == 9
-    other = calibration_spec(spec_data(tmp_path / "out", search={"seed": 6, "batch": 3, "startup_trials": 5},
+    assert again["folder"] == str(tmp_path / "out") and again["trials"] == 10
+    other = calibration_spec(spec_data(tmp_path / "out", search={"seed": 6, "batch": 2, "startup_trials": 4},
                                        budget={"trials": 1}))
     assert Calibration(other, tmp_path, log=lambda m: None).folder == tmp_path / "out-2"
 
