@@ -259,6 +259,7 @@ def propose(spec: CalibrationSpec, done: list[dict], batch: int, count: int) -> 
     seed = batch_seed(spec.search.seed, batch)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        warnings.simplefilter("ignore", FutureWarning)  # gamma: deprecated since optuna 4.9, kept until 6
         if spec.search.sampler == "tpe":
             sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=spec.search.startup_trials,
                                                  multivariate=True, constant_liar=True, gamma=good_quarter)
