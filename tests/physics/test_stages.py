@@ -37,7 +37,8 @@ def test_undrained_stage_keeps_the_volume_and_reports_the_pore_pressure(sample, 
     assert np.all(h["pore_pressure"][: before + 1] == 0)
     stage = res.summary["stages"][1]
     assert stage["type"] == "undrained" and stage["end_reason"] == "axial strain"
-    assert stage["end_axial_strain"] == pytest.approx(0.008, abs=1e-9)  # the platens land on it
+    # the platens land on the stage's own strain
+    assert stage["end_axial_strain"] - stage["start_axial_strain"] == pytest.approx(0.008, abs=1e-9)
     assert stage["pore_pressure_ratio_end"] == pytest.approx(h["pore_pressure"][rows[-1]] / h["p"][before])
 
 
@@ -190,6 +191,7 @@ def test_single_stage_spec_is_one_stage(sample, tmp_path):
     ([{"type": "cyclic", "q_amplitude": 1e4, "strain_amplitude": 0.01, "cycles": 2}], "test.stages[1]",
      "one of q_amplitude and strain_amplitude"),
     ([{"type": "drained", "path": "slope", "until_q": 1e5}], "test.stages[1]", "dq_dp"),
+    ([{"type": "drained", "strain_rate": -0.5, "until_axial_strain": 0.01}], "test.stages[1]", "point different ways"),
 ])
 def test_bad_stage_names_its_key(stages, key, words):
     with pytest.raises(SpecError) as err:

@@ -17,7 +17,8 @@ A staged test runs its stages one after the other on the same sample, with one h
 
 A stress target is reached when every servo-controlled wall is within ``tolerance`` of it and the
 unbalanced force is below ``until_unbalanced``; a strain-controlled stage ends at its first
-``until_*`` reached (the platens land on ``until_axial_strain`` exactly).
+``until_*`` reached (the platens land on ``until_axial_strain``, the stage's own axial strain from
+its start, exactly).
 """
 
 from __future__ import annotations
@@ -76,7 +77,8 @@ class StageSpec(_Spec):
     dq_dp: Optional[Num(-100, 100)] = Field(None, description="drained, path = 'slope': dq/dp of the path [-] (3: "
                                                              "constant σ3; -1.5: constant σ1)")
     until_axial_strain: Optional[Num(-0.9, 0.9)] = Field(
-        None, description="end at this axial strain of the test [-] (the platens land on it exactly)")
+        None, description="end after this axial strain of the stage, from its start [-]: positive compresses, negative "
+                          "extends (the platens land on it exactly)")
     until_q: Optional[SIGNED_STRESS] = Field(None, description="end when q = σ1 − σ3 reaches this [Pa] (negative: "
                                                                "extension)")
     until_p: Optional[Stress] = Field(None, description="end when the mean effective stress p reaches this [Pa]")
@@ -133,6 +135,12 @@ class StageSpec(_Spec):
                 need = "until_pore_pressure_ratio needs drainage = 'undrained' (a drained stage has no pore pressure)"
         if self.strain_rate == 0:
             need = "strain_rate must not be 0 (positive compresses, negative extends)"
+        if self.until_axial_strain == 0:
+            need = "until_axial_strain must not be 0 (positive compresses, negative extends)"
+        elif self.until_axial_strain is not None and self.strain_rate is not None and \
+                (self.until_axial_strain > 0) != (self.strain_rate > 0):
+            need = (f"until_axial_strain = {self.until_axial_strain:g} and strain_rate = {self.strain_rate:g} point "
+                    f"different ways: give both the same sign (positive compresses), or leave strain_rate out")
         if need:
             raise ValueError(need)
         return self

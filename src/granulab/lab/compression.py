@@ -493,7 +493,8 @@ def run_test(test: CompressionTest, chunk: int, progress: Callable[[dict], None]
                 progress(dict(axial_strain=test.axial_strain(), q=q[-1] if q else math.nan,
                               friction=test.history["friction_mobilized"][-1] if q else math.nan,
                               steps=done - done0, end_steps=end_steps, seconds=time.perf_counter() - t0,
-                              stage=None if control is None else control.index + 1))
+                              stage=None if control is None else
+                              f"{control.index + 1}/{len(control.stages)} ({control.stage.type})"))
             if spec.stop_peak_drop is not None and q and q[-1] < (1 - spec.stop_peak_drop) * max(q) and max(q) > 0:
                 reason = "peak drop"
                 break

@@ -94,9 +94,10 @@ class RunProgress:
 
     def __call__(self, info: dict) -> None:
         rate = info["steps"] / info["seconds"] if info["seconds"] > 0 else math.nan
-        stage = f"stage {info['stage']}, " if info.get("stage") else ""
+        if info.get("stage"):  # a multi-stage test: which stage runs
+            self.bar.set_description(f"stage {info['stage']}")
         self.bar.update(round(100 * info["axial_strain"], 2),
-                        f"{stage}q {info['q'] / 1e3:.1f} kPa, φmob {info['friction']:.1f}°, {rate:.0f} steps/s")
+                        f"q {info['q'] / 1e3:.1f} kPa, φmob {info['friction']:.1f}°, {rate:.0f} steps/s")
 
     def close(self):
         self.bar.close()

@@ -7,8 +7,8 @@ At each call it measures the walls (compression positive, the axial axis z):
     ε1 = (h0 − h)/h0 (h0 the test's initial height)
 
 and sets the walls' speeds for the next ``every`` steps by the stage's control
-(config.stages): platens at a strain rate (v = ε̇·h0, landing exactly on ``until_axial_strain``:
-the last interval's speed is the one that reaches it) or servo-controlled to a stress; lateral
+(config.stages): platens at a strain rate (v = ε̇·h0, landing exactly on the stage's start strain
+plus ``until_axial_strain``: the last interval's speed is the one that reaches it) or servo-controlled to a stress; lateral
 walls servo-controlled to a stress, fixed, or moved with the platens at constant volume:
 
     undrained:  w'·d'·h' = V0  with  w'/d' = w/d  (plane strain: d' = d)
@@ -105,12 +105,6 @@ class StageControl:
                      turns=[])
         self.start = start
         self._stop_walls(sim)  # each stage sets the speeds of the walls it moves
-        if st.until_axial_strain is not None and self._is_strain_controlled():
-            ahead = (st.until_axial_strain - m["strain"]) * start["direction"]
-            if ahead < -LANDED:
-                raise SimulationError(f"{self.key('until_axial_strain')} = {st.until_axial_strain:g} lies behind the "
-                                      f"platens: the stage starts at ε1 = {m['strain']:.6g} and its strain_rate "
-                                      f"{'compresses' if start['direction'] > 0 else 'extends'}")
         self.servo = self._make_servo(sim)
         self(sim)
         sim.halt_requested = False  # (a stage that ends at once is seen by the test's loop, not by run)
@@ -124,7 +118,7 @@ class StageControl:
         if st.strain_rate is not None:
             return 1 if st.strain_rate > 0 else -1
         if st.until_axial_strain is not None:
-            return 1 if st.until_axial_strain >= m["strain"] else -1
+            return 1 if st.until_axial_strain > 0 else -1
         for target, now in ((st.until_q, m["q"]), (st.until_stress_axial, m["s1"]), (st.until_p, m["p"])):
             if target is not None:
                 return 1 if target >= now else -1
@@ -239,7 +233,7 @@ class StageControl:
         if st.type == "cyclic":
             return self.start["strain"] + self.start["direction"] * st.strain_amplitude \
                 if st.strain_amplitude is not None else None
-        return st.until_axial_strain
+        return None if st.until_axial_strain is None else self.start["strain"] + st.until_axial_strain
 
     def _crossed(self, st: StageSpec, m: dict) -> bool:
         """Whether a stress end of a strain-controlled stage has been reached (ends the stage)."""
