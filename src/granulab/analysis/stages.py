@@ -140,7 +140,7 @@ def critical_state(history: dict[str, np.ndarray], log: list[dict]) -> dict | No
     e1, ev = _col(history, "axial_strain", rows), _col(history, "volumetric_strain", rows)
     p, q, e = _col(history, "p", rows), _col(history, "q", rows), _col(history, "void_ratio", rows)
     window = e1 >= e1[-1] - CRITICAL_WINDOW
-    span = float(e1[-1] - e1[window][0])
+    long_enough = float(e1[-1] - e1[0]) >= CRITICAL_WINDOW  # (the stage holds a whole window)
     p_end, q_end, e_end = (float(np.mean(v[window])) for v in (p, q, e))  # (one row's stresses are noisy)
     m = float(_ratio(q_end, p_end))
     steady = abs(_slope(e1[window], q[window])) * CRITICAL_WINDOW <= STEADY * abs(q_end)
@@ -150,7 +150,7 @@ def critical_state(history: dict[str, np.ndarray], log: list[dict]) -> dict | No
         steady = steady and abs(_slope(e1[window], p[window])) * CRITICAL_WINDOW <= STEADY * p_end
     return dict(stage=entry["number"], drainage=entry["type"], p=p_end, q=q_end, void_ratio=e_end, stress_ratio=m,
                 friction_deg=math.degrees(math.asin(max(-1.0, min(1.0, 3 * m / (6 + m))))) if math.isfinite(m) else math.nan,
-                reached=bool(steady and span >= 0.999 * CRITICAL_WINDOW))
+                reached=bool(steady and long_enough))
 
 
 def fit_critical_state_line(points: list[dict]) -> dict | None:
