@@ -295,6 +295,7 @@ def plot_critical_state_line(states: list[dict], fit: dict, path: Path) -> Path:
                    label=f"e = {fit['gamma']:.3f} − {fit['lambda_']:.4f}·ln p'")
         b.legend(fontsize=8)
     b.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    b.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     b.set_xlabel("mean effective stress p' [kPa] (log scale)")
     b.set_ylabel("void ratio e [-]")
     title = "Critical-state line"
