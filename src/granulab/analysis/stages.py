@@ -16,11 +16,11 @@ history's mean stress, e the void ratio, Δ the change from the stage's first ro
   (dilative) or below it (contractive);
 * cyclic: the cycles run (the ε1, q and ru of every turning point are the log's ``turns``), the
   largest ru, the double-amplitude strain of the last cycle, and the cycles to
-  liquefaction when the stage ended on ru or on the double-amplitude strain.
+  liquefaction when the stage ended on ru, on the double-amplitude strain or by liquefying.
 
-The critical state is read at the end of the last drained or undrained compression stage, as the
-means over its last CRITICAL_WINDOW of axial strain (one row's stresses are noisy): p', q, e,
-M = q/p' and φcs = asin(3M/(6 + M)); it counts as reached when, over that window, the
+The critical state is read at the end of the last drained or undrained compression stage that did
+not liquefy, as the means over its last CRITICAL_WINDOW of axial strain (one row's stresses are
+noisy): p', q, e, M = q/p' and φcs = asin(3M/(6 + M)); it counts as reached when, over that window, the
 least-squares slopes say that q changes by at most 5 % and (drained) |dεv/dε1| ≤ 0.1, or
 (undrained) p' changes by at most 5 %. Several tests' critical states give the critical-state line
 (fit_critical_state_line): q = M·p' and e = Γ − λ·ln p'.
@@ -130,7 +130,8 @@ def _by_type(history, sel, entry) -> dict:
 def critical_state(history: dict[str, np.ndarray], log: list[dict]) -> dict | None:
     """The end of the last drained or undrained compression stage as a critical state (module
     doc), or None when the test has none."""
-    shearing = [s for s in log if s["type"] in SHEARING and s.get("direction", 1) > 0]
+    shearing = [s for s in log if s["type"] in SHEARING and s.get("direction", 1) > 0
+                and s.get("end_reason") != "liquefied"]  # (a liquefied sample's end, p' ≈ 0, is none)
     if not shearing:
         return None
     entry = shearing[-1]
