@@ -169,7 +169,7 @@ def test_recovery_of_the_friction(calibrated):
     assert len(list((out / "simulations" / "samples").glob("*.h5"))) == 1  # one sample for every friction
     assert (out / "plots" / "overlay_measured.png").is_file() and (out / "plots" / "parameters.png").is_file()
     best = (out / "best.toml").read_text()
-    assert f"particle_friction_deg = {p['best']}" in best and "[sample.prepare.cloud]" in best
+    assert f"particle_friction_deg = {p['best']}" in best and str(out / "simulations" / "samples") in best
 
 
 @pytest.mark.slow

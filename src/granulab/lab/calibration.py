@@ -19,7 +19,8 @@ machine's speed).
 
 The folder gets ``trials.csv`` and ``trials.md`` (every set, its misfits and status),
 ``summary.json`` (best set, credible ranges, why it stopped), ``best.toml`` (the run spec of the
-best simulation; ``best_<curve>.toml`` for each curve when there are several) and ``plots/``
+best simulation, on the sample file it ran on; ``best_<curve>.toml`` for each curve when there
+are several) and ``plots/``
 (measured and simulated curves overlaid; the parameters' pairwise scatter coloured by misfit).
 
 Credible range of a parameter: the good sets are those whose misfit is at most
@@ -48,7 +49,7 @@ from ..analysis.misfit import curve_misfit, simulated_curve, stress_column, tota
 from ..config import campaign_spec, run_spec
 from ..config.calibration import CalibrationSpec
 from ..errors import SpecError
-from .campaign import load_base, run_campaign, run_name, set_dotted
+from .campaign import load_base, run_campaign, run_name, sample_key, set_dotted
 
 DEFAULT_SET = {"record.snapshots": False, "output.vtk": False, "output.plots": False}
 SYNTHETIC_MARK = "# synthetic curve made by granulab calibrate --synthetic"
@@ -427,9 +428,13 @@ class Calibration:
     # results
 
     def best_spec(self, i: int, values: dict) -> dict:
-        """The run spec of curve i at ``values``: the simulation's, with the base's own sample
-        (its [sample.prepare] tables, or its file) and plots on."""
+        """The run spec of curve i at ``values``: the simulation's, on the very sample file it ran
+        on (a preparation run again in the same process gives a test that differs in round-off,
+        about 1e-5 of q), with plots on."""
         data = run_data(self.spec, self.base, i, values)
+        prepare = data["sample"].get("prepare")
+        if prepare is not None:
+            data["sample"] = {"file": str((self.sims / "samples" / f"{sample_key(prepare)}.h5").resolve())}
         name = self.folder.name + "_best" + ("" if len(self.spec.curves) == 1 else f"_{self.names[i]}")
         set_dotted(data, "output.folder", f"results/{name}")
         set_dotted(data, "output.plots", True)
@@ -479,7 +484,9 @@ class Calibration:
             for i in range(len(spec.curves)):
                 data = self.best_spec(i, best["values"])
                 text = (f"# the best simulation of calibration {self.folder.name} (trial {best['number']}, misfit "
-                        f"{best['misfit']:.4g}, curve {self.names[i]})\n" + tomli_w.dumps(data))
+                        f"{best['misfit']:.4g}, curve {self.names[i]}), on its sample file; the sample's "
+                        f"preparation is the base's [sample.prepare] (in calibration.json) with the set's values\n"
+                        + tomli_w.dumps(data))
                 (self.folder / "best.toml").write_text(text) if i == 0 else None
                 if len(spec.curves) > 1:
                     (self.folder / f"best_{self.names[i]}.toml").write_text(text)
