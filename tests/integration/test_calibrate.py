@@ -135,6 +135,9 @@ def test_a_key_the_run_spec_refuses_and_the_command_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "curves[1].stress_unit = 'psi'" in err[0] and "'kPa'" in err[0]
     assert not (tmp_path / "out").exists()
+    assert main(["keys", "calibration"]) == 0
+    keys = capsys.readouterr().out
+    assert "parameters[].key = required" in keys and "budget.patience = 4" in keys and "curves[].weight = 1.0" in keys
 
 
 # ----------------------------------------------------------------------------- tiny calibrations
@@ -234,3 +237,19 @@ def _toml(folder, spec):
     path = folder / "cal.toml"
     path.write_text(tomli_w.dumps(spec.model_dump(exclude_none=True)))
     return path
+
+
+def test_the_stops(tmp_path):
+    """Budget, patience after the startup sets, and the wall clock, from the recorded results."""
+    cal = object.__new__(Calibration)
+    cal.spec = calibration_spec(spec_data(tmp_path, budget={"trials": 20, "patience": 2, "min_improvement": 0.05,
+                                                            "minutes": 10.0}))
+    misfits = [[0.5, 0.4], [0.3, 0.2], [0.1, 0.2], [0.099, 0.3], [0.098, 0.5]]  # startup: the first 4 sets
+    evaluated = [dict(batch=b, misfit=m) for b, ms in enumerate(misfits) for m in ms]
+    cal.state = {"batches": [[{}, {}] for _ in misfits[:4]], "seconds": 0.0}
+    assert cal.stop_reason(evaluated[:8]) is None  # 0.099 vs 0.2 two batches before: better
+    cal.state["batches"].append([{}, {}])
+    assert cal.stop_reason(evaluated).startswith("no improvement")  # 0.098 vs 0.1: not by 5 %
+    cal.state = {"batches": [[{}, {}] for _ in misfits[:4]], "seconds": 601.0}
+    assert cal.stop_reason(evaluated[:8]).startswith("wall-clock limit")
+    assert cal.stop_reason(evaluated[:8] + [dict(batch=3, misfit=1.0)] * 12) == "budget: 20 trials"
