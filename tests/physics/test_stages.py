@@ -174,6 +174,26 @@ def test_plane_strain_and_true_triaxial_stages_hold_their_y_walls(sample, tmp_pa
         assert np.mean(h["stress_x"][shear[len(shear) // 2:]]) == pytest.approx(h["stress_x"][start], rel=0.02)
 
 
+def test_a_stage_switch_changes_wall_speeds_only(sample):
+    """Starting the next stage rebuilds no neighbour list and moves nothing: it sets the walls'
+    speeds and the servo's targets."""
+    from granulab.config import TestSpec
+    from granulab.lab.compression import setup_test
+    from tests.helpers import load_sim
+
+    sim = load_sim(sample)
+    spec = TestSpec.model_validate({"stages": [{"type": "drained", "until_axial_strain": 0.001},
+                                               {"type": "undrained", "until_axial_strain": 0.001}]})
+    test = setup_test(sim, spec)
+    while not test.control.ended:
+        sim.run(100)
+    builds, step, pos = sim.neighbors.builds, sim.step, sim.spheres.pos.copy()
+    test.control.next_stage(sim)
+    assert test.control.index == 1 and not test.control.ended
+    assert sim.neighbors.builds == builds and sim.step == step and np.array_equal(sim.spheres.pos, pos)
+    assert np.any(sim.walls.vel != 0)  # the undrained stage's walls move
+
+
 def test_single_stage_spec_is_one_stage(sample, tmp_path):
     spec = {"sample": {"file": str(sample)}, "test": {"max_axial_strain": 0.002},
             "record": {"every_steps": 100, "snapshots": False},
