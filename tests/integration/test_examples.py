@@ -30,6 +30,13 @@ def shrink_preparation(prep: dict) -> dict:
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.name for p in EXAMPLES])
 def test_example_runs_at_a_tiny_size(path, tmp_path):
     data = load_toml(path)
+    if "parameters" in data and "curves" in data:  # a calibration: its curves read, every run valid at the ranges' ends
+        from granulab.config import calibration_spec
+        from granulab.lab.calibration import Calibration
+
+        spec = calibration_spec(dict(data, folder=str(tmp_path / "calibration")), where=str(path))
+        assert Calibration(spec, path.parent, log=lambda m: None).measured[0]["axial_strain"].size >= 10
+        return
     if "base" in data:  # a campaign: every run's spec is valid (running them is the campaign tests' job)
         spec = campaign_spec(data)
         base = load_base(spec, path.parent)
