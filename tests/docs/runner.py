@@ -74,8 +74,8 @@ def tiny(spec: dict) -> dict:
             _tiny_cloud(value)
         if isinstance(value, dict):
             tiny(value)
-        elif key == "max_axial_strain":
-            spec[key] = min(value, TINY_STRAIN)
+        elif key == "max_axial_strain":  # (a guard over all of a multi-stage test's stages)
+            spec[key] = min(value, TINY_STRAIN * (1 + len(spec.get("stages", []))))
         elif key == "seating_steps":
             spec[key] = min(value, TINY_SEATING)
         elif key == "until_axial_strain":  # a stage's end (its sign says compression or extension)

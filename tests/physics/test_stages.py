@@ -8,13 +8,14 @@ import pytest
 
 import granulab
 from granulab import api
+from granulab.analysis.stages import stage_line
 from granulab.errors import SpecError
 
 STRAIN_RATE = 0.5
 
 
-def run_stages(sample, tmp_path, stages, name="staged", **output):
-    spec = {"sample": {"file": str(sample)}, "test": {"strain_rate": STRAIN_RATE, "stages": stages},
+def run_stages(sample, tmp_path, stages, name="staged", test=None, **output):
+    spec = {"sample": {"file": str(sample)}, "test": {"strain_rate": STRAIN_RATE, "stages": stages, **(test or {})},
             "record": {"every_steps": 100, "snapshots": False},
             "output": {"folder": str(tmp_path / name), "plots": False, "vtk": False, **output}}
     return granulab.run(spec, progress=False, log=lambda m: None)
@@ -192,6 +193,17 @@ def test_a_stage_switch_changes_wall_speeds_only(sample):
     assert test.control.index == 1 and not test.control.ended
     assert sim.neighbors.builds == builds and sim.step == step and np.array_equal(sim.spheres.pos, pos)
     assert np.any(sim.walls.vel != 0)  # the undrained stage's walls move
+
+
+def test_a_stage_cut_short_by_the_tests_guard_is_in_the_results(sample, tmp_path):
+    res = run_stages(sample, tmp_path, [{"type": "drained", "until_axial_strain": 0.001},
+                                        {"type": "drained", "until_axial_strain": 0.01}],
+                     test={"max_axial_strain": 0.002})
+    first, second = res.summary["stages"]
+    assert first["end_reason"] == "axial strain"
+    assert second["end_reason"] == "test stopped: axial strain" and second["rows"] > 1
+    assert 0.002 <= second["end_axial_strain"] < 0.003
+    assert "stopped before its end, by the guard test.max_axial_strain" in stage_line(second)
 
 
 def test_single_stage_spec_is_one_stage(sample, tmp_path):

@@ -181,6 +181,8 @@ END_WORDS = {"target stress reached": "its stress target", "axial strain": "its 
              "stress_axial": "its σ1", "p": "its p", "pore pressure ratio": "its ru", "cycles": "its cycles",
              "liquefied": "liquefaction (p' below 5 % of its start)",
              "double amplitude strain": "its double-amplitude strain"}
+TEST_STOP_WORDS = {"axial strain": "the guard test.max_axial_strain", "wall clock": "test.max_seconds",
+                   "peak drop": "test.stop_peak_drop", "interrupted": "an interruption (resumable)"}
 
 
 def stage_line(result: dict) -> str:
@@ -188,8 +190,12 @@ def stage_line(result: dict) -> str:
     r = result
     named = r.get("name") and r["name"] != f"{r['number']}: {r['type']}"
     reason = r.get("end_reason")
-    head = f"stage {r['number']} ({r['type']}{', ' + r['name'] if named else ''}): ended at " \
-           f"{END_WORDS.get(reason, reason) if reason else 'the end of the test'}"
+    if reason and reason.startswith("test stopped: "):  # cut short: the whole test stopped in it
+        why = reason.removeprefix("test stopped: ")
+        ended = f"stopped before its end, by {TEST_STOP_WORDS.get(why, why)}"
+    else:
+        ended = f"ended at {END_WORDS.get(reason, reason) if reason else 'the end of the test'}"
+    head = f"stage {r['number']} ({r['type']}{', ' + r['name'] if named else ''}): {ended}"
     if "end_p" not in r:
         return head
     state = f"p {_num(r['end_p'], 1e-3, 4, ' kPa')}, q {_num(r['end_q'], 1e-3, 4, ' kPa')}, e {_num(r['end_void_ratio'], 1, 4)}"

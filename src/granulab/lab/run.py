@@ -403,7 +403,7 @@ def drive(spec: RunSpec, out: Path, test, facts: dict, fingerprint: dict | None,
         else:
             status = "finished"
         if test.control is not None:  # a multi-stage test: how each stage ended (analysis.stages)
-            facts["stages"] = list(test.control.log)
+            facts["stages"] = test.control.stages_so_far(reason if error is None else status)
         facts = dict(facts, **thread_report(), status=status, stop_reason=reason, steps=steps, seconds=seconds,
                      steps_per_s=(sim.step - step_start) / seconds if seconds > 0 else None,
                      final_axial_strain=float(history["axial_strain"][-1]) if len(history["step"]) else None)

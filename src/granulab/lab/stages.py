@@ -42,6 +42,7 @@ from .servo import StiffnessServo
 AXIS_WALLS = {"x": ("x-", "x+"), "y": ("y-", "y+"), "z": ("z-", "z+")}
 LANDED = 1e-9  # an axial strain this close to its target has reached it [-]
 LIQUEFIED = 0.05  # an undrained stage whose mean stress falls below this × its start's has liquefied: it ends (ru ≈ 0.95)
+STOPPED_BY_TEST = "test stopped: "  # the end reason of a stage cut short by the whole test's stop
 Q_TURN = 0.005  # a cyclic stage turns when q is within this fraction of its amplitude from the turning point
 Q_APPROACH = 0.1  # the platens slow down over this last fraction of a cyclic stage's q amplitude
 Q_SLOWEST = 0.1  # the least fraction of the platens' speed while q lands on a turning point
@@ -377,16 +378,27 @@ class StageControl:
     # --- between pieces
     def next_stage(self, sim: Simulation) -> None:
         """After a stage has ended: start the next one, or finish the test."""
-        st = self.stage
-        self.log.append(dict(number=self.index + 1, type=st.type, name=st.label(self.index + 1),
-                             end_reason=self.end_reason, direction=self.start["direction"],
-                             drained=not self.undrained(), cycles=self.start["reversals"] / 2,
-                             turns=self.start["turns"], start_step=self.start["step"]))
+        self.log.append(self._entry(self.end_reason))
         if self.index + 1 < len(self.stages):
             self.begin(sim, self.index + 1)
         else:
             self.finished = True
             self._stop_walls(sim)
+
+    def _entry(self, end_reason: str) -> dict:
+        st = self.stage
+        return dict(number=self.index + 1, type=st.type, name=st.label(self.index + 1),
+                    end_reason=end_reason, direction=self.start["direction"],
+                    drained=not self.undrained(), cycles=self.start["reversals"] / 2,
+                    turns=list(self.start["turns"]), start_step=self.start["step"])
+
+    def stages_so_far(self, why_stopped: str) -> list[dict]:
+        """The log, and the stage that was running when the test stopped (ended by
+        ``why_stopped``, e.g. the axial strain guard or an error), so that no stage run is left
+        out of the results."""
+        if self.finished:
+            return list(self.log)
+        return [*self.log, self._entry(self.end_reason if self.ended else f"{STOPPED_BY_TEST}{why_stopped}")]
 
     def state(self) -> dict:
         """The controller's state for a checkpoint (JSON data)."""
