@@ -176,8 +176,11 @@ def test_ctrl_c_in_prepare_says_nothing_was_written(tmp_path):
     # signal comes, however fast the machine: the small one can finish in between
     cloud = {**PREPARE["cloud"], "box": [0.07, 0.07, 0.14]}
     (tmp_path / "prep.toml").write_text(tomli_w.dumps({**PREPARE, "cloud": cloud, "compaction": {"friction_deg": 30.0}}))
+    # (preexec_fn: Ctrl-C's default action in the child, as in a terminal, even where the tests run as
+    # a background job, whose children inherit an ignored SIGINT and Python then keeps ignoring it)
     proc = subprocess.Popen([sys.executable, "-m", "granulab.cli", "prepare", "prep.toml", "-o", "my sample.h5"],
-                            cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     first = proc.stderr.readline()  # the first progress line: the compaction runs
     assert first.startswith("step"), first
     proc.send_signal(signal.SIGINT)

@@ -91,8 +91,8 @@ def test_clump_sample_reloads_and_continues_bit_for_bit(compacted_b, tmp_path):
     ({"shape": "C"}, "particles.shape"),
     ({"shape": "B", "b_distance": 2.5}, "particles.b_distance"),
     ({"shape": "mix"}, "particles"),
-    ({"shape": "mix", "mix": [{"fraction": 0.5}]}, "particles.mix.0"),
-    ({"shape": "mix", "mix": [{"spheres": [[1, 0, 0, 0], [1, 5, 0, 0]]}]}, "particles.mix.0.spheres"),
+    ({"shape": "mix", "mix": [{"fraction": 0.5}]}, "particles.mix[1]"),
+    ({"shape": "mix", "mix": [{"spheres": [[1, 0, 0, 0], [1, 5, 0, 0]]}]}, "particles.mix[1].spheres"),
 ])
 def test_bad_particle_specs_name_the_key(particles, key):
     with pytest.raises(SpecError) as err:

@@ -46,7 +46,7 @@ def particle_templates(spec: ParticlesSpec) -> tuple[list[ClumpTemplate], list[f
 
     if spec.shape != "mix":
         return [one(spec.shape, spec.b_distance, None, "particles")], [1.0]
-    templates = [one(t.shape, t.b_distance, t.spheres, f"particles.mix.{k}.spheres") for k, t in enumerate(spec.mix)]
+    templates = [one(t.shape, t.b_distance, t.spheres, f"particles.mix[{k + 1}].spheres") for k, t in enumerate(spec.mix)]
     return templates, [t.fraction for t in spec.mix]
 
 
