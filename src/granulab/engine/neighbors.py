@@ -54,19 +54,20 @@ class PairList:
         self.first = np.repeat(np.arange(n, dtype=np.uint32), np.diff(row_start))  # first sphere of each pair
         self.col_start, self.col_slot, self.col_owner = transpose_list(n, row_start, neighbor)
         p = neighbor.shape[0]
-        # contact history; shear, normal and stiffness are read only where active
-        self.shear = np.empty((p, 3))      # shear force [N]
-        self.normal = np.empty((p, 3))     # last contact normal, for the rotation of the shear force
+        # contact history; shear, normal and stiffness are read only where active (zeros elsewhere
+        # until a contact opens there, so that a saved state depends on the run alone)
+        self.shear = np.zeros((p, 3))      # shear force [N]
+        self.normal = np.zeros((p, 3))     # last contact normal, for the rotation of the shear force
         self.active = np.zeros(p, dtype=np.uint8)
-        self.stiffness = np.empty((p, 2))  # (kn, ks) [N/m], set when the contact forms
+        self.stiffness = np.zeros((p, 2))  # (kn, ks) [N/m], set when the contact forms
         self.force = np.zeros((p, 3))      # force F on the first sphere, last step [N]; 0 out of contact
         # what the second sphere of each pair gets (F, which it subtracts, and its torque), in
         # transposed-list order
         self.col_force = np.zeros((p, 3))
         self.col_torque = np.zeros((p, 3))
         self.overlap = np.zeros(p)         # overlap un, last step [m]; 0 out of contact
-        self.moment = np.empty((p, 3))     # rolling moment [N·m] (0 without rolling resistance)
-        self.twist = np.empty((p, 3))      # twisting moment [N·m] (likewise)
+        self.moment = np.zeros((p, 3))     # rolling moment [N·m] (0 without rolling resistance)
+        self.twist = np.zeros((p, 3))      # twisting moment [N·m] (likewise)
         self.touching = np.empty(p, dtype=np.uint32)  # scratch of the pair kernel
 
     @property
