@@ -195,6 +195,54 @@ def test_a_stage_switch_changes_wall_speeds_only(sample):
     assert np.any(sim.walls.vel != 0)  # the undrained stage's walls move
 
 
+def test_the_tests_young_scales_the_contact_forces_and_a_first_stage_restores_the_stress(sample, tmp_path):
+    """test.young: under the linear law kn = E·r, so the same overlaps carry E_test/E_sample times
+    the force (a sphere pair's kn; the walls' stress one step after the change, of the series
+    stiffness of grain and wall), the critical step grows as √(E/E_test), and the isotropic first
+    stage brings σ back to its target."""
+    from granulab.config import TestSpec
+    from granulab.lab.compaction import wall_stresses
+    from granulab.lab.compression import setup_test
+    from tests.helpers import load_sim
+
+    stages = [{"type": "isotropic", "mean_stress": 200e3}, {"type": "drained", "until_axial_strain": 0.001}]
+    sims = {}
+    for factor in (1.0, 0.5):
+        sim = load_sim(sample)
+        young = sim.materials.materials[0].young
+        spec = TestSpec.model_validate({"stages": stages, **({"young": factor * young} if factor != 1 else {})})
+        setup_test(sim, spec)
+        sims[factor] = sim
+    # the sphere contacts keep (kn, ks) from their formation (as Yade's FrictPhys): the change gives
+    # every one the new modulus's, kn = E·r for equal spheres
+    pairs = [sims[f].neighbors.pairs for f in (1.0, 0.5)]
+    active = pairs[0].active.astype(bool)
+    assert active.sum() > 100 and np.array_equal(active, pairs[1].active.astype(bool))
+    assert pairs[1].stiffness[active] == pytest.approx(0.5 * pairs[0].stiffness[active], rel=1e-12)
+    for sim in sims.values():
+        sim.run(1)
+    # a sphere–wall contact's kn is Yade's series stiffness 2·Eg·Ew/(Eg + Ew)·r of the grain's
+    # modulus Eg and the wall's Ew
+    wall = sims[1.0].materials.materials[1].young
+    def series(e): return e * wall / (e + wall)
+    ratio = wall_stresses(sims[0.5]) / wall_stresses(sims[1.0])
+    assert ratio[:4] == pytest.approx(series(0.5 * young) / series(young), rel=2e-3)  # (one step of wall motion)
+    assert sims[0.5].dt_critical == pytest.approx(sims[1.0].dt_critical * 2 ** 0.5, rel=1e-12)
+    res = run_stages(sample, tmp_path, stages, test={"young": 0.5 * young})
+    iso = res.summary["stages"][0]
+    assert iso["end_reason"] == "target stress reached" and iso["end_p"] == pytest.approx(200e3, rel=0.01)
+    assert iso["end_volumetric_strain"] > iso["start_volumetric_strain"]  # softer grains: the sample compresses
+
+
+def test_the_tests_young_needs_a_consolidation_stage():
+    from granulab.config import TestSpec
+
+    with pytest.raises(Exception, match="test.young changes the grains' stiffness"):
+        TestSpec.model_validate({"young": 1e8})
+    with pytest.raises(Exception, match="test.poisson"):
+        TestSpec.model_validate({"poisson": 0.2, "stages": [{"type": "drained", "until_axial_strain": 0.01}]})
+
+
 def test_a_stage_cut_short_by_the_tests_guard_is_in_the_results(sample, tmp_path):
     res = run_stages(sample, tmp_path, [{"type": "drained", "until_axial_strain": 0.001},
                                         {"type": "drained", "until_axial_strain": 0.01}],

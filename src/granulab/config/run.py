@@ -111,6 +111,14 @@ class TestSpec(_Spec):
     particle_friction_deg: Optional[Angle] = Field(None, description="particle friction of the test [degree] (default: the sample's)")
     rolling_friction: Optional[Num(0, 10)] = Field(
         None, description="rolling resistance ηr of the test [-] (default: the sample's; see material.rolling_friction)")
+    young: Optional[Num(1e3, 1e13, unit="Pa")] = Field(
+        None, description="the grains' contact modulus E of the test [Pa] (default: the sample's; see material.young): "
+                          "one sample prepared once, tested at several moduli, as a calibration does; the sample "
+                          "then needs a first stage that brings it back to its stress under the new modulus "
+                          "([[test.stages]] type = 'isotropic' or 'anisotropic')")
+    poisson: Optional[Num(0, 1)] = Field(
+        None, description="the grains' ks/kn ratio (linear) or Poisson's ratio (hertz_mindlin) of the test [-] "
+                          "(default: the sample's; see material.poisson); needs a first stage as young does")
     damping: Damping = Field(0.03, description="Cundall damping ratio [-]")
     dt_factor: Optional[DtFactor] = Field(None, description=DT_FACTOR_HELP)
     dt: Optional[Num(0, 1, lo_open=True, unit="s")] = Field(
@@ -153,6 +161,11 @@ class TestSpec(_Spec):
         if undrained and self.type == "true_triaxial":
             raise ValueError(f"test.stages[{undrained[0]}] is undrained, which needs test.type 'triaxial' or "
                              f"'plane_strain' (its lateral walls keep the ratio w/d, or d in plane strain)")
+        elastic = [k for k in ("young", "poisson") if getattr(self, k) is not None]
+        if elastic and not (self.stages and self.stages[0].type in ("isotropic", "anisotropic")):
+            raise ValueError(f"test.{elastic[0]} changes the grains' stiffness, which puts a prepared sample out of "
+                             f"its stress: give a first [[test.stages]] of type 'isotropic' (or 'anisotropic') that "
+                             f"brings it back before the shearing stage")
         if self.stages and self.stop_peak_drop is not None:
             raise ValueError("test.stop_peak_drop is for a single-stage test: end a stage with its until_q")
         return self
@@ -227,6 +240,8 @@ class RunSpec(_Spec):
             young, young_key = self.sample.material.young, "sample.material.young"
         else:
             return self
+        if self.test.young is not None:
+            young, young_key = self.test.young, "test.young"
         _stress_below_young("test.confining_stress", self.test.confining_stress, young, young_key)
         if self.test.stress_y is not None:
             _stress_below_young("test.stress_y", self.test.stress_y, young, young_key)
@@ -254,8 +269,10 @@ class RunSpec(_Spec):
         m, cloud = prep.material, prep.cloud
         growth = (0.7405 / (1 - cloud.cloud_porosity())) ** (1 / 3)
         r = cloud.r_max() * growth
+        young = m.young if self.test.young is None else self.test.young
+        poisson = m.poisson if self.test.poisson is None else self.test.poisson
         return dt_factor_for(self.test.dt_factor, m.contact) * critical_step(
-            m.contact, r, m.density * self.test.density_scaling, m.young, m.poisson)
+            m.contact, r, m.density * self.test.density_scaling, young, poisson)
 
 
 def run_spec(data: dict, where: str | None = None) -> RunSpec:

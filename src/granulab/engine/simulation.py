@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import SimulationError, SpecError
 from .kernels.bundles import Scratch, StepControl
+from .kernels.laws import refresh_contact_constants
 from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
 from .kernels.membrane_geometry import region_bounds
 from .kernels import step as step_kernel
@@ -233,6 +234,20 @@ class Simulation:
         law_factor = factor if self.materials.contact == "linear" else math.sqrt(factor)
         pairs.stiffness[pairs.active.astype(bool)] *= law_factor  # the others are set when they touch
         self.dt_critical = critical_time_step(s, self.materials)
+
+    def set_elastic_materials(self, table: MaterialTable) -> None:
+        """Replace the material table by one that differs in its elastic constants (young,
+        poisson), and give every existing sphere contact the constants of the new table (kn, ks of
+        the linear law, kno, kso of Hertz–Mindlin are kept from a contact's formation, as in Yade;
+        the wall contacts read the table at every step). The stored shear forces are kept."""
+        if table.contact != self.materials.contact:
+            raise SpecError("contact", table.contact, f"the simulation's contact law {self.materials.contact!r}")
+        self.materials = table
+        pairs, s = self.neighbors.pairs, self.spheres
+        m = table.kernel_arrays()
+        refresh_contact_constants(m.law, m.young, m.poisson, s.radius, s.material, pairs.first, pairs.neighbor,
+                                  pairs.active, pairs.stiffness)
+        self.dt_critical = critical_time_step(s, table)
 
     def halt(self) -> None:
         """End the current run() after this step's updaters and writers (an updater calls it when

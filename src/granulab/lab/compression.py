@@ -153,6 +153,7 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     w = sim.walls
     if w.count != 6:
         raise SpecError("sample", f"{w.count} walls", "a sample between six walls (x-, x+, y-, y+, z-, z+)")
+    set_test_elasticity(sim, spec)
     check_stresses(sim, spec)
     stresses = wall_stresses(sim)
     start_stress = 0.5 * float(stresses[w.index("x-")] + stresses[w.index("x+")])
@@ -212,6 +213,21 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     check_test_steps(test)
     test.warnings = warnings + stress_warnings(test)
     return test
+
+
+def set_test_elasticity(sim: Simulation, spec: TestSpec) -> None:
+    """Give the grains the test's young and poisson where the spec names them (test.young,
+    test.poisson): every contact's stiffness is the new one from the next step on (kn = E·r for
+    equal spheres under the linear law, Yade's series 2·E1·r1·E2·r2/(E1·r1 + E2·r2) in general);
+    the stored shear forces are kept. The walls keep their material."""
+    if spec.young is None and spec.poisson is None:
+        return
+    m = sim.materials.materials[GRAIN_MATERIAL]
+    grains = dataclasses.replace(m, young=m.young if spec.young is None else spec.young,
+                                 poisson=m.poisson if spec.poisson is None else spec.poisson)
+    table = list(sim.materials.materials)
+    table[GRAIN_MATERIAL] = grains
+    sim.set_elastic_materials(sim.materials.with_materials(table))
 
 
 def check_stresses(sim: Simulation, spec: TestSpec) -> None:

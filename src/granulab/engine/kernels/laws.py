@@ -167,3 +167,17 @@ def damp(accel, vel, dt, damping):
     p = accel * (vel + 0.5 * dt * accel)
     sign = (1.0 if p > 0.0 else 0.0) - (1.0 if p < 0.0 else 0.0)
     return accel * (1 - damping * sign)
+
+
+@njit(cache=True)
+def refresh_contact_constants(law, young, poisson, radius, material, first, neighbor, active, stiffness):
+    """Set the constants of every active pair k (spheres first[k], neighbor[k]) anew from the
+    material arrays, as if each contact formed now: after a change of the grains' elastic
+    constants (the stored shear forces are kept)."""
+    for k in range(active.shape[0]):
+        if active[k]:
+            i, j = first[k], neighbor[k]
+            mi, mj = material[i], material[j]
+            c1, c2 = contact_constants(law, young[mi], radius[i], poisson[mi], young[mj], radius[j], poisson[mj])
+            stiffness[k, 0] = c1
+            stiffness[k, 1] = c2
