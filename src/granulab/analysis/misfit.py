@@ -1,7 +1,8 @@
 r"""The distance between a measured and a simulated triaxial curve (the calibration's misfit).
 
 A curve is a dict of arrays: ``axial_strain`` ε1 [-], ``q`` [Pa] or ``stress_ratio`` q/p [-], and
-optionally ``volumetric_strain`` εv [-] (compression positive). The measured curve's strains are
+optionally ``volumetric_strain`` εv [-] (compression positive); a multi-stage run's curve is its
+last stage, its strains counted from the stage's start. The measured curve's strains are
 the common grid: the simulated curve is interpolated linearly onto the measured strains that lie
 within the strain range of both (the overlap); the distance of a quantity y (q, or q/p, and εv) is
 its RMS difference there, relative to the range of the measured y over the whole curve:
@@ -42,13 +43,23 @@ def stress_column(curve: dict) -> str:
 
 
 def simulated_curve(history: dict) -> dict:
-    """The curve of a run's history (granulab.io.results.read_history): ε1, q, q/p, εv."""
+    """The curve of a run's history (granulab.io.results.read_history): ε1, q, q/p, εv. Of a
+    multi-stage run, its last stage (the shearing after a consolidation), with ε1 and εv counted
+    from that stage's start, as a laboratory zeroes its gauges after consolidation."""
+    rows = slice(None)
+    e1 = np.asarray(history["axial_strain"], dtype=float)
+    ev = np.asarray(history["volumetric_strain"], dtype=float)
+    stage = np.asarray(history.get("stage", np.ones(e1.size)))
+    if stage.size and np.any(stage != stage[-1]):
+        last = np.flatnonzero(stage == stage[-1])
+        start = last[0] - 1  # the row before the stage: its start state
+        rows = slice(start, None)
+        e1, ev = e1 - e1[start], ev - ev[start]
     p = np.asarray(history["p"], dtype=float)
     q = np.asarray(history["q"], dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(p > 0, q / p, np.nan)
-    return {"axial_strain": np.asarray(history["axial_strain"], dtype=float), "q": q, "stress_ratio": ratio,
-            "volumetric_strain": np.asarray(history["volumetric_strain"], dtype=float)}
+    return {"axial_strain": e1[rows], "q": q[rows], "stress_ratio": ratio[rows], "volumetric_strain": ev[rows]}
 
 
 def e50(strain: np.ndarray, y: np.ndarray) -> float:

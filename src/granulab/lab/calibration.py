@@ -49,7 +49,7 @@ from ..analysis.misfit import curve_misfit, simulated_curve, stress_column, tota
 from ..config import campaign_spec, run_spec
 from ..config.calibration import CalibrationSpec
 from ..errors import SpecError
-from .campaign import load_base, run_campaign, run_name, sample_key, set_dotted
+from .campaign import CampaignWorkers, load_base, run_campaign, run_name, sample_key, set_dotted, split_cores
 
 DEFAULT_SET = {"record.snapshots": False, "output.vtk": False, "output.plots": False}
 SYNTHETIC_MARK = "# synthetic curve made by granulab calibrate --synthetic"
@@ -128,7 +128,8 @@ def write_curve(path: Path, curve: dict, strain_unit: str = "fraction", stress_u
 
 # ----------------------------------------------------------------------------- the runs of a set
 
-def _base(spec: CalibrationSpec, cal_dir: Path) -> dict:
+def calibration_base(spec: CalibrationSpec, cal_dir: Path) -> dict:
+    """The base run spec (plain data) of the calibration; a SpecError on "base" when it cannot be read."""
     try:
         return load_base(spec, cal_dir)
     except SpecError as exc:
@@ -287,7 +288,7 @@ class Calibration:
 
     def __init__(self, spec: CalibrationSpec, cal_dir: Path, log=print):
         self.spec, self.cal_dir, self.log = spec, Path(cal_dir), log
-        self.base = _base(spec, self.cal_dir)
+        self.base = calibration_base(spec, self.cal_dir)
         check_parameters(spec, self.base)
         self.names = [curve_name(spec, i) for i in range(len(spec.curves))]
         self.measured = [read_curve(curve_path(spec, i, self.cal_dir), c.strain_unit, c.stress_unit,
@@ -301,6 +302,7 @@ class Calibration:
         _write_json(self.folder / "calibration.json", dict(fingerprint=self.print, spec=spec.model_dump(),
                                                            base=self.base))
         self._misfits: dict[str, dict] = {}
+        self.workers: CampaignWorkers | None = None  # one pool for all the batches (started once)
 
     # the trials and their simulations
 
@@ -354,8 +356,11 @@ class Calibration:
                                    runs=runs, workers=self.spec.workers, threads_per_run=self.spec.threads_per_run,
                                    scheduler=self.spec.scheduler))
         t0 = time.perf_counter()
+        if self.workers is None:
+            self.workers = CampaignWorkers(cspec, split_cores(cspec, lambda msg: None)[0])
         try:
-            rows = run_campaign(cspec, self.cal_dir, log=lambda msg: None, handle_signals=handle_signals)
+            rows = run_campaign(cspec, self.cal_dir, log=lambda msg: None, handle_signals=handle_signals,
+                                executor=self.workers)
         finally:
             self.state["seconds"] += time.perf_counter() - t0
             _write_json(self.state_path, self.state)
@@ -389,6 +394,18 @@ class Calibration:
         n_before = sum(len(b) for b in self.state["batches"])
         self.log(f"calibration {self.folder}: {len(self.spec.parameters)} parameter(s), {len(self.spec.curves)} "
                  f"curve(s); {n_before} trial(s) proposed before")
+        try:
+            interrupted = self._batches(handle_signals, after_batch)
+        finally:
+            if self.workers is not None:
+                self.workers.close()
+                self.workers = None
+        evaluated = [self.evaluate(t) for t in self.trials()]
+        reason = "interrupted (run the calibration again to go on)" if interrupted else self.stop_reason(evaluated)
+        return self.write_results(evaluated, reason)
+
+    def _batches(self, handle_signals: bool, after_batch) -> bool:
+        """The loop of run(): returns whether a batch was interrupted."""
         interrupted = False
         while True:
             evaluated = [self.evaluate(t) for t in self.trials()]
@@ -412,9 +429,7 @@ class Calibration:
             if interrupted:
                 break
             self._report_batch(b, after_batch)
-        evaluated = [self.evaluate(t) for t in self.trials()]
-        reason = "interrupted (run the calibration again to go on)" if interrupted else self.stop_reason(evaluated)
-        return self.write_results(evaluated, reason)
+        return interrupted
 
     def _report_batch(self, b: int, after_batch) -> None:
         evaluated = [self.evaluate(t) for t in self.trials()]
@@ -550,7 +565,7 @@ def make_synthetic(spec: CalibrationSpec, cal_dir: Path, log=print, handle_signa
     if syn is None:
         raise SpecError("synthetic", None, "a [synthetic] table (parameters, noise, seed) for --synthetic")
     cal_dir = Path(cal_dir)
-    base = _base(spec, cal_dir)
+    base = calibration_base(spec, cal_dir)
     paths = [curve_path(spec, i, cal_dir) for i in range(len(spec.curves))]
     for i, path in enumerate(paths):
         if path.is_file() and not path.read_text(errors="replace").startswith(SYNTHETIC_MARK):

@@ -189,7 +189,7 @@ def split_cores(spec: CampaignSpec, log=print) -> tuple[int, int]:
     return workers, threads
 
 
-class _Executor:
+class CampaignWorkers:
     """submit(fn, *args) -> future, on a local process pool or a Dask cluster; ``stop_event``
     (local pool only, else None) asks the workers' runs to stop."""
 
@@ -342,7 +342,7 @@ def _plan(runs: list[dict], out: Path) -> list[dict]:
     return todo
 
 
-def _prepare_samples(executor: _Executor, samples: dict, todo: list[dict], threads: int, stop: _CampaignStop,
+def _prepare_samples(executor: CampaignWorkers, samples: dict, todo: list[dict], threads: int, stop: _CampaignStop,
                      log) -> dict:
     """Prepare the samples the new runs need; returns sample key → the status of its runs for
     those that could not be prepared (failed, or not when the campaign stopped)."""
@@ -360,7 +360,7 @@ def _prepare_samples(executor: _Executor, samples: dict, todo: list[dict], threa
     return failed
 
 
-def _do_runs(executor: _Executor, todo: list[dict], out: Path, threads: int, stop: _CampaignStop, log) -> None:
+def _do_runs(executor: CampaignWorkers, todo: list[dict], out: Path, threads: int, stop: _CampaignStop, log) -> None:
     """Run (or resume) the runs of ``todo``; each gets its "summary"."""
     futures = {}
     for r in todo:
@@ -375,11 +375,13 @@ def _do_runs(executor: _Executor, todo: list[dict], out: Path, threads: int, sto
         log(f"  {name}: {by_name[name]['summary'].get('status')}")
 
 
-def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print, handle_signals: bool = False) -> list[dict]:
+def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print, handle_signals: bool = False,
+                 executor: "CampaignWorkers | None" = None) -> list[dict]:
     """Run the campaign (see the module doc); returns one row per run (name, overrides, summary
     with its status). A stop ends it with the tables written: with ``handle_signals`` (SIGINT /
     SIGTERM, as the command line) the rows say "interrupted ..."; without, a KeyboardInterrupt
-    is raised again after the tables are written."""
+    is raised again after the tables are written. ``executor``: workers kept by the caller for
+    several campaigns (CampaignWorkers; the caller closes them), instead of a pool of its own."""
     base = load_base(spec, campaign_dir)
     out = Path(spec.folder)
     runs = _spec_runs(spec, base, campaign_dir)
@@ -395,7 +397,9 @@ def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print, handle_signa
     with _CampaignStop(handle_signals) as stop:
         if todo:
             workers, threads = split_cores(spec, log)
-            executor = _Executor(spec, workers)
+            own = executor is None
+            if own:
+                executor = CampaignWorkers(spec, workers)
             stop.event = executor.stop_event
             try:
                 (out / "samples").mkdir(exist_ok=True)
@@ -407,7 +411,8 @@ def run_campaign(spec: CampaignSpec, campaign_dir: Path, log=print, handle_signa
                         r["summary"] = {"status": failed[r["sample_key"]]}
                 _do_runs(executor, todo, out, threads, stop, log)
             finally:
-                executor.close()
+                if own:
+                    executor.close()
         write_tables(out, runs, list(spec.grid) or sorted({k for r in runs for k in r["overrides"]}))
         write_critical_states(out, runs)
         plot_sweeps(out, runs)
