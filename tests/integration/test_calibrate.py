@@ -10,7 +10,7 @@ import shutil
 import numpy as np
 import pytest
 
-from granulab.analysis.misfit import curve_misfit, dilatancy_rate, e50
+from granulab.analysis.misfit import curve_misfit, dilatancy_rate, e50, simulated_curve
 from granulab.cli import main
 from granulab.config import calibration_spec
 from granulab.errors import SpecError
@@ -69,6 +69,19 @@ def test_misfit_of_analytic_curves():
     h = curve_misfit(measured, half)
     assert h["misfit"] == 0.0 and h["points"] == 21 and h["coverage"] == pytest.approx(0.5)
     assert math.isnan(curve_misfit(measured, {c: a[:2] for c, a in measured.items()})["misfit"])
+
+
+def test_a_multi_stage_runs_curve_is_its_last_stage_from_its_start():
+    # a consolidation (stage 1) to ε1 = 0.2 %, εv = 0.5 %, then shearing (stage 2)
+    history = {"stage": np.array([1, 1, 1, 2, 2, 2]), "axial_strain": np.array([0.0, 0.001, 0.002, 0.003, 0.004, 0.005]),
+               "volumetric_strain": np.array([0.0, 0.003, 0.005, 0.0055, 0.0058, 0.006]),
+               "p": np.array([1e5, 1.5e5, 2e5, 2.1e5, 2.2e5, 2.3e5]), "q": np.array([0.0, 0.0, 0.0, 3e4, 6e4, 9e4])}
+    c = simulated_curve(history)
+    assert c["axial_strain"] == pytest.approx([0.0, 0.001, 0.002, 0.003])
+    assert c["volumetric_strain"] == pytest.approx([0.0, 0.0005, 0.0008, 0.001])
+    assert c["q"] == pytest.approx([0.0, 3e4, 6e4, 9e4]) and c["stress_ratio"][-1] == pytest.approx(9e4 / 2.3e5)
+    one = simulated_curve({k: v[3:] for k, v in history.items()})  # a single stage: as it is
+    assert one["axial_strain"] == pytest.approx(history["axial_strain"][3:])
 
 
 def test_stiffness_and_dilatancy_terms():
