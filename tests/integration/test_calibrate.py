@@ -227,6 +227,26 @@ def test_an_interrupted_calibration_resumed_ends_as_the_uninterrupted_one(calibr
 
 
 @pytest.mark.slow
+def test_a_calibration_on_a_dask_cluster_tries_what_the_local_one_tries(calibrated, tmp_path):
+    """The proposals depend on the seed and the finished results alone: the first two batches on
+    a Dask cluster are the local calibration's, set for set and misfit for misfit."""
+    distributed = pytest.importorskip("dask.distributed")
+    folder, _ = calibrated
+    shutil.copy(folder / "measured.csv", tmp_path / "measured.csv")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        spec = calibration_spec(spec_data(tmp_path / "out", scheduler=cluster.scheduler_address,
+                                          budget={"trials": 4, "patience": None}))
+        s = run_calibration(spec, tmp_path, log=lambda m: None)
+    assert s["status"] == "finished" and s["trials"] == 4
+    with open(tmp_path / "out" / "trials.csv") as f, open(folder / "out" / "trials.csv") as g:
+        dask_rows = sorted(csv.DictReader(f), key=lambda r: int(r["trial"]))
+        local_rows = sorted(csv.DictReader(g), key=lambda r: int(r["trial"]))[:4]
+    for a, b in zip(dask_rows, local_rows, strict=True):
+        assert (a["test.particle_friction_deg"], a["misfit"], a["status"]) == \
+            (b["test.particle_friction_deg"], b["misfit"], b["status"])
+
+
+@pytest.mark.slow
 def test_two_curves_at_two_confining_stresses(tmp_path):
     curves = [{"file": "at_100kPa.csv", "set": {"test.confining_stress": 100e3}},
               {"file": "at_200kPa.csv", "set": {"test.confining_stress": 200e3}, "weight": 2.0}]
