@@ -14,7 +14,8 @@ The pages follow three conventions, which the tests hold them to:
 is cut down so that a page runs in seconds: a cloud of at most TINY_BODIES bodies (its box shrunk
 with it, so the cloud's porosity stays), tests to at most TINY_STRAIN axial strain, seating of at
 most TINY_SEATING steps, a test stage's strains at most TINY_STRAIN (its strain amplitude a
-quarter of it) and its cycles at most TINY_CYCLES; `granulab run` alone (the built-in demo) runs the same spec from the
+quarter of it) and its cycles at most TINY_CYCLES, a calibration's budget at most TINY_TRIALS
+parameter sets; `granulab run` alone (the built-in demo) runs the same spec from the
 (shrunk) examples/demo_triaxial.toml. The commands and the keys are the page's; only those
 numbers change.
 """
@@ -37,6 +38,7 @@ TINY_BODIES = 300
 TINY_STRAIN = 0.01
 TINY_SEATING = 1000
 TINY_CYCLES = 2
+TINY_TRIALS = 16
 BLOCK = re.compile(r"^```(\w+)[^\n]*\n(.*?)^```", flags=re.S | re.M)
 EXIT = re.compile(r"#\s*exit (\d+)\s*$")
 FILE = re.compile(r"^#\s*file:\s*(\S+)\s*$")
@@ -84,6 +86,8 @@ def tiny(spec: dict) -> dict:
             spec[key] = min(value, TINY_STRAIN / 4)
         elif key == "cycles":
             spec[key] = min(value, TINY_CYCLES)
+        elif key == "trials" and isinstance(value, int):  # a calibration's budget
+            spec[key] = min(value, TINY_TRIALS)
         elif isinstance(value, list) and value and isinstance(value[0], dict):
             for item in value:
                 tiny(item)

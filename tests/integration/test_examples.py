@@ -34,7 +34,13 @@ def test_example_runs_at_a_tiny_size(path, tmp_path):
         from granulab.config import calibration_spec
         from granulab.lab.calibration import Calibration
 
+        from granulab.lab.calibration import calibration_base, check_parameters, curve_path
+
         spec = calibration_spec(dict(data, folder=str(tmp_path / "calibration")), where=str(path))
+        if spec.synthetic is not None and not curve_path(spec, 0, path.parent).is_file():
+            # a synthetic check, its curves made by `granulab calibrate --synthetic`: the spec alone
+            check_parameters(spec, calibration_base(spec, path.parent))
+            return
         assert Calibration(spec, path.parent, log=lambda m: None).measured[0]["axial_strain"].size >= 10
         return
     if "base" in data:  # a campaign: every run's spec is valid (running them is the campaign tests' job)
