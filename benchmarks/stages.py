@@ -12,7 +12,8 @@ Without --sample it prepares (once, into results/benchmarks/stages_sample.h5) a 
   strain for --cycles cycles (the controller sets all six walls every 10 steps, lands the platens
   on every turning point and switches stage once);
 * ``single``: the single-stage drained triaxial test on the same sample for the same number of
-  steps (its servo drives four walls every 10 steps);
+  steps, to +--amplitude at a strain rate slowed to fit (so that it stays in the cyclic test's
+  range of strains, with as many contacts; its servo drives four walls every 10 steps);
 
 and prints each one's test steps, seconds and steps/s, and the ratio of the cyclic test's steps/s to the single-stage test's (medians over the repeats). A
 ratio near 1 says that a multi-stage test takes the time its steps take.
@@ -75,9 +76,11 @@ def main(argv=None):
                            "cycles": args.cycles}]},
                       "record": {"every_steps": 1000, "snapshots": False},
                       "output": {"folder": str(out / f"cyclic_{k}"), "plots": False, "vtk": False}})
-        strain = cyclic["steps"] * cyclic["dt"] * 0.5  # the single-stage test's strain for as many steps
+        # the single-stage test stays within the cyclic test's strains (as many contacts, the same
+        # state): it reaches +amplitude in as many steps, at a strain rate slowed to fit
+        rate = args.amplitude / (cyclic["steps"] * cyclic["dt"])
         single = run({"sample": {"file": sample},
-                      "test": {"strain_rate": 0.5, "confining_stress": 200e3, "max_axial_strain": strain},
+                      "test": {"strain_rate": rate, "confining_stress": 200e3, "max_axial_strain": args.amplitude},
                       "record": {"every_steps": 1000, "snapshots": False},
                       "output": {"folder": str(out / f"single_{k}"), "plots": False, "vtk": False}})
         rows["cyclic"].append(cyclic)

@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import SimulationError, SpecError
 from .kernels.bundles import Scratch, StepControl
 from .kernels.laws import refresh_contact_constants
-from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force
+from .kernels.measure import kinetic_energy, pair_elastic_energy, unbalanced_force, wall_contact_stiffness
 from .kernels.membrane_geometry import region_bounds
 from .kernels import step as step_kernel
 from .kernels.step import advance
@@ -316,6 +316,19 @@ class Simulation:
         p, s, c = self.neighbors.pairs, self.spheres, self.clumps
         return float(unbalanced_force(s.force, s.mass, s.fixed, s.clump, c.force, c.mass, c.fixed, self.gravity,
                                       p.force, p.active, self.wall_contact_force, self.wall_active))
+
+    def wall_stiffness(self) -> np.ndarray:
+        """Each wall's contact stiffness [N/m]: the sum of dFn/dun over its sphere contacts
+        (kernels.measure.wall_contact_stiffness), what a stress servo sizes its wall's move by."""
+        nb, s, w, m = self.neighbors, self.spheres, self.walls, self.materials
+        owner, walls = nb.wall_owner, nb.wall_list
+        if walls is None:  # no list built yet: every (sphere, wall) pair is a candidate
+            owner = np.repeat(np.arange(s.count), w.count)
+            walls = np.tile(np.arange(w.count), s.count)
+        out = np.zeros(w.count)
+        wall_contact_stiffness(m.law, m.young, m.poisson, s.radius, s.material, s.pos, w.axis, w.side, w.pos,
+                               w.material, owner, walls, self.wall_active, out)
+        return out
 
     def kinetic_energy(self) -> float:
         """Translational plus rotational kinetic energy of the free bodies [J]

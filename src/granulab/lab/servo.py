@@ -88,18 +88,14 @@ class StiffnessServo:
         size = self.extent(sim)  # (a membrane's extent comes from its enclosed volume: computed once)
         stresses = wall_stresses(sim, size)
         self.spec_law.apply(sim, size, stresses)  # the speeds of walls without contacts
-        m, s = sim.materials, sim.spheres
+        stiffness = sim.wall_stiffness()
         for w, target in self.targets.items():
-            on = sim.wall_active[:, w].astype(bool)
-            if not on.any():
+            if stiffness[w] <= 0.0:  # no contact
                 self.integral[w] = 0.0
                 continue
             a = sim.walls.axis[w]
-            area = np.prod([size[b] for b in range(3) if b != a])
-            mw = sim.walls.material[w]
-            overlap = s.radius[on] - sim.walls.side[w] * (s.pos[on, a] - sim.walls.pos[w])
-            kn = m.normal_stiffness(mw, s.radius[on], s.material[on], s.radius[on], overlap)
-            gap = (stresses[w] - target) * area / float(np.sum(kn))
+            area = size[(a + 1) % 3] * size[(a + 2) % 3]
+            gap = (stresses[w] - target) * area / float(stiffness[w])
             self.integral[w] = float(np.clip(self.integral[w] + self.ki * gap / period, -self.max_speed, self.max_speed))
             speed = float(np.clip(self.integral[w] + self.kp * gap / period, -self.max_speed, self.max_speed))
             sim.walls.vel[w] = -sim.walls.side[w] * speed

@@ -4,7 +4,7 @@ import math
 
 from numba import njit
 
-from .laws import HERTZ_MINDLIN, stiffness_at
+from .laws import HERTZ_MINDLIN, contact_constants, stiffness_at
 
 
 @njit(cache=True)
@@ -89,3 +89,27 @@ def pair_elastic_energy(pair_force, pair_overlap, normal, stiffness, active, law
         if ks > 0.0:
             e += 0.5 * (fx * fx + fy * fy + fz * fz) / ks
     return e
+
+
+@njit(cache=True)
+def wall_contact_stiffness(law, young, poisson, radius, material, pos, wall_axis, wall_side, wall_pos,
+                           wall_material, cand_owner, cand_list, wall_active, out):
+    """Sum of the tangent normal stiffness dFn/dun of each wall's contacts [N/m] into ``out``: kn
+    under the linear law, 3/2·kno·√un under Hertz–Mindlin, each sphere–wall contact with the
+    sphere's radius on both sides (the wall as a sphere of the same size, as the step's law
+    takes it); un = r − side·(x_axis − wall position) [m]. Over the (sphere, wall) candidates of
+    the last build, which hold every contact."""
+    out[:] = 0.0
+    for c in range(cand_list.shape[0]):
+        i = cand_owner[c]
+        w = cand_list[c]
+        if not wall_active[i, w]:
+            continue
+        mw, ms = wall_material[w], material[i]
+        r = radius[i]
+        c1, _ = contact_constants(law, young[mw], r, poisson[mw], young[ms], r, poisson[ms])
+        if law == HERTZ_MINDLIN:
+            un = r - wall_side[w] * (pos[i, wall_axis[w]] - wall_pos[w])
+            out[w] += 1.5 * c1 * math.sqrt(max(un, 0.0))
+        else:
+            out[w] += c1
