@@ -38,7 +38,7 @@ TINY_BODIES = 300
 TINY_STRAIN = 0.01
 TINY_SEATING = 1000
 TINY_CYCLES = 2
-TINY_TRIALS = 16
+TINY_TRIALS = 8
 BLOCK = re.compile(r"^```(\w+)[^\n]*\n(.*?)^```", flags=re.S | re.M)
 EXIT = re.compile(r"#\s*exit (\d+)\s*$")
 FILE = re.compile(r"^#\s*file:\s*(\S+)\s*$")

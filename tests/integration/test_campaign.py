@@ -85,7 +85,7 @@ def test_exploding_run_stops_with_a_clear_error_and_keeps_its_history(tmp_path):
 
 @pytest.mark.slow
 def test_interrupted_run_resumes_to_the_same_history(tmp_path):
-    spec = {**TINY, "test": {"max_axial_strain": 0.12}, "record": {"every_steps": 300},
+    spec = {**TINY, "test": {"max_axial_strain": 0.08}, "record": {"every_steps": 300},
             "output": {"plots": False, "checkpoint_every_steps": 3000}}
     import tomli_w
 

@@ -1,15 +1,18 @@
 """The how-to docs/howto_contact_laws.md works as written: its TOML blocks are the files they
-name on their first line, its bash lines run in a fresh folder, and the results are what the
-page says: a Hertz–Mindlin sample with rolling resistance kept in its file, a test on it, and a
-sweep in which the rolling resistance raises the peak friction angle."""
+name on their first line (its sample cut to half the spheres), its bash lines run in a fresh
+folder, and the results are what the page says: a Hertz–Mindlin sample with rolling resistance
+kept in its file, a test on it, and a sweep in which the rolling resistance raises the peak
+friction angle."""
 
 import json
 import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
+import tomli_w
 
 from granulab.io.samples import load_sample
 
@@ -20,13 +23,25 @@ def blocks(text: str, language: str) -> list[str]:
     return re.findall(rf"```{language}\n(.*?)```", text, flags=re.S)
 
 
+def half_the_cloud(block: str) -> str:
+    """The page's TOML with its cloud of half the spheres in a box of half the volume (the same
+    porosity and grain sizes): the suite's time, the page's keys."""
+    spec = tomllib.loads(block)
+    cloud = spec.get("cloud")
+    if cloud is None:
+        return block
+    cloud["box"] = [b * 0.5 ** (1 / 3) for b in cloud["box"]]
+    cloud["count"] = cloud["count"] // 2
+    return tomli_w.dumps(spec)
+
+
 @pytest.mark.slow
 def test_the_contact_laws_howto_runs_as_written(tmp_path):
     text = PAGE.read_text()
     for block in blocks(text, "toml"):
         name = block.splitlines()[0].lstrip("# ").strip()
         assert name.endswith(".toml"), block[:80]
-        (tmp_path / name).write_text(block)
+        (tmp_path / name).write_text(half_the_cloud(block))
     for line in "".join(blocks(text, "bash")).splitlines():
         if line.strip():
             args = line.split()
