@@ -48,3 +48,29 @@ def test_the_step_and_its_phases_take_bundles():
         assert found and all(arity[k] <= 11 for k in found), name
     wide = {k: v for k, v in arity.items() if v > 15 and k not in IN_PARALLEL_LOOPS}
     assert not wide, f"kernels with more than 15 arguments: {wide}"
+
+
+def test_the_phase_profile_steps_as_the_loop_does(tmp_path):
+    """benchmarks/step_phases.py times the phases one call at a time: the same steps, to the bit,
+    as the compiled loop (so what it times is what a run does)."""
+    import importlib.util
+
+    import numpy as np
+
+    from granulab.bench import protocol_simulation
+    from tests.helpers import lattice_packing
+
+    spec = importlib.util.spec_from_file_location("step_phases", KERNELS.parents[3] / "benchmarks" / "step_phases.py")
+    profile = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(profile)
+    pos, radii, lo, hi = lattice_packing(5, 5, 8, radius=0.005, overlap=0.004, seed=3)
+    packing = tmp_path / "packing.txt"
+    packing.write_text(f"# box {' '.join(map(str, lo))} {' '.join(map(str, hi))}\n" +
+                       "".join(f"{x} {y} {z} {r}\n" for (x, y, z), r in zip(pos, radii)))
+    loop, phases = protocol_simulation(packing), protocol_simulation(packing)
+    loop.run(400)
+    out = profile.profile_phases(phases, 400)
+    assert out["builds"] >= 1 and set(out["seconds"]) >= set(step.PHASES) - {"membrane_loads", "node_motion"}
+    for name in ("pos", "vel", "angvel", "ori"):
+        assert np.array_equal(getattr(loop.spheres, name), getattr(phases.spheres, name)), name
+    assert np.array_equal(loop.walls.force, phases.walls.force)
