@@ -41,5 +41,5 @@ def test_wall_stiffness_is_the_sum_over_its_contacts(contact):
     expected = by_hand(sim)
     assert np.all(expected > 0)
     assert sim.wall_stiffness() == pytest.approx(expected, rel=1e-12)
-    sim.wall_active[:] = 0
+    sim.neighbors.wall_active[:] = 0  # (sim.wall_active is a copy, per sphere and wall)
     assert np.all(sim.wall_stiffness() == 0.0)

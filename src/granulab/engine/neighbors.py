@@ -6,7 +6,9 @@ spheres close gaps as moving ones do). h_i is skin/2 for most spheres and larger
 ones (NeighborList.reaches): one rattler flying through a surface void would otherwise end every
 list after a few dozen steps.
 At each rebuild the spheres are reordered into cell order (``SphereState.permute``), the pair list
-is rebuilt, and every active contact's shear force and normal move to the new pair slots.
+is rebuilt, and every active contact's shear force and normal move to the new pair slots. The
+(sphere, wall) candidates are rebuilt with them, and their contacts' history is kept per
+candidate (a few per cent of the spheres touch a wall), not per sphere and wall.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ import numpy as np
 
 from ..errors import SimulationError
 from .kernels import bundles
-from .kernels.cells import bounds, build_half_list, carry_history, cell_sort, transpose_list, wall_candidates
+from .kernels.cells import (bounds, build_half_list, carry_history, carry_wall_history, cell_sort, transpose_list,
+                           wall_candidates)
 from .state import SphereState, WallState, first_non_finite
 
 # A grid of more cells than this many per sphere means the spheres are spread out (a sample
@@ -109,6 +112,11 @@ class NeighborList:
         self.wall_list: np.ndarray | None = None
         self.wall_owner: np.ndarray | None = None
         self.wall_pos_at_build: np.ndarray | None = None
+        # the history of the (sphere, wall) candidates, one row per candidate: shear force [N],
+        # active flag, and the force of the sphere on the wall in the last step [N]
+        self.wall_shear = np.zeros((0, 3))
+        self.wall_active = np.zeros(0, dtype=np.uint8)
+        self.wall_force = np.zeros((0, 3))
 
     def _grid(self, spheres: SphereState):
         """(lo, cell size, dims) of the cell grid: cells as large as the largest pair's cut-off,
@@ -143,8 +151,9 @@ class NeighborList:
         width = 2 * layers + 1
         return float(np.sum(COLUMN_COST * width ** 2 + density * (width * cell) ** 3))
 
-    def build(self, spheres: SphereState, walls: WallState, wall_history: list[np.ndarray]) -> np.ndarray:
-        """(Re)build the lists; reorders ``spheres`` and the per-sphere ``wall_history`` arrays in place.
+    def build(self, spheres: SphereState, walls: WallState) -> np.ndarray:
+        """(Re)build the lists; reorders ``spheres`` in place, and moves the contact history of the
+        sphere pairs and of the (sphere, wall) candidates to the new lists.
 
         Returns the permutation applied (new slot k held old slot order[k]).
         """
@@ -158,8 +167,6 @@ class NeighborList:
         if self.reorder:
             order, cell_start = cell_sort(spheres.pos, lo, cell, dims)
             spheres.permute(order)
-            for k, arr in enumerate(wall_history):
-                wall_history[k] = np.take(arr, order, axis=0)
             self.reach = self.reaches(spheres, cell)
             row_start, neighbor = build_half_list(spheres.pos, spheres.radius + self.reach, spheres.clump, lo, cell,
                                                   dims, cell_start)
@@ -168,14 +175,14 @@ class NeighborList:
             self.reach = self.reaches(spheres, cell)
             row_start, neighbor = self._build_unordered(spheres, lo, cell, dims)
         new = PairList(spheres.count, row_start, neighbor)
+        new_slot = np.empty_like(order)
+        new_slot[order] = np.arange(order.shape[0])
         if old is not None:
-            new_slot = np.empty_like(order)
-            new_slot[order] = np.arange(order.shape[0])
             carry_history(new_slot, old.kernel_arrays(), new.kernel_arrays())
         self.pairs = new
         self.pos_at_build = spheres.pos.copy()
         self.radius_at_build = spheres.radius.copy()
-        self._build_wall_candidates(spheres, walls, wall_history)
+        self._build_wall_candidates(spheres, walls, new_slot)
         self.builds += 1
         return order
 
@@ -196,13 +203,42 @@ class NeighborList:
             cap = np.full(spheres.count, MAX_REACH * half)
         return travel_allowances(spheres.vel, half, cap)
 
-    def _build_wall_candidates(self, spheres: SphereState, walls: WallState, wall_history) -> None:
-        """CSR list of the walls each sphere may touch before the next build (surface gap < h_i + skin/2)."""
-        shear, active, buffer = wall_history
-        self.wall_start, self.wall_list = wall_candidates(spheres.pos, spheres.radius + self.reach, walls.axis,
-                                                          walls.side, walls.pos, 0.5 * self.skin, shear, active, buffer)
-        self.wall_owner = np.repeat(np.arange(spheres.count), np.diff(self.wall_start))
+    def _build_wall_candidates(self, spheres: SphereState, walls: WallState, new_slot: np.ndarray) -> None:
+        """CSR list of the walls each sphere may touch before the next build (surface gap < h_i + skin/2),
+        with the history of the old candidates' contacts moved to it (new_slot: old sphere slot → new)."""
+        start, wall_list = wall_candidates(spheres.pos, spheres.radius + self.reach, walls.axis, walls.side,
+                                           walls.pos, 0.5 * self.skin)
+        old = (self.wall_owner, self.wall_list, self.wall_shear, self.wall_active, self.wall_force)
+        self.wall_start, self.wall_list = start, wall_list
+        self.wall_owner = np.repeat(np.arange(spheres.count), np.diff(start))
+        self.clear_wall_history()
+        if old[1] is not None:
+            carry_wall_history(new_slot, *old, start, wall_list, self.wall_shear, self.wall_active, self.wall_force)
         self.wall_pos_at_build = walls.pos.copy()
+
+    def wall_history_dense(self, n: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The wall contacts' history per (sphere slot, wall): shear (n, w, 3), active (n, w) and
+        force (n, w, 3), zero where no candidate is (the layout of sample files)."""
+        shear, active, force = np.zeros((n, w, 3)), np.zeros((n, w), dtype=np.uint8), np.zeros((n, w, 3))
+        if self.wall_list is not None:
+            shear[self.wall_owner, self.wall_list] = self.wall_shear
+            active[self.wall_owner, self.wall_list] = self.wall_active
+            force[self.wall_owner, self.wall_list] = self.wall_force
+        return shear, active, force
+
+    def clear_wall_history(self) -> None:
+        """No (sphere, wall) candidate in contact (history arrays of the candidates' size, zero)."""
+        m = self.wall_list.shape[0]
+        self.wall_shear, self.wall_active, self.wall_force = np.zeros((m, 3)), np.zeros(m, dtype=np.uint8), \
+            np.zeros((m, 3))
+
+    def set_wall_history_dense(self, shear: np.ndarray, active: np.ndarray, force: np.ndarray) -> None:
+        """Put a per-(sphere slot, wall) history (wall_history_dense's layout) on the candidates; what
+        lies outside them is not a contact the next steps could see."""
+        owner, wall = self.wall_owner, self.wall_list
+        self.wall_shear = np.ascontiguousarray(shear[owner, wall], dtype=float)
+        self.wall_active = np.ascontiguousarray(active[owner, wall], dtype=np.uint8)
+        self.wall_force = np.ascontiguousarray(force[owner, wall], dtype=float)
 
     def travel_limits(self, spheres: SphereState) -> tuple[np.ndarray, float]:
         """How far [m] each sphere (h_i) and each wall (skin/2) may move from its place at the last
@@ -212,12 +248,12 @@ class NeighborList:
         growth = max(float(np.max(spheres.radius - self.radius_at_build)), 0.0)
         return self.reach - growth, 0.5 * self.skin - growth
 
-    def wall_arrays(self, walls: WallState, wall_history: list[np.ndarray]) -> bundles.Walls:
+    def wall_arrays(self, walls: WallState) -> bundles.Walls:
         """The walls, their (sphere, wall) candidates of the last build and the contacts' history
-        (shear, active, force per sphere and wall) for the step loop."""
-        shear, active, contact_force = wall_history
+        (shear, active, force per candidate) for the step loop."""
         return bundles.Walls(walls.axis, walls.side, walls.material, self.wall_start, self.wall_list, self.wall_owner,
-                             walls.pos, walls.vel, walls.force, walls.contacts, shear, active, contact_force)
+                             walls.pos, walls.vel, walls.force, walls.contacts, self.wall_shear, self.wall_active,
+                             self.wall_force)
 
     def travel(self, limits: tuple[np.ndarray, float], node_reach: np.ndarray) -> bundles.Travel:
         """The squared travel allowances (travel_limits; node_reach: the membrane nodes' [m]) for the step loop."""

@@ -99,13 +99,13 @@ class Simulation:
             skin = 0.1 * float(spheres.radius.mean())
         if not (math.isfinite(skin) and skin > 0):
             raise SpecError("skin", skin, "a finite Verlet skin > 0 m")
-        n, w = spheres.count, walls.count
-        self.wall_history = [np.zeros((n, w, 3)), np.zeros((n, w), dtype=np.uint8), np.zeros((n, w, 3))]
         if neighbors is None:
             self.neighbors = NeighborList(skin, reorder=reorder)
             self.rebuild()
         else:
             self.neighbors = neighbors
+            if neighbors.wall_active.shape[0] != neighbors.wall_list.shape[0]:  # lists restored without their history
+                neighbors.clear_wall_history()
             self.clumps.refresh_members(spheres)
             self._build_membrane_candidates()
         self.updaters: list[Operation] = []  # change the state, run first
@@ -134,19 +134,22 @@ class Simulation:
     def time(self, value: float) -> None:
         self.clock = (float(value), self.step)
 
-    # --- wall-contact history arrays (per sphere slot and wall), reordered with the spheres
+    # --- the wall contacts' history, per (sphere slot, wall): copies of what the neighbour list
+    # keeps per (sphere, wall) candidate (NeighborList.wall_shear, wall_active, wall_force)
     @property
     def wall_shear(self) -> np.ndarray:
-        return self.wall_history[0]
+        """Shear force of each sphere's contact with each wall [N] (n, w, 3); a copy."""
+        return self.neighbors.wall_history_dense(self.spheres.count, self.walls.count)[0]
 
     @property
     def wall_active(self) -> np.ndarray:
-        return self.wall_history[1]
+        """1 where a sphere touches a wall (n, w); a copy."""
+        return self.neighbors.wall_history_dense(self.spheres.count, self.walls.count)[1]
 
     @property
     def wall_contact_force(self) -> np.ndarray:
-        """Force of each sphere on each wall in the last step [N] (0 where not in contact)."""
-        return self.wall_history[2]
+        """Force of each sphere on each wall in the last step [N] (n, w, 3; 0 where not in contact); a copy."""
+        return self.neighbors.wall_history_dense(self.spheres.count, self.walls.count)[2]
 
     def add_updater(self, fn: Callable[["Simulation"], None], every: int = 1, name: str = "") -> Operation:
         """Run ``fn(sim)``, which may change the state, after every ``every``-th step from now on."""
@@ -180,7 +183,7 @@ class Simulation:
 
     def rebuild(self) -> None:
         """Rebuild the neighbour lists now (run() does it whenever the skin is used up)."""
-        self.neighbors.build(self.spheres, self.walls, self.wall_history)
+        self.neighbors.build(self.spheres, self.walls)
         self.clumps.refresh_members(self.spheres)
         self._build_membrane_candidates()
 
@@ -306,7 +309,7 @@ class Simulation:
                               float(g[2]), int(m.update_every))
         law, sheet = m.kernel_arrays()
         return (control, self.materials.kernel_arrays(), self.spheres.kernel_arrays(), self.clumps.kernel_arrays(),
-                nb.wall_arrays(self.walls, self.wall_history), nb.pairs.kernel_arrays(), nb.travel(limits, k.node_reach),
+                nb.wall_arrays(self.walls), nb.pairs.kernel_arrays(), nb.travel(limits, k.node_reach),
                 law, sheet, k.kernel_arrays(), Scratch(nb.pairs.touching, m.clip_scratch, k.node_moved))
 
     # --- measures
@@ -315,19 +318,15 @@ class Simulation:
         how far the sample is from static equilibrium (0: every body's forces balance)."""
         p, s, c = self.neighbors.pairs, self.spheres, self.clumps
         return float(unbalanced_force(s.force, s.mass, s.fixed, s.clump, c.force, c.mass, c.fixed, self.gravity,
-                                      p.force, p.active, self.wall_contact_force, self.wall_active))
+                                      p.force, p.active, self.neighbors.wall_force, self.neighbors.wall_active))
 
     def wall_stiffness(self) -> np.ndarray:
         """Each wall's contact stiffness [N/m]: the sum of dFn/dun over its sphere contacts
         (kernels.measure.wall_contact_stiffness), what a stress servo sizes its wall's move by."""
         nb, s, w, m = self.neighbors, self.spheres, self.walls, self.materials
-        owner, walls = nb.wall_owner, nb.wall_list
-        if walls is None:  # no list built yet: every (sphere, wall) pair is a candidate
-            owner = np.repeat(np.arange(s.count), w.count)
-            walls = np.tile(np.arange(w.count), s.count)
         out = np.zeros(w.count)
         wall_contact_stiffness(m.law, m.young, m.poisson, s.radius, s.material, s.pos, w.axis, w.side, w.pos,
-                               w.material, owner, walls, self.wall_active, out)
+                               w.material, nb.wall_owner, nb.wall_list, nb.wall_active, out)
         return out
 
     def kinetic_energy(self) -> float:
@@ -346,15 +345,16 @@ class Simulation:
         ½·‖Fs‖²/ks under the linear law, Σ 2/5·kno·un^(5/2) + ½·‖Fs‖²/(kso·√un) under Hertz–Mindlin
         (the shear spring's energy at its current tangent stiffness, as Yade's normElastEnergy and
         shear energy count it)."""
-        p, s, w, m = self.neighbors.pairs, self.spheres, self.walls, self.materials
+        p, s, w, m, nb = self.neighbors.pairs, self.spheres, self.walls, self.materials, self.neighbors
         hertz = m.contact == "hertz_mindlin"
         wall_part = 0.0
         for wi in range(w.count):
-            on = self.wall_active[:, wi].astype(bool)
+            on = nb.wall_active.astype(bool) & (nb.wall_list == wi)  # the wall's candidates in contact
             if not on.any():
                 continue
-            r, ms, mw = s.radius[on], s.material[on], w.material[wi]
-            force = self.wall_contact_force[on, wi]
+            owner = nb.wall_owner[on]
+            r, ms, mw = s.radius[owner], s.material[owner], w.material[wi]
+            force = nb.wall_force[on]
             fn = np.abs(force[:, w.axis[wi]])
             ft2 = np.sum(force ** 2, axis=1) - fn ** 2
             if hertz:  # the overlap of the force, un = (Fn/kno)^(2/3)
@@ -369,7 +369,7 @@ class Simulation:
 
     def contact_count(self) -> tuple[int, int]:
         """(sphere–sphere contacts, sphere–wall and sphere–membrane contacts) of the last step."""
-        walls = int(np.count_nonzero(self.wall_active)) + self.membrane_contacts.contact_count()
+        walls = int(np.count_nonzero(self.neighbors.wall_active)) + self.membrane_contacts.contact_count()
         return int(np.count_nonzero(self.neighbors.pairs.active)), walls
 
     def coordination_number(self) -> float:
@@ -383,5 +383,6 @@ class Simulation:
         """Bytes held by the engine's arrays (state, pair list, history, buffers)."""
         s = sum(getattr(self.spheres, n).nbytes for n in SphereState.PER_SPHERE)
         s += sum(getattr(self.clumps, n).nbytes for n in ClumpState.PER_CLUMP)
-        return s + self.neighbors.pairs.nbytes() + self.neighbors.pos_at_build.nbytes + \
-            sum(a.nbytes for a in self.wall_history)
+        nb = self.neighbors
+        return s + nb.pairs.nbytes() + nb.pos_at_build.nbytes + sum(
+            a.nbytes for a in (nb.wall_start, nb.wall_list, nb.wall_owner, nb.wall_shear, nb.wall_active, nb.wall_force))

@@ -90,7 +90,8 @@ def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> Non
     for name in PAIR_FIELDS + (("col_force", "col_torque") if exact else ()):
         _put(g, name, getattr(sim.neighbors.pairs, name))
     g = f.create_group("wall_history")
-    for name, arr in zip(("shear", "active", "force"), sim.wall_history):
+    for name, arr in zip(("shear", "active", "force"), sim.neighbors.wall_history_dense(sim.spheres.count,
+                                                                                       sim.walls.count)):
         _put(g, name, arr)
     m = sim.membrane
     if m.node_count:
@@ -447,8 +448,7 @@ def _build(data: dict, attrs: dict, path: Path) -> tuple[Simulation, dict]:
                                              "(it was written by an incompatible version)")
     for name in PAIR_FIELDS[2:] + (("col_force", "col_torque") if exact else ()):
         getattr(pairs, name)[...] = saved[name] if name in saved else 0.0  # no moments before rolling resistance
-    for arr, name in zip(sim.wall_history, ("shear", "active", "force")):
-        arr[...] = data["wall_history"][name]
+    sim.neighbors.set_wall_history_dense(*(data["wall_history"][name] for name in ("shear", "active", "force")))
     sim.step = int(root["step"])
     sim.time = float(root["time"])
     if "clock_time" in root:  # the clock of the run that wrote it: the same time at every later step

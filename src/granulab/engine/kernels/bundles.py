@@ -50,8 +50,8 @@ Walls.__doc__ = """Per planar wall (W). Static: normal axis (0, 1, 2), side (+1:
 along +axis), material index; the (sphere, wall) candidates of the last list build, in sphere
 order: cand_list[cand_start[i]:cand_start[i + 1]] are sphere i's walls, cand_owner[c] the sphere
 of slot c. Per step: position along the axis [m], velocity [m/s], total force of the spheres on
-it [N] and its contact count; per (sphere, wall): the shear force [N] and active flag of the
-contact, and the force of the sphere on the wall [N] (0 where not in contact)."""
+it [N] and its contact count; per (sphere, wall) candidate c: the shear force [N] and active
+flag of the contact, and the force of the sphere on the wall [N] (0 where not in contact)."""
 
 Pairs = namedtuple("Pairs", "row_start neighbor first col_start col_slot col_owner "
                             "stiffness shear normal active force overlap col_force col_torque moment twist")

@@ -25,15 +25,11 @@ def bounds(pos):
 
 
 @njit(cache=True, error_model="numpy")
-def wall_candidates(pos, reach_radius, wall_axis, wall_side, wall_pos, wall_travel, wall_shear, wall_active,
-                    wall_buffer):
+def wall_candidates(pos, reach_radius, wall_axis, wall_side, wall_pos, wall_travel):
     """CSR (start, wall) of the walls each sphere may touch before the next build: surface gap
     s·(x − p) − r_i < h_i + h_w, reach_radius[i] = r_i + h_i the sphere's radius plus the travel it
-    may make, wall_travel = h_w the walls' [m].
-
-    A (sphere, wall) pair that is no candidate cannot touch before the next build, so it is not in
-    contact: its history and force entry are cleared (it may have been in contact a step ago).
-    """
+    may make, wall_travel = h_w the walls' [m]. A (sphere, wall) pair that is no candidate cannot
+    touch before the next build."""
     n, nw = pos.shape[0], wall_axis.shape[0]
     start = np.zeros(n + 1, dtype=np.int64)
     walls = np.empty(n * nw, dtype=np.int64)
@@ -43,13 +39,35 @@ def wall_candidates(pos, reach_radius, wall_axis, wall_side, wall_pos, wall_trav
             if wall_side[w] * (pos[i, wall_axis[w]] - wall_pos[w]) - reach_radius[i] < wall_travel:
                 walls[m] = w
                 m += 1
-            elif wall_active[i, w]:
-                wall_active[i, w] = 0
-                for c in range(3):
-                    wall_shear[i, w, c] = 0.0
-                    wall_buffer[i, w, c] = 0.0
         start[i + 1] = m
     return start, walls[:m].copy()
+
+
+@njit(cache=True, error_model="numpy")
+def carry_wall_history(new_slot, old_owner, old_list, old_shear, old_active, old_force, start, walls, shear, active,
+                       force):
+    """Move each active sphere–wall contact of the old candidates to its place among the new ones
+    (start, walls: wall_candidates'): its shear force, flag and last force. new_slot[old] maps
+    the spheres' old slots to new ones. Returns the number of active contacts that found no
+    place (0 in practice: a sphere in contact with a wall is its candidate)."""
+    lost = 0
+    for c in range(old_list.shape[0]):
+        if not old_active[c]:
+            continue
+        i = new_slot[old_owner[c]]
+        w = old_list[c]
+        found = -1
+        for d in range(start[i], start[i + 1]):
+            if walls[d] == w:
+                found = d
+        if found < 0:
+            lost += 1
+            continue
+        active[found] = 1
+        for a in range(3):
+            shear[found, a] = old_shear[c, a]
+            force[found, a] = old_force[c, a]
+    return lost
 
 
 @njit(cache=True, error_model="numpy")

@@ -201,9 +201,10 @@ def pair_forces(dt, materials, spheres, pairs, touching):
 # Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
 # named tuple's field (see engine.kernels.bundles); inlined, its arguments cost nothing.
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def wall_contact(i, w, dt, pos, vel, angvel, radius, material, law, young, poisson, tan_friction,
+def wall_contact(i, w, c, dt, pos, vel, angvel, radius, material, law, young, poisson, tan_friction,
                  wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active):
-    """Contact of sphere i with wall w; updates its history and returns (on, F, T).
+    """Contact of sphere i with wall w, (sphere, wall) candidate c of the list (its history is
+    wall_shear[c], wall_active[c]); updates the history and returns (on, F, T).
 
     F is the force on the wall (the sphere gets −F) and T the torque on the sphere [N·m].
     (Arrays, not bundles: it runs inside a prange loop; see kernels.bundles.)
@@ -213,15 +214,15 @@ def wall_contact(i, w, dt, pos, vel, angvel, radius, material, law, young, poiss
     r = radius[i]
     un = r - s * (pos[i, a] - wall_pos[w])
     if un < 0.0:
-        wall_active[i, w] = 0
+        wall_active[c] = 0
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     nx = s if a == 0 else 0.0
     ny = s if a == 1 else 0.0
     nz = s if a == 2 else 0.0
-    if wall_active[i, w]:
+    if wall_active[c]:
         # the normal never turns (n0 × n = 0); only the twist about n rotates the shear force
         theta = (dt * 0.5) * (s * angvel[i, a])
-        fsx, fsy, fsz = rotate_shear(wall_shear[i, w, 0], wall_shear[i, w, 1], wall_shear[i, w, 2],
+        fsx, fsy, fsz = rotate_shear(wall_shear[c, 0], wall_shear[c, 1], wall_shear[c, 2],
                                      0.0, 0.0, 0.0, theta * nx, theta * ny, theta * nz)
     else:
         fsx, fsy, fsz = 0.0, 0.0, 0.0
@@ -240,8 +241,8 @@ def wall_contact(i, w, dt, pos, vel, angvel, radius, material, law, young, poiss
     kn, ks = stiffness_at(law, c1, c2, un)
     fsx, fsy, fsz, fx, fy, fz = contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks,
                                               tan_friction[mw, ms], dt)
-    wall_shear[i, w, 0], wall_shear[i, w, 1], wall_shear[i, w, 2] = fsx, fsy, fsz
-    wall_active[i, w] = 1
+    wall_shear[c, 0], wall_shear[c, 1], wall_shear[c, 2] = fsx, fsy, fsz
+    wall_active[c] = 1
     tx, ty, tz = cross(nx, ny, nz, fx, fy, fz)
     lever = pair_torque_lever(r, un)
     return True, fx, fy, fz, lever * tx, lever * ty, lever * tz

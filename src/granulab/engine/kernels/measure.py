@@ -12,7 +12,8 @@ def unbalanced_force(force, mass, fixed, clump, cforce, cmass, cfixed, gravity, 
                      wall_buffer, wall_active):
     """Mean over free bodies of |F + m·g| divided by the mean over contacts of |contact force| [-].
 
-    Bodies are the free-standing spheres (clump < 0) and the clumps (force summed over members).
+    Bodies are the free-standing spheres (clump < 0) and the clumps (force summed over members);
+    wall_buffer and wall_active are those of the (sphere, wall) candidates of the last list build.
     Returns NaN when there is no free body or no contact.
     """
     body_sum = 0.0
@@ -39,11 +40,10 @@ def unbalanced_force(force, mass, fixed, clump, cforce, cmass, cfixed, gravity, 
         if active[k]:
             contact_sum += math.sqrt(pair_force[k, 0] ** 2 + pair_force[k, 1] ** 2 + pair_force[k, 2] ** 2)
             contacts += 1
-    for i in range(wall_active.shape[0]):
-        for w in range(wall_active.shape[1]):
-            if wall_active[i, w]:
-                contact_sum += math.sqrt(wall_buffer[i, w, 0] ** 2 + wall_buffer[i, w, 1] ** 2 + wall_buffer[i, w, 2] ** 2)
-                contacts += 1
+    for c in range(wall_active.shape[0]):  # the (sphere, wall) candidates, in sphere order
+        if wall_active[c]:
+            contact_sum += math.sqrt(wall_buffer[c, 0] ** 2 + wall_buffer[c, 1] ** 2 + wall_buffer[c, 2] ** 2)
+            contacts += 1
     if bodies == 0 or contacts == 0 or contact_sum == 0.0:
         return math.nan
     return (body_sum / bodies) / (contact_sum / contacts)
@@ -103,7 +103,7 @@ def wall_contact_stiffness(law, young, poisson, radius, material, pos, wall_axis
     for c in range(cand_list.shape[0]):
         i = cand_owner[c]
         w = cand_list[c]
-        if not wall_active[i, w]:
+        if not wall_active[c]:
             continue
         mw, ms = wall_material[w], material[i]
         r = radius[i]

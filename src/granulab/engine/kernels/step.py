@@ -91,8 +91,8 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
     """Gather each sphere's remaining forces (second-sphere pair shares, wall contacts, external
     force, membrane contacts) and advance the spheres that are not clump members. Returns how many
     moved beyond their travel allowance. Sphere i is checked only against its candidate walls
-    walls.cand_list[cand_start[i]:cand_start[i + 1]]; the force of sphere i on wall w is kept in
-    walls.contact_force[i, w] for wall_totals."""
+    walls.cand_list[cand_start[i]:cand_start[i + 1]]; the force of the sphere on the wall of
+    candidate c is kept in walls.contact_force[c] for wall_totals."""
     # every array the loop uses is taken out of its bundle here, before the prange loop: numba
     # loses writes made through a named tuple's field inside one (numba issues 5872 and 7135)
     dt, damping, gx, gy, gz, mem_material = control.dt, control.damping, control.gx, control.gy, control.gz, \
@@ -127,7 +127,7 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
             i = wall_owner[c]
             w = wall_list[c]
             on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
-                i, w, dt, pos, vel, angvel, radius, material, law, young, poisson, tan_friction,
+                i, w, c, dt, pos, vel, angvel, radius, material, law, young, poisson, tan_friction,
                 wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active)
             force[i, 0] -= wfx
             force[i, 1] -= wfy
@@ -135,7 +135,7 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
             torque[i, 0] += wtx
             torque[i, 1] += wty
             torque[i, 2] += wtz
-            wall_buffer[i, w, 0], wall_buffer[i, w, 1], wall_buffer[i, w, 2] = wfx, wfy, wfz
+            wall_buffer[c, 0], wall_buffer[c, 1], wall_buffer[c, 2] = wfx, wfy, wfz
         for i in range(a, b):
             for d in range(3):
                 force[i, d] += external[i, d]
@@ -211,18 +211,17 @@ def _is_far(i, pos, pos_at_build, travel_sq):
 def wall_totals(walls):
     """Total force of the spheres on each wall [N] and its contact count, summed in slot order.
 
-    (cand_owner[c], cand_list[c]) is the c-th (sphere, wall) candidate, in sphere order.
+    cand_list[c] is the wall of the c-th (sphere, wall) candidate, in sphere order, and
+    contact_force[c] the force of its sphere on it.
     """
-    wall_owner, wall_list, wall_active, wall_buffer = walls.cand_owner, walls.cand_list, walls.active, \
-        walls.contact_force
+    wall_list, wall_active, wall_buffer = walls.cand_list, walls.active, walls.contact_force
     wall_force, wall_contacts = walls.force, walls.contacts
     for w in range(wall_force.shape[0]):
         wall_force[w, 0] = wall_force[w, 1] = wall_force[w, 2] = 0.0
         wall_contacts[w] = 0
     for c in range(wall_list.shape[0]):
-        i = wall_owner[c]
         w = wall_list[c]
-        wall_force[w, 0] += wall_buffer[i, w, 0]
-        wall_force[w, 1] += wall_buffer[i, w, 1]
-        wall_force[w, 2] += wall_buffer[i, w, 2]
-        wall_contacts[w] += wall_active[i, w]
+        wall_force[w, 0] += wall_buffer[c, 0]
+        wall_force[w, 1] += wall_buffer[c, 1]
+        wall_force[w, 2] += wall_buffer[c, 2]
+        wall_contacts[w] += wall_active[c]
