@@ -118,6 +118,12 @@ def _print_summary(res) -> None:
     for b in s.get("shear_bands") or []:
         print(f"shear band: {b['inclination_deg']:.1f}° from the horizontal, {b['thickness_diameters']:.1f} grain "
               f"diameters thick (onset at ε1 = {100 * s['band_onset_strain']:.2f} %)")
+    band = s.get("planar_band")
+    if band:
+        onset = s.get("planar_band_onset_strain")
+        print(f"planar band in 3-D: dip {band['dip_deg']:.1f}° towards {band['dip_direction_deg']:.0f}°, "
+              f"{band['thickness_diameters']:.1f} grain diameters thick"
+              + (f" (onset at ε1 = {100 * onset:.2f} %)" if onset is not None else ""))
     print(f"{s.get('steps')} steps in {fmt('seconds', ' s')} ({fmt('steps_per_s', ' steps/s', 1, 0)}); "
           f"results in {res.folder}/")
 

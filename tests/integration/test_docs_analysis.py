@@ -33,4 +33,5 @@ def test_the_analysis_page_runs_as_written(tmp_path, capsys, monkeypatch):
     low, high = map(float, re.match(r"porosity from ([\d.]+) to ([\d.]+)", lines[2]).groups())
     assert 0.2 < low < 0.6 and 0.2 < high < 0.6
     assert lines[3].startswith("shear bands at the end: ")
+    assert lines[4] in ("localisation in 3-D: band", "localisation in 3-D: diffuse")
     assert lines[-1] == "wrote last_snapshot.png" and (tmp_path / "last_snapshot.png").stat().st_size > 10_000

@@ -96,6 +96,7 @@ def test_report_fields_draws_every_field_and_measures_bands(tmp_path):
     assert res.summary["slab_thickness"] > 0
     res = granulab.report(tmp_path / "f", fields=True)
     assert "shear_bands" in res.summary and "band_onset_strain" in res.summary
+    assert "planar_band" in res.summary and res.summary["localisation"] in ("band", "diffuse")
     pics = tmp_path / "f" / "plots" / "fields"
     for key in ("rotation_increment", "rotation_accumulated", "contacts_change_last", "shear_strain_increment",
                 "force_chains", "local_porosity"):

@@ -24,7 +24,10 @@ def analyse_fields(folder: str | Path, vtk: bool = True, pictures: bool = False,
     """Particle fields of a results folder from its snapshots.h5: the local porosity maps
     (fields.h5), the vtk/ files, the shear bands (analysis.shearband on the incremental shear
     strain of the central x–z slab at every snapshot, less BAND_MARGIN along the walls and the
-    platens; a band counts when found in two snapshots in a row: shearband.ShearBands) and,
+    platens; a band counts when found in two snapshots in a row: shearband.ShearBands), the
+    planar band in 3-D of the whole specimen (planar_band.PlanarBands: its normal, dip, dip
+    direction, thickness and position, its onset, and whether the specimen ends banded or
+    diffuse) and,
     with ``pictures``, plots/fields/ (with an ``animation``: "gif", "mp4" or "none"). Only what is written is computed: with none of
     vtk, pictures and bands, nothing. ``porosity_cells`` (nx, ny, nz) of the porosity grid
     (default: cells of about POROSITY_CELL grain diameters); ``timings`` gets the seconds of each
@@ -40,6 +43,7 @@ def _analyse(folder, vtk, pictures, slab_thickness, bands, animation, porosity_c
     from ..io.snapshots import FIELD_KEYS, read_snapshots, write_fields
     from .fields import ParticleFields
     from .porosity import LocalPorosity, default_cells
+    from .planar_band import PlanarBands, PlanarBandSearch
     from .shearband import BandSearch, ShearBands
 
     t = time.perf_counter()
@@ -72,8 +76,11 @@ def _analyse(folder, vtk, pictures, slab_thickness, bands, animation, porosity_c
     shear_bands = ShearBands(thickness, margin=BAND_MARGIN, search=BandSearch(min_thickness=BAND_MIN_THICKNESS))
     if bands:
         shear_bands.compute(snaps, fields, diameter)
+        planar = PlanarBands(margin=BAND_MARGIN, search=PlanarBandSearch(min_thickness=BAND_MIN_THICKNESS))
+        planar.compute(snaps, fields, diameter)
     else:
         shear_bands.found = [[] for _ in snaps]  # (none looked for: the pictures draw none)
+        planar = None
     lap("bands", "vtk/" if vtk else "pictures" if pictures else "")
     if vtk:
         from ..io.vtk import write_series
@@ -84,8 +91,10 @@ def _analyse(folder, vtk, pictures, slab_thickness, bands, animation, porosity_c
         from ..io.field_plots import plot_fields
 
         plot_fields(snaps, fields, shear_bands, folder / "plots" / "fields", thickness, porosity=porosity,
-                    animation=animation)
+                    animation=animation, planar=planar if bands else None)
         lap("pictures")
     if bands:
-        out.update(shear_bands=[b.as_dict() for b in shear_bands.last], band_onset_strain=shear_bands.onset_strain)
+        out.update(shear_bands=[b.as_dict() for b in shear_bands.last], band_onset_strain=shear_bands.onset_strain,
+                   planar_band=planar.last.as_dict() if planar.last is not None else None,
+                   planar_band_onset_strain=planar.onset_strain, localisation=planar.mode)
     return out

@@ -55,7 +55,12 @@ class Band:
 
 
 def _profile(x, z, v, theta, h):
-    s = -x * math.sin(theta) + z * math.cos(theta)
+    return binned_profile(-x * math.sin(theta) + z * math.cos(theta), v, h)
+
+
+def binned_profile(s, v, h):
+    """(bin centres, mean of v per bin (NaN where a bin holds fewer than 3 points), counts) of the
+    values v at the coordinates s, in bins of width h from s.min()."""
     lo = s.min()
     idx = ((s - lo) / h).astype(np.int64)
     counts = np.bincount(idx)
@@ -89,8 +94,11 @@ def _best_direction(x, z, v, h, step_deg, exclude=None, separation=10.0):
     return float((a0 + max(-1.0, min(1.0, shift)) * step_deg) % 180.0)
 
 
-def _measure(x, z, v, theta_deg, h, diameter, search: "BandSearch"):
-    centres, prof, counts = _profile(x, z, v, math.radians(theta_deg), h)
+def profile_peak(centres, prof, counts, v, h, threshold):
+    """The peak of a profile (binned_profile of the field v) when it stands more than
+    ``threshold`` noise levels above the profile's median (see the module doc): (contrast, left,
+    right, half) with [left, right] the full width at half maximum [m] and half the half level;
+    None when it does not."""
     ok = np.isfinite(prof)
     m = float(np.median(prof[ok]))
     # the noise of a bin mean: the points' robust scatter over the root of a bin's count
@@ -99,7 +107,7 @@ def _measure(x, z, v, theta_deg, h, diameter, search: "BandSearch"):
     k = int(np.nanargmax(prof))
     peak = float(prof[k])
     contrast = (peak - m) / sigma if sigma > 0 else math.inf
-    if not contrast > search.threshold:
+    if not contrast > threshold:
         return None
     half = m + 0.5 * (peak - m)
     i = k
@@ -115,7 +123,15 @@ def _measure(x, z, v, theta_deg, h, diameter, search: "BandSearch"):
         t = (half - prof[a]) / (prof[b] - prof[a])
         return centres[a] + t * (centres[b] - centres[a])
 
-    left, right = edge(i - 1, i), edge(j + 1, j)
+    return float(contrast), float(edge(i - 1, i)), float(edge(j + 1, j)), half
+
+
+def _measure(x, z, v, theta_deg, h, diameter, search: "BandSearch"):
+    centres, prof, counts = _profile(x, z, v, math.radians(theta_deg), h)
+    found = profile_peak(centres, prof, counts, v, h, search.threshold)
+    if found is None:
+        return None
+    contrast, left, right, half = found
     s_mid = 0.5 * (left + right)
     thickness = float(right - left)
     if thickness < search.min_thickness * diameter:
@@ -220,9 +236,9 @@ def same_band(a: Band, b: Band, max_turn_deg: float = 10.0) -> bool:
     return turn <= max_turn_deg and abs(a.position - b.position) <= max(a.thickness, b.thickness)
 
 
-def _runs(found: list[list[Band]], max_turn_deg: float):
+def _runs(found: list[list[Band]], max_turn_deg: float, same_band=same_band):
     """For each band of each snapshot: how many snapshots in a row, up to it (back) and from it
-    (ahead), hold the same band."""
+    (ahead), hold the same band (``same_band(a, b, max_turn_deg)``)."""
     back = [[1] * len(b) for b in found]
     ahead = [[1] * len(b) for b in found]
     for k in range(1, len(found)):
@@ -236,21 +252,23 @@ def _runs(found: list[list[Band]], max_turn_deg: float):
     return back, ahead
 
 
-def confirmed(found: list[list[Band]], persist: int = 2, max_turn_deg: float = 10.0) -> list[list[Band]]:
+def confirmed(found: list[list[Band]], persist: int = 2, max_turn_deg: float = 10.0,
+              same=same_band) -> list[list[Band]]:
     """The bands of each snapshot (BandSearch.find of a series) that are found, as the same band
-    (same_band), in at least ``persist`` snapshots in a row, this one among them: a band in a
-    single snapshot is taken for noise."""
-    back, ahead = _runs(found, max_turn_deg)
+    (``same``: same_band, or planar_band.same_planar_band for planar bands), in at least
+    ``persist`` snapshots in a row, this one among them: a band in a single snapshot is taken for
+    noise."""
+    back, ahead = _runs(found, max_turn_deg, same)
     return [[b for i, b in enumerate(bands) if back[k][i] + ahead[k][i] - 1 >= persist]
             for k, bands in enumerate(found)]
 
 
-def onset_index(found: list[list[Band]], persist: int = 2, max_turn_deg: float = 10.0) -> int | None:
+def onset_index(found: list[list[Band]], persist: int = 2, max_turn_deg: float = 10.0, same=same_band) -> int | None:
     """The onset of localisation in a series of snapshots (the bands BandSearch.find found in each):
     the first snapshot k whose band is found again, the same band (same_band), in the snapshots
     k + 1 … k + persist − 1 (default: in the next one), or None. A band in one snapshot alone,
-    or that only the last snapshot has, does not start localisation."""
-    _, ahead = _runs(found, max_turn_deg)
+    or that only the last snapshot has, does not start localisation. ``same``: as for confirmed."""
+    _, ahead = _runs(found, max_turn_deg, same)
     return next((k for k in range(len(found)) if any(a >= persist for a in ahead[k])), None)
 
 
@@ -263,6 +281,16 @@ def onset(strains, fields, diameter: float, persist: int = 2, max_turn_deg: floa
     found = [search.find(x, z, value, diameter) for x, z, value in fields]
     k = onset_index(found, persist, max_turn_deg)
     return float(strains[k]) if k is not None else math.nan
+
+
+def persistent_bands(snapshots, fields, find, persist: int, max_turn_deg: float, same=same_band):
+    """The bands ``find(snapshot, its incremental shear strain)`` (a list) finds in every snapshot
+    after the first, kept where they persist (confirmed), and their onset: (found per snapshot,
+    onset_index, the onset's axial strain or None)."""
+    found = [[]] + [find(snap, f["shear_strain_increment"]) for snap, f in zip(snapshots[1:], fields.frames[1:])]
+    kept = confirmed(found, persist, max_turn_deg, same)
+    k = onset_index(kept, persist, max_turn_deg, same)
+    return kept, k, (float(snapshots[k].axial_strain) if k is not None else None)
 
 
 class ShearBands:
@@ -288,17 +316,17 @@ class ShearBands:
     def compute(self, snapshots, fields, diameter: float) -> "ShearBands":
         """``snapshots``: analysis.snapshot.Snapshot list; ``fields``: their ParticleFields;
         ``diameter``: the mean grain diameter [m]."""
-        found: list[list[Band]] = [[]]
         margin = self.margin * diameter
-        for snap, f in zip(snapshots[1:], fields.frames[1:]):
+
+        def find(snap, strain):
             pos = snap.sphere_pos
             lo, hi = snap.box()
             m = snap.slab(self.thickness) & (pos[:, 0] > lo[0] + margin) & (pos[:, 0] < hi[0] - margin) & \
                 (pos[:, 2] > lo[2] + margin) & (pos[:, 2] < hi[2] - margin)
-            found.append(self.search.find(pos[m, 0], pos[m, 2], f["shear_strain_increment"][m], diameter))
-        self.found = confirmed(found, self.persist, self.max_turn_deg)
-        self.onset_index = onset_index(self.found, self.persist, self.max_turn_deg)
-        self.onset_strain = float(snapshots[self.onset_index].axial_strain) if self.onset_index is not None else None
+            return self.search.find(pos[m, 0], pos[m, 2], strain[m], diameter)
+
+        self.found, self.onset_index, self.onset_strain = persistent_bands(snapshots, fields, find, self.persist,
+                                                                           self.max_turn_deg)
         return self
 
     @property

@@ -160,12 +160,53 @@ def plot_porosity(ax, snapshot, porosity, thickness: float, limits, title: str):
     return mesh
 
 
+def plot_planar_section(ax, snapshot, values, band, thickness: float, limits, cmap="magma"):
+    """The section through a planar band (analysis.planar_band.PlanarBand) along its dip: the
+    spheres within thickness/2 of the vertical plane through the centre of the points that holds
+    the dip direction u = (cos α, sin α, 0), at (t, z) with t = u·(x − centre), coloured by
+    ``values``; the band's edges are the lines sin δ·t + cos δ·(z − z_centre) = position ± its
+    thickness/2. Returns the scatter."""
+    pos, r = snapshot.sphere_pos, snapshot.sphere_radius
+    centre = pos.mean(axis=0)
+    a, dip = math.radians(band.dip_direction_deg), math.radians(band.dip_deg)
+    u = np.array([math.cos(a), math.sin(a), 0.0])
+    w = np.array([-math.sin(a), math.cos(a), 0.0])  # across the section
+    rel = pos - centre
+    mask = np.abs(rel @ w) <= 0.5 * thickness
+    tt, zz = rel[mask] @ u, pos[mask, 2]
+    t0, t1 = float((rel @ u).min()), float((rel @ u).max())
+    z0, z1 = float(pos[:, 2].min()), float(pos[:, 2].max())
+    ax.set_xlim(t0, t1)
+    ax.set_ylim(z0, z1)
+    ax.set_aspect("equal")
+    ax.apply_aspect()
+    points_per_metre = ax.get_window_extent().width * 72.0 / ax.figure.dpi / max(t1 - t0, 1e-12)
+    sc = ax.scatter(tt, zz, s=(2 * r[mask] * points_per_metre) ** 2, c=values[mask], cmap=cmap,
+                    vmin=limits[0], vmax=limits[1], linewidths=0)
+    line = np.array([t0, t1])
+    for off in (-0.5 * band.thickness, 0.5 * band.thickness):
+        if abs(math.cos(dip)) > 1e-6:
+            ax.plot(line, centre[2] + (band.position + off - math.sin(dip) * line) / math.cos(dip), color="cyan",
+                    lw=1.0, ls="--")
+        else:  # a vertical band
+            ax.axvline(band.position + off, color="cyan", lw=1.0, ls="--")
+    ax.set_xlim(t0, t1)
+    ax.set_ylim(z0, z1)
+    ax.set_xlabel(f"along the dip direction {band.dip_direction_deg:.0f}° [m]")
+    ax.set_ylabel("z [m]")
+    ax.set_title(f"section through the planar band: dip {band.dip_deg:.1f}°,\n"
+                 f"{band.thickness_diameters:.1f} grain diameters thick; ε1 = {100 * snapshot.axial_strain:.2f} %",
+                 fontsize=9)
+    return sc
+
+
 def plot_fields(snapshots, fields, bands, folder: Path, thickness: float, porosity=None,
-                animation: str = "gif") -> list[Path]:
+                animation: str = "gif", planar=None) -> list[Path]:
     """All field pictures of a test into ``folder`` (plots/fields/); returns their paths.
     ``snapshots``: analysis.snapshot.Snapshot list; ``fields``: their analysis.fields.ParticleFields;
     ``bands``: their analysis.shearband.ShearBands (drawn over the incremental fields);
-    ``porosity``: their analysis.porosity.LocalPorosity, drawn for the slab;
+    ``porosity``: their analysis.porosity.LocalPorosity, drawn for the slab; ``planar``: their
+    analysis.planar_band.PlanarBands (the section through the last planar band, when there is one);
     ``animation``: "gif", "mp4" (needs ffmpeg: the imageio-ffmpeg package or one on the PATH)
     or "none"."""
     if animation not in ANIMATIONS:
@@ -231,6 +272,15 @@ def plot_fields(snapshots, fields, bands, folder: Path, thickness: float, porosi
             mesh = porosity.plot(ax, k, snap, thickness, limits)
             colour_bar(fig, mesh, ax, "local porosity [-]")
             written.append(_save(fig, folder / f"local_porosity_{k:05d}.png"))
+    last = next((k for k in range(len(snapshots) - 1, -1, -1) if planar is not None and planar.found[k]), None)
+    if last is not None:
+        key = "shear_strain_increment"
+        values = frames[last][key]
+        fig, ax = plt.subplots(figsize=(4.2, 7.0))
+        sc = plot_planar_section(ax, snapshots[last], values, planar.found[last], thickness,
+                                 colour_limits([values], signed=False))
+        colour_bar(fig, sc, ax, field_label(key))
+        written.append(_save(fig, folder / "planar_band_section.png"))
     if animation != "none":
         written.append(animate(snapshots, frames, masks, found, folder / f"shear_strain_increment.{animation}"))
     return written
