@@ -111,3 +111,28 @@ def test_planar_bands_of_a_test_find_a_slip_plane_in_3d_and_its_onset(tmp_path):
     assert len(slopes) == 2 and np.allclose(slopes, -math.tan(math.radians(band.dip_deg)))
     fig.savefig(tmp_path / "section.png")
     plt.close(fig)
+
+
+def test_a_thin_specimen_keeps_its_depth_and_shows_its_band():
+    """A plane-strain-like specimen five grain diameters deep (y) sliding on a plane through the y
+    axis: the wall margin is not taken across the depth (it would leave no sphere), and the plane
+    is found, dipping towards +x or −x."""
+    from granulab.analysis.fields import ParticleFields
+    from granulab.analysis.planar_band import PlanarBands
+    from granulab.analysis.snapshot import Snapshot
+
+    rng = np.random.default_rng(13)
+    n, d = 6000, 0.002
+    size = np.array([0.06, 5 * d, 0.15])
+    start = rng.uniform(0, 1, (n, 3)) * size
+    normal = normal_of(60.0, 0.0)
+    along = np.cross(normal, [0.0, 1.0, 0.0])
+    step = 0.5 * (1 + np.tanh((start - size / 2) @ normal / (2 * d)))
+    walls = np.array([0, size[0], 0, size[1], 0, size[2]])
+    snaps = [Snapshot(sphere_pos=start + max(k - 1, 0) * 0.1 * d * step[:, None] * along
+                      + rng.normal(0, 0.002 * d, (n, 3)), sphere_radius=np.full(n, d / 2),
+                      sphere_ori=np.tile([1.0, 0, 0, 0], (n, 1)), sphere_vel=np.zeros((n, 3)),
+                      sphere_contacts=np.zeros(n), wall_pos=walls, axial_strain=0.001 * k) for k in range(5)]
+    planar = PlanarBands().compute(snaps, ParticleFields().compute(snaps), d)
+    assert planar.mode == "band"
+    assert angle_between_planes(planar.last.normal, normal) < 3.0

@@ -123,9 +123,9 @@ class PlanarBandSearch:
         diameter ``diameter`` [m]; None when the field holds none."""
         pos, v = np.asarray(pos, dtype=np.float64), np.asarray(value, dtype=np.float64)
         ok = np.all(np.isfinite(pos), axis=1) & np.isfinite(v)
-        pos, v = pos[ok], v[ok] - np.median(v[ok])
-        if v.size < 100:
+        if np.count_nonzero(ok) < 100:
             return None
+        pos, v = pos[ok], v[ok] - np.median(v[ok])
         h = self.bin_diameters * diameter
         dip, azimuth = self.best_normal(pos, v, h)
         n = normal_of(dip, azimuth)
@@ -176,7 +176,8 @@ def same_planar_band(a: PlanarBand, b: PlanarBand, max_turn_deg: float = 10.0) -
 class PlanarBands:
     """The planar band of a test in 3-D: PlanarBandSearch in the incremental shear strain of the
     whole specimen at every snapshot after the first, less a layer of ``margin`` grain diameters
-    along the walls and the platens; a band counts when it is found, the same band
+    along the walls and the platens (along the sides longer than 4 margins: not across the depth
+    of a plane-strain sample); a band counts when it is found, the same band
     (same_planar_band), in ``persist`` snapshots in a row (shearband.confirmed), and the onset is
     the first snapshot whose band holds so (shearband.onset_index).
 
@@ -201,7 +202,9 @@ class PlanarBands:
         def find(snap, strain):
             pos = snap.sphere_pos
             lo, hi = snap.box()
-            m = np.all((pos > lo + margin) & (pos < hi - margin), axis=1)
+            # no margin across a thin side (the depth of a plane-strain sample): it would leave nothing
+            cut = np.where(hi - lo > 4 * margin, margin, 0.0)
+            m = np.all((pos > lo + cut) & (pos < hi - cut), axis=1)
             band = self.search.find(pos[m], strain[m], diameter)
             return [band] if band is not None else []
 
