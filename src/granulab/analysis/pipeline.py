@@ -91,7 +91,7 @@ def _analyse(folder, vtk, pictures, slab_thickness, bands, animation, porosity_c
         from ..io.field_plots import plot_fields
 
         plot_fields(snaps, fields, shear_bands, folder / "plots" / "fields", thickness, porosity=porosity,
-                    animation=animation, planar=planar if bands else None)
+                    animation=animation, planar=planar)
         lap("pictures")
     if bands:
         out.update(shear_bands=[b.as_dict() for b in shear_bands.last], band_onset_strain=shear_bands.onset_strain,

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .shearband import binned_profile, persistent_bands, profile_peak
+from .shearband import binned_profile, persistent_bands, profile_peak, profile_variance
 
 
 @dataclass
@@ -60,14 +60,6 @@ def angle_between_planes(n1, n2) -> float:
     """The angle between two planes of unit normals n1 and n2 [degrees], in [0, 90]."""
     c = abs(float(np.dot(n1, n2)))
     return math.degrees(math.acos(min(c, 1.0)))
-
-
-def _variance(s, v, h):
-    _, prof, counts = binned_profile(s, v, h)
-    ok = np.isfinite(prof)
-    w = counts[ok]
-    mean = np.sum(w * prof[ok]) / np.sum(w)
-    return float(np.sum(w * (prof[ok] - mean) ** 2) / np.sum(w))
 
 
 def _directions(dip_lo, dip_hi, step, around=None):
@@ -108,7 +100,7 @@ class PlanarBandSearch:
     def best_normal(self, pos, v, h) -> tuple[float, float]:
         """(dip, dip direction) [degrees] whose profile varies most."""
         def best(candidates):
-            scores = [_variance(pos @ normal_of(d, a), v, h) for d, a in candidates]
+            scores = [profile_variance(pos @ normal_of(d, a), v, h) for d, a in candidates]
             return candidates[int(np.argmax(scores))]
 
         dip, azimuth = best(_directions(0.0, 90.0, self.step_deg))
@@ -144,8 +136,6 @@ class PlanarBandSearch:
             return None  # the plane only grazes the specimen: a corner, not a band across it
         if not _in_most_quarters(pos[inside], v[inside], n, half, self.min_quarters):
             return None  # a cluster, not a band across the specimen
-        if dip < 1e-9:
-            azimuth = 0.0
         return PlanarBand(tuple(float(c) for c in n), float(dip), float(azimuth % 360.0),
                           float(0.5 * (left + right) - centre), float(thickness), float(thickness / diameter),
                           float(contrast))

@@ -73,7 +73,13 @@ def binned_profile(s, v, h):
 
 
 def _variance(x, z, v, theta, h):
-    _, prof, counts = _profile(x, z, v, theta, h)
+    return profile_variance(-x * math.sin(theta) + z * math.cos(theta), v, h)
+
+
+def profile_variance(s, v, h):
+    """Count-weighted variance of the bin means of binned_profile(s, v, h): largest where s runs
+    across a band."""
+    _, prof, counts = binned_profile(s, v, h)
     ok = np.isfinite(prof)
     w = counts[ok]
     mean = np.sum(w * prof[ok]) / np.sum(w)

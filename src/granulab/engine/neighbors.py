@@ -216,15 +216,18 @@ class NeighborList:
             carry_wall_history(new_slot, *old, start, wall_list, self.wall_shear, self.wall_active, self.wall_force)
         self.wall_pos_at_build = walls.pos.copy()
 
+    def per_sphere_and_wall(self, values: np.ndarray, n: int, w: int) -> np.ndarray:
+        """A per-candidate array (wall_shear, wall_active or wall_force) laid out per (sphere
+        slot, wall): shape (n, w, ...), zero where no candidate is."""
+        out = np.zeros((n, w) + values.shape[1:], dtype=values.dtype)
+        if self.wall_list is not None:
+            out[self.wall_owner, self.wall_list] = values
+        return out
+
     def wall_history_dense(self, n: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The wall contacts' history per (sphere slot, wall): shear (n, w, 3), active (n, w) and
         force (n, w, 3), zero where no candidate is (the layout of sample files)."""
-        shear, active, force = np.zeros((n, w, 3)), np.zeros((n, w), dtype=np.uint8), np.zeros((n, w, 3))
-        if self.wall_list is not None:
-            shear[self.wall_owner, self.wall_list] = self.wall_shear
-            active[self.wall_owner, self.wall_list] = self.wall_active
-            force[self.wall_owner, self.wall_list] = self.wall_force
-        return shear, active, force
+        return tuple(self.per_sphere_and_wall(a, n, w) for a in (self.wall_shear, self.wall_active, self.wall_force))
 
     def clear_wall_history(self) -> None:
         """No (sphere, wall) candidate in contact (history arrays of the candidates' size, zero)."""

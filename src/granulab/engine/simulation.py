@@ -104,8 +104,6 @@ class Simulation:
             self.rebuild()
         else:
             self.neighbors = neighbors
-            if neighbors.wall_active.shape[0] != neighbors.wall_list.shape[0]:  # lists restored without their history
-                neighbors.clear_wall_history()
             self.clumps.refresh_members(spheres)
             self._build_membrane_candidates()
         self.updaters: list[Operation] = []  # change the state, run first
@@ -139,17 +137,17 @@ class Simulation:
     @property
     def wall_shear(self) -> np.ndarray:
         """Shear force of each sphere's contact with each wall [N] (n, w, 3); a copy."""
-        return self.neighbors.wall_history_dense(self.spheres.count, self.walls.count)[0]
+        return self.neighbors.per_sphere_and_wall(self.neighbors.wall_shear, self.spheres.count, self.walls.count)
 
     @property
     def wall_active(self) -> np.ndarray:
         """1 where a sphere touches a wall (n, w); a copy."""
-        return self.neighbors.wall_history_dense(self.spheres.count, self.walls.count)[1]
+        return self.neighbors.per_sphere_and_wall(self.neighbors.wall_active, self.spheres.count, self.walls.count)
 
     @property
     def wall_contact_force(self) -> np.ndarray:
         """Force of each sphere on each wall in the last step [N] (n, w, 3; 0 where not in contact); a copy."""
-        return self.neighbors.wall_history_dense(self.spheres.count, self.walls.count)[2]
+        return self.neighbors.per_sphere_and_wall(self.neighbors.wall_force, self.spheres.count, self.walls.count)
 
     def add_updater(self, fn: Callable[["Simulation"], None], every: int = 1, name: str = "") -> Operation:
         """Run ``fn(sim)``, which may change the state, after every ``every``-th step from now on."""

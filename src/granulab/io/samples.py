@@ -492,6 +492,7 @@ def _restore_neighbors(data: dict, attrs: dict, n: int) -> NeighborList:
             nb.reach = np.full(n, 0.5 * nb.skin)
             continue
         setattr(nb, name, g[name])
+    nb.clear_wall_history()  # (the file's history is put on the candidates once the Simulation is made)
     nb.builds = int(attrs["neighbors"].get("builds", 0))
     return nb
 
