@@ -16,9 +16,9 @@ DEFAULT = Material(young=1e8, poisson=0.3, friction_deg=30.0, density=2600.0, na
 
 def make_sim(positions, radii, materials=None, material_index=0, box=None, wall_material=None,
              dt=None, dt_factor=0.2, damping=0.0, gravity=(0.0, 0.0, 0.0), skin=None, reorder=True,
-             vel=None, angvel=None, contact="linear") -> Simulation:
-    """A Simulation of spheres (input order = ids) in the box (lo, hi) (default: a 10 m box) under
-    the ``contact`` law.
+             vel=None, angvel=None, contact="linear", walls: WallState | None = None) -> Simulation:
+    """A Simulation of spheres (input order = ids) in the box (lo, hi) (default: a 10 m box), or
+    between ``walls``, under the ``contact`` law.
 
     dt defaults to dt_factor × the law's critical step; vel/angvel (N, 3) are set by id.
     """
@@ -26,7 +26,8 @@ def make_sim(positions, radii, materials=None, material_index=0, box=None, wall_
     spheres = SphereState.create(positions, radii, materials, material_index)
     if box is None:
         box = ((-5.0, -5.0, -5.0), (5.0, 5.0, 5.0))
-    walls = WallState.box(box[0], box[1], material_index=0 if wall_material is None else wall_material)
+    if walls is None:
+        walls = WallState.box(box[0], box[1], material_index=0 if wall_material is None else wall_material)
     if dt is None:
         dt = dt_factor * critical_time_step(spheres, materials)
     sim = Simulation(spheres, walls, materials, dt=dt, damping=damping, gravity=gravity, skin=skin,

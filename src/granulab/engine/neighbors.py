@@ -113,10 +113,12 @@ class NeighborList:
         self.wall_owner: np.ndarray | None = None
         self.wall_pos_at_build: np.ndarray | None = None
         # the history of the (sphere, wall) candidates, one row per candidate: shear force [N],
-        # active flag, and the force of the sphere on the wall in the last step [N]
+        # active flag, the force of the sphere on the wall in the last step [N] and the contact's
+        # normal then (which turns on a cylinder)
         self.wall_shear = np.zeros((0, 3))
         self.wall_active = np.zeros(0, dtype=np.uint8)
         self.wall_force = np.zeros((0, 3))
+        self.wall_normal = np.zeros((0, 3))
 
     def _grid(self, spheres: SphereState):
         """(lo, cell size, dims) of the cell grid: cells as large as the largest pair's cut-off,
@@ -206,42 +208,47 @@ class NeighborList:
     def _build_wall_candidates(self, spheres: SphereState, walls: WallState, new_slot: np.ndarray) -> None:
         """CSR list of the walls each sphere may touch before the next build (surface gap < h_i + skin/2),
         with the history of the old candidates' contacts moved to it (new_slot: old sphere slot → new)."""
-        start, wall_list = wall_candidates(spheres.pos, spheres.radius + self.reach, walls.axis, walls.side,
-                                           walls.pos, 0.5 * self.skin)
-        old = (self.wall_owner, self.wall_list, self.wall_shear, self.wall_active, self.wall_force)
+        start, wall_list = wall_candidates(spheres.pos, spheres.radius + self.reach, walls.kind, walls.axis,
+                                           walls.side, walls.pos, walls.centre, 0.5 * self.skin)
+        old = (self.wall_owner, self.wall_list, self.wall_shear, self.wall_active, self.wall_force, self.wall_normal)
         self.wall_start, self.wall_list = start, wall_list
         self.wall_owner = np.repeat(np.arange(spheres.count), np.diff(start))
         self.clear_wall_history()
         if old[1] is not None:
-            carry_wall_history(new_slot, *old, start, wall_list, self.wall_shear, self.wall_active, self.wall_force)
+            carry_wall_history(new_slot, *old, start, wall_list, self.wall_shear, self.wall_active, self.wall_force,
+                               self.wall_normal)
         self.wall_pos_at_build = walls.pos.copy()
 
     def per_sphere_and_wall(self, values: np.ndarray, n: int, w: int) -> np.ndarray:
-        """A per-candidate array (wall_shear, wall_active or wall_force) laid out per (sphere
+        """A per-candidate array (wall_shear, wall_active, wall_force, wall_normal) laid out per (sphere
         slot, wall): shape (n, w, ...), zero where no candidate is."""
         out = np.zeros((n, w) + values.shape[1:], dtype=values.dtype)
         if self.wall_list is not None:
             out[self.wall_owner, self.wall_list] = values
         return out
 
-    def wall_history_dense(self, n: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The wall contacts' history per (sphere slot, wall): shear (n, w, 3), active (n, w) and
-        force (n, w, 3), zero where no candidate is (the layout of sample files)."""
-        return tuple(self.per_sphere_and_wall(a, n, w) for a in (self.wall_shear, self.wall_active, self.wall_force))
+    def wall_history_dense(self, n: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The wall contacts' history per (sphere slot, wall): shear (n, w, 3), active (n, w),
+        force (n, w, 3) and normal (n, w, 3), zero where no candidate is (the layout of sample files)."""
+        return tuple(self.per_sphere_and_wall(a, n, w) for a in (self.wall_shear, self.wall_active, self.wall_force,
+                                                                 self.wall_normal))
 
     def clear_wall_history(self) -> None:
         """No (sphere, wall) candidate in contact (history arrays of the candidates' size, zero)."""
         m = self.wall_list.shape[0]
         self.wall_shear, self.wall_active, self.wall_force = np.zeros((m, 3)), np.zeros(m, dtype=np.uint8), \
             np.zeros((m, 3))
+        self.wall_normal = np.zeros((m, 3))
 
-    def set_wall_history_dense(self, shear: np.ndarray, active: np.ndarray, force: np.ndarray) -> None:
+    def set_wall_history_dense(self, shear: np.ndarray, active: np.ndarray, force: np.ndarray,
+                               normal: np.ndarray) -> None:
         """Put a per-(sphere slot, wall) history (wall_history_dense's layout) on the candidates; what
         lies outside them is not a contact the next steps could see."""
         owner, wall = self.wall_owner, self.wall_list
         self.wall_shear = np.ascontiguousarray(shear[owner, wall], dtype=float)
         self.wall_active = np.ascontiguousarray(active[owner, wall], dtype=np.uint8)
         self.wall_force = np.ascontiguousarray(force[owner, wall], dtype=float)
+        self.wall_normal = np.ascontiguousarray(normal[owner, wall], dtype=float)
 
     def travel_limits(self, spheres: SphereState) -> tuple[np.ndarray, float]:
         """How far [m] each sphere (h_i) and each wall (skin/2) may move from its place at the last
@@ -253,10 +260,10 @@ class NeighborList:
 
     def wall_arrays(self, walls: WallState) -> bundles.Walls:
         """The walls, their (sphere, wall) candidates of the last build and the contacts' history
-        (shear, active, force per candidate) for the step loop."""
-        return bundles.Walls(walls.axis, walls.side, walls.material, self.wall_start, self.wall_list, self.wall_owner,
-                             walls.pos, walls.vel, walls.force, walls.contacts, self.wall_shear, self.wall_active,
-                             self.wall_force)
+        (shear, active, force and normal per candidate) for the step loop."""
+        return bundles.Walls(walls.kind, walls.axis, walls.side, walls.material, walls.centre, self.wall_start,
+                             self.wall_list, self.wall_owner, walls.pos, walls.vel, walls.force, walls.normal_force,
+                             walls.contacts, self.wall_shear, self.wall_active, self.wall_force, self.wall_normal)
 
     def travel(self, limits: tuple[np.ndarray, float], node_reach: np.ndarray) -> bundles.Travel:
         """The squared travel allowances (travel_limits; node_reach: the membrane nodes' [m]) for the step loop."""

@@ -45,7 +45,7 @@ def critical_time_step(spheres: SphereState, materials: MaterialTable) -> float:
 
 
 class Simulation:
-    """A DEM simulation of spheres and rigid clumps of spheres between planar walls.
+    """A DEM simulation of spheres and rigid clumps of spheres between walls (planes, or a cylinder and planes).
 
     dt: time step [s] (must not exceed the P-wave critical step); damping: Cundall ratio λ [-] in
     [0, 1); gravity: acceleration vector [m/s²]; skin: Verlet skin [m] (default 0.1 × mean radius);
@@ -323,8 +323,7 @@ class Simulation:
         (kernels.measure.wall_contact_stiffness), what a stress servo sizes its wall's move by."""
         nb, s, w, m = self.neighbors, self.spheres, self.walls, self.materials
         out = np.zeros(w.count)
-        wall_contact_stiffness(m.law, m.young, m.poisson, s.radius, s.material, s.pos, w.axis, w.side, w.pos,
-                               w.material, nb.wall_owner, nb.wall_list, nb.wall_active, out)
+        wall_contact_stiffness(m.kernel_arrays(), s.kernel_arrays(), nb.wall_arrays(w), out)
         return out
 
     def kinetic_energy(self) -> float:
@@ -353,7 +352,7 @@ class Simulation:
             owner = nb.wall_owner[on]
             r, ms, mw = s.radius[owner], s.material[owner], w.material[wi]
             force = nb.wall_force[on]
-            fn = np.abs(force[:, w.axis[wi]])
+            fn = np.abs(np.sum(force * nb.wall_normal[on], axis=1))
             ft2 = np.sum(force ** 2, axis=1) - fn ** 2
             if hertz:  # the overlap of the force, un = (Fn/kno)^(2/3)
                 kno, kso = hertz_constants(m.young[mw], r, m.poisson[mw], m.young[ms], r, m.poisson[ms])

@@ -4,10 +4,14 @@ Spheres are stored in *slots*. At every neighbour-list rebuild the slots are reo
 order for cache locality; ``ids[slot]`` is the sphere's permanent id (its index in the input), and
 :meth:`SphereState.by_id` returns any per-sphere array in id order.
 
-Walls are infinite axis-aligned planes. Wall ``w`` lies at coordinate ``pos[w]`` on axis
-``axis[w]`` and pushes towards ``side[w]`` (+1: the wall is the low side of the box and its
-normal points to +axis; -1: the high side). Per step the engine sums the contact forces on each
-wall into ``force[w]`` (the force the spheres exert on the wall, N) and counts its contacts.
+Walls are infinite axis-aligned planes or the insides of circular cylinders (``kind[w]``, see
+kernels.wall_geometry). A plane ``w`` lies at coordinate ``pos[w]`` on axis ``axis[w]`` and pushes
+towards ``side[w]`` (+1: the wall is the low side of the box and its normal points to +axis; -1:
+the high side). A cylinder has its axis along ``axis[w]`` through ``centre[w]``, radius
+``pos[w]`` (its velocity is dR/dt) and side -1 (it pushes towards its axis). Per step the engine
+sums the contact forces on each wall into ``force[w]`` (the force the spheres exert on the wall,
+N), their outward normal part into ``normal_force[w]`` (N, ≥ 0 in compression) and counts its
+contacts.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import numpy as np
 
 from ..errors import SpecError
 from .kernels import bundles
+from .kernels.wall_geometry import CYLINDER, PLANE
 from .model import Material, MaterialTable
 
 AXES = "xyz"
@@ -230,15 +235,20 @@ class ClumpState:
 
 @dataclass
 class WallState:
-    """Axis-aligned planar walls (W elements)."""
+    """Walls (W elements): axis-aligned planes and insides of cylinders (see the module doc)."""
 
-    axis: np.ndarray      # int64, 0/1/2
-    side: np.ndarray      # float64, +1 (low wall, normal +axis) or -1 (high wall, normal -axis)
-    pos: np.ndarray       # float64 [m]
-    vel: np.ndarray       # float64 [m/s] along the axis
+    axis: np.ndarray      # int64, 0/1/2: a plane's normal axis, a cylinder's axis
+    side: np.ndarray      # float64, +1 (low wall, normal +axis) or -1 (high wall, normal -axis; a cylinder)
+    pos: np.ndarray       # float64 [m]: a plane's coordinate, a cylinder's radius
+    vel: np.ndarray       # float64 [m/s]: along a plane's axis, a cylinder's dR/dt
     material: np.ndarray  # int64
     force: np.ndarray = field(default=None)   # (W, 3) [N], force of the spheres on the wall, last step
     contacts: np.ndarray = field(default=None)  # (W,) int64, contacts in the last step
+    kind: np.ndarray = field(default=None)    # (W,) int64, PLANE or CYLINDER (default: planes)
+    centre: np.ndarray = field(default=None)  # (W, 3) [m], a point on a cylinder's axis (0 for a plane)
+    normal_force: np.ndarray = field(default=None)  # (W,) [N], Σ −F·n of the last step's contacts
+
+    FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts", "kind", "centre", "normal_force")
 
     def __post_init__(self):
         w = self.axis.shape[0]
@@ -246,10 +256,39 @@ class WallState:
             self.force = np.zeros((w, 3))
         if self.contacts is None:
             self.contacts = np.zeros(w, dtype=np.int64)
+        if self.kind is None:
+            self.kind = np.full(w, PLANE, dtype=np.int64)
+        if self.centre is None:
+            self.centre = np.zeros((w, 3))
+        if self.normal_force is None:
+            self.normal_force = np.zeros(w)
 
     @property
     def count(self) -> int:
         return self.axis.shape[0]
+
+    def is_cylinder(self, w: int) -> bool:
+        return bool(self.kind[w] == CYLINDER)
+
+    @property
+    def cylinder(self) -> int | None:
+        """Index of the cylinder wall, or None where every wall is a plane (at most one cylinder)."""
+        hits = np.flatnonzero(self.kind == CYLINDER)
+        return int(hits[0]) if hits.size else None
+
+    @classmethod
+    def cylinder_cell(cls, radius: float, height: float, centre=(0.0, 0.0), material_index: int = 0) -> "WallState":
+        """A cylindrical cell: the platens z- at z = 0 and z+ at z = height, and the inside of the
+        cylinder of ``radius`` [m] about the z axis through (x, y) = ``centre`` [m], in that order."""
+        radius, height = float(radius), float(height)
+        if not (math.isfinite(radius) and radius > 0 and math.isfinite(height) and height > 0):
+            raise SpecError("cylinder", (radius, height), "a finite radius > 0 m and height > 0 m")
+        cx, cy = (float(c) for c in centre)
+        return cls(axis=np.array([2, 2, 2], dtype=np.int64), side=np.array([1.0, -1.0, -1.0]),
+                   pos=np.array([0.0, height, radius]), vel=np.zeros(3),
+                   material=np.full(3, material_index, dtype=np.int64),
+                   kind=np.array([PLANE, PLANE, CYLINDER], dtype=np.int64),
+                   centre=np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [cx, cy, 0.0]]))
 
     @classmethod
     def box(cls, lo, hi, material_index: int = 0) -> "WallState":
@@ -267,21 +306,37 @@ class WallState:
                    material=np.full(6, material_index, dtype=np.int64))
 
     def extent(self) -> np.ndarray:
-        """Distance between the two walls of each axis [m] (NaN for an axis without a pair)."""
+        """Distance between the two planes of each axis [m] (NaN for an axis without a pair). In
+        a cylinder of radius R, the two axes across it get √π·R, the side of the square of the
+        same cross-section πR², so that the product of the three is the enclosed volume."""
         size = np.full(3, np.nan)
+        planes = self.kind == PLANE
         for a in range(3):
-            on_axis = np.flatnonzero(self.axis == a)
+            on_axis = np.flatnonzero((self.axis == a) & planes)
             if on_axis.size == 2:
                 size[a] = self.pos[on_axis].max() - self.pos[on_axis].min()
+        c = self.cylinder
+        if c is not None:
+            for a in range(3):
+                if a != self.axis[c]:
+                    size[a] = math.sqrt(math.pi) * self.pos[c]
         return size
 
+    def enclosed_volume(self) -> float:
+        """Volume between the walls [m³]: the box's, or the cylinder's πR²·h between its platens."""
+        return float(np.prod(self.extent()))
+
     def index(self, name: str) -> int:
-        """Index of wall 'x-', 'x+', 'y-', 'y+', 'z-' or 'z+'."""
+        """Index of wall 'x-', 'x+', 'y-', 'y+', 'z-', 'z+' (planes) or 'r' (the cylinder)."""
+        if name == "r":
+            if self.cylinder is None:
+                raise SpecError("wall", name, "a wall that exists in this simulation (no cylinder here)")
+            return self.cylinder
         if len(name) != 2 or name[0] not in AXES or name[1] not in "-+":
-            raise SpecError("wall", name, "one of x-, x+, y-, y+, z-, z+")
+            raise SpecError("wall", name, "one of x-, x+, y-, y+, z-, z+ or r (a cylinder)")
         a = AXES.index(name[0])
         s = 1.0 if name[1] == "-" else -1.0
-        hits = np.flatnonzero((self.axis == a) & (self.side == s))
+        hits = np.flatnonzero((self.axis == a) & (self.side == s) & (self.kind == PLANE))
         if hits.size == 0:
             raise SpecError("wall", name, "a wall that exists in this simulation")
         return int(hits[0])
@@ -297,17 +352,30 @@ def first_non_finite(spheres: SphereState, names=("pos", "vel", "angvel")) -> tu
     return None
 
 
+def wall_distances(pos: np.ndarray, walls: WallState, w: int) -> np.ndarray:
+    """Distance d [m] of each centre (N, 3) from wall w's surface along its normal, positive on the
+    wall's inner side (kernels.wall_geometry.wall_distance, for many points at once)."""
+    a = walls.axis[w]
+    if walls.kind[w] == PLANE:
+        return walls.side[w] * (pos[:, a] - walls.pos[w])
+    offset = pos - walls.centre[w]
+    offset[:, a] = 0.0
+    return walls.pos[w] - np.sqrt(np.sum(offset ** 2, axis=1))
+
+
 def check_inside_walls(spheres: SphereState, walls: WallState) -> None:
     """Every sphere centre must lie on the inner side of every wall (SpecError otherwise)."""
     for w in range(walls.count):
-        gap = walls.side[w] * (spheres.pos[:, walls.axis[w]] - walls.pos[w])
-        bad = np.flatnonzero(gap <= 0)
+        bad = np.flatnonzero(wall_distances(spheres.pos, walls, w) <= 0)
         if bad.size:
             i = bad[0]
+            if walls.kind[w] == CYLINDER:
+                raise SpecError(f"position of sphere {spheres.ids[i]}", spheres.pos[i].tolist(),
+                                f"a centre inside the cylinder wall of radius {walls.pos[w]:g} m")
             name = AXES[walls.axis[w]] + ("-" if walls.side[w] > 0 else "+")
             raise SpecError(f"position of sphere {spheres.ids[i]}", spheres.pos[i].tolist(),
                             f"a centre inside wall {name} at {AXES[walls.axis[w]]} = {walls.pos[w]:g} m")
 
 
 __all__ = ["ClumpState", "Material", "MaterialTable", "SphereState", "rotation_matrix", "WallState", "check_inside_walls", "first_non_finite",
-           "sphere_mass_inertia"]
+           "sphere_mass_inertia", "wall_distances", "PLANE", "CYLINDER"]

@@ -39,9 +39,12 @@ from .results import h5_image, write_atomically
 
 FORMAT = "granulab-sample"
 FORMAT_VERSION = 5  # 2: clumps; 3: per-sphere travel allowances in the neighbour lists; 4: checksums; 5: the clock
-WALL_FIELDS = ("axis", "side", "pos", "vel", "material", "force", "contacts")
+WALL_FIELDS = WallState.FIELDS
 PAIR_FIELDS = ("row_start", "neighbor", "shear", "normal", "active", "stiffness", "force", "overlap", "moment", "twist")
 ROLLING_ATTRS = tuple(f.name for f in dataclasses.fields(RollingResistance))  # root attributes, one per coefficient
+
+
+WALL_HISTORY = ("shear", "active", "force", "normal")  # per (sphere, wall), NeighborList.wall_history_dense
 
 
 MEMBRANE_SCALARS = ("stiffness", "tension_only", "pressure", "follower", "material", "damping", "chamfer", "inward_only",
@@ -90,8 +93,7 @@ def _write(f: h5py.File, sim: Simulation, meta: dict | None, exact: bool) -> Non
     for name in PAIR_FIELDS + (("col_force", "col_torque") if exact else ()):
         _put(g, name, getattr(sim.neighbors.pairs, name))
     g = f.create_group("wall_history")
-    for name, arr in zip(("shear", "active", "force"), sim.neighbors.wall_history_dense(sim.spheres.count,
-                                                                                       sim.walls.count)):
+    for name, arr in zip(WALL_HISTORY, sim.neighbors.wall_history_dense(sim.spheres.count, sim.walls.count)):
         _put(g, name, arr)
     m = sim.membrane
     if m.node_count:
@@ -277,12 +279,13 @@ LAYOUT = {
                    mass=("f", "c"), inertia=("f", "c3"), volume=("f", "c"), fixed=("b", "c"), force=("f", "c3"),
                    torque=("f", "c3")),
     "walls": dict(axis=("i", "w"), side=("f", "w"), pos=("f", "w"), vel=("f", "w"), material=("i", "w"),
-                  force=("f", "w3"), contacts=("i", "w")),
+                  force=("f", "w3"), contacts=("i", "w"), kind=("i", "w?"), centre=("f", "w3?"),
+                  normal_force=("f", "w?")),
     "materials": dict(young=("f", "m"), poisson=("f", "m"), friction_deg=("f", "m"), density=("f", "m")),
     "pairs": dict(row_start=("i", "N"), neighbor=("i", "p"), shear=("h", "p3"), normal=("h", "p3"),
                   active=("b", "p"), stiffness=("h", "p2"), force=("f", "p3"), overlap=("f", "p"),
                   col_force=("f", "p3?"), col_torque=("f", "p3?"), moment=("h", "p3?"), twist=("h", "p3?")),
-    "wall_history": dict(shear=("h", "nw3"), active=("b", "nw"), force=("h", "nw3")),
+    "wall_history": dict(shear=("h", "nw3"), active=("b", "nw"), force=("h", "nw3"), normal=("h", "nw3?")),
     "neighbors": dict(pos_at_build=("f", "n3"), radius_at_build=("f", "n"), reach=("f", "n?"), wall_start=("i", "N"),
                       wall_list=("i", "q"), wall_owner=("i", "q"), wall_pos_at_build=("f", "w")),
     "membrane": dict(node_pos=("f", "M3"), node_vel=("f", "M3"), node_mass=("f", "M"), node_normal=("f", "M3"),
@@ -291,7 +294,7 @@ LAYOUT = {
 }
 # (group, dataset, lowest, one past the highest allowed value) of the index arrays
 INDEX_RANGES = (("spheres", "material", 0, "m"), ("spheres", "clump", -1, "c"), ("spheres", "ids", 0, "n"),
-                ("walls", "axis", 0, 3), ("walls", "material", 0, "m"), ("pairs", "neighbor", 0, "n"),
+                ("walls", "axis", 0, 3), ("walls", "material", 0, "m"), ("walls", "kind", 0, 2), ("pairs", "neighbor", 0, "n"),
                 ("neighbors", "wall_list", 0, "w"), ("neighbors", "wall_owner", 0, "n"), ("membrane", "tri", 0, "M"),
                 ("membrane", "node_hold_axis", -1, 3), ("membrane", "region", -1, "w"),
                 ("membrane", "contact_sphere_id", 0, "n"), ("membrane", "contact_tri", 0, "T"))
@@ -378,7 +381,7 @@ def _check_array(label: str, values: np.ndarray, kind: str, shape: tuple, path: 
 def _check_active_history(data: dict, path: Path) -> None:
     """The contact history must be finite where a contact is active (elsewhere it is not read)."""
     for group, names in (("pairs", ("shear", "normal", "stiffness", "moment", "twist")),
-                         ("wall_history", ("shear", "force"))):
+                         ("wall_history", ("shear", "force", "normal"))):
         on = data[group]["active"].astype(bool)
         for name in names:
             if name not in data[group]:  # the moments, in files from before rolling resistance
@@ -427,7 +430,7 @@ def _build(data: dict, attrs: dict, path: Path) -> tuple[Simulation, dict]:
         raise _damaged(path, f"its materials do not hold: {exc}") from None
     spheres = SphereState(**{name: data["spheres"][name] for name in SphereState.PER_SPHERE if name in data["spheres"]})
     clumps = ClumpState(**{name: data["clumps"][name] for name in ClumpState.PER_CLUMP}) if "clumps" in data else None
-    walls = WallState(**{name: data["walls"][name] for name in WALL_FIELDS})
+    walls = WallState(**{name: data["walls"][name] for name in WALL_FIELDS if name in data["walls"]})
     exact = bool(root.get("exact", False))
     neighbors = _restore_neighbors(data, attrs, spheres.count) if exact else None
     membrane = _read_membrane(data["membrane"], attrs["membrane"]) if "membrane" in data else None
@@ -448,7 +451,10 @@ def _build(data: dict, attrs: dict, path: Path) -> tuple[Simulation, dict]:
                                              "(it was written by an incompatible version)")
     for name in PAIR_FIELDS[2:] + (("col_force", "col_torque") if exact else ()):
         getattr(pairs, name)[...] = saved[name] if name in saved else 0.0  # no moments before rolling resistance
-    sim.neighbors.set_wall_history_dense(*(data["wall_history"][name] for name in ("shear", "active", "force")))
+    history = data["wall_history"]
+    if "normal" not in history:  # files from before cylinder walls: planes, whose normal is side·e_axis
+        history = dict(history, normal=_plane_normals(walls, spheres.count))
+    sim.neighbors.set_wall_history_dense(*(history[name] for name in WALL_HISTORY))
     sim.step = int(root["step"])
     sim.time = float(root["time"])
     if "clock_time" in root:  # the clock of the run that wrote it: the same time at every later step
@@ -480,6 +486,13 @@ def _restore_membrane_history(g, sim: Simulation) -> None:
     hit = saved[idx] == keys
     for name in k.HISTORY:
         getattr(k, name)[hit] = g["contact_" + name][order[idx[hit]]]
+
+
+def _plane_normals(walls: WallState, n: int) -> np.ndarray:
+    """Each plane wall's normal side·e_axis, for every sphere: (n, w, 3)."""
+    normal = np.zeros((walls.count, 3))
+    normal[np.arange(walls.count), walls.axis] = walls.side
+    return np.broadcast_to(normal, (n, walls.count, 3)).copy()
 
 
 def _restore_neighbors(data: dict, attrs: dict, n: int) -> NeighborList:

@@ -44,14 +44,17 @@ spheres, 1/M [1/kg], principal moments of inertia (C, 3) [kg·m²], fixed. Per s
 mass [m], velocity [m/s], angular velocity [rad/s], angular momentum [kg·m²/s], orientation
 (quaternion), and the force [N] and torque about the centre [N·m] its members sum to."""
 
-Walls = namedtuple("Walls", "axis side material cand_start cand_list cand_owner "
-                            "pos vel force contacts shear active contact_force")
-Walls.__doc__ = """Per planar wall (W). Static: normal axis (0, 1, 2), side (+1: the normal points
-along +axis), material index; the (sphere, wall) candidates of the last list build, in sphere
-order: cand_list[cand_start[i]:cand_start[i + 1]] are sphere i's walls, cand_owner[c] the sphere
-of slot c. Per step: position along the axis [m], velocity [m/s], total force of the spheres on
-it [N] and its contact count; per (sphere, wall) candidate c: the shear force [N] and active
-flag of the contact, and the force of the sphere on the wall [N] (0 where not in contact)."""
+Walls = namedtuple("Walls", "kind axis side material centre cand_start cand_list cand_owner "
+                            "pos vel force normal_force contacts shear active contact_force normal")
+Walls.__doc__ = """Per wall (W), a plane or the inside of a cylinder (wall_geometry). Static: kind
+(wall_geometry.PLANE or CYLINDER), axis (0, 1, 2: a plane's normal, a cylinder's axis), side (+1:
+a plane's normal points along +axis; -1 for a cylinder), material index, a point on a cylinder's
+axis [m]; the (sphere, wall) candidates of the last list build, in sphere order:
+cand_list[cand_start[i]:cand_start[i + 1]] are sphere i's walls, cand_owner[c] the sphere of
+slot c. Per step: position (a plane's coordinate along its axis, a cylinder's radius) [m], its
+velocity [m/s], total force of the spheres on it [N], its outward normal part [N] and its
+contact count; per (sphere, wall) candidate c: the shear force [N], active flag and last normal
+of the contact, and the force of the sphere on the wall [N] (0 where not in contact)."""
 
 Pairs = namedtuple("Pairs", "row_start neighbor first col_start col_slot col_owner "
                             "stiffness shear normal active force overlap col_force col_torque moment twist")

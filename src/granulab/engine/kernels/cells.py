@@ -11,6 +11,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .wall_geometry import wall_distance
+
 
 @njit(cache=True, error_model="numpy")
 def bounds(pos):
@@ -25,18 +27,19 @@ def bounds(pos):
 
 
 @njit(cache=True, error_model="numpy")
-def wall_candidates(pos, reach_radius, wall_axis, wall_side, wall_pos, wall_travel):
+def wall_candidates(pos, reach_radius, wall_kind, wall_axis, wall_side, wall_pos, wall_centre, wall_travel):
     """CSR (start, wall) of the walls each sphere may touch before the next build: surface gap
-    s·(x − p) − r_i < h_i + h_w, reach_radius[i] = r_i + h_i the sphere's radius plus the travel it
-    may make, wall_travel = h_w the walls' [m]. A (sphere, wall) pair that is no candidate cannot
-    touch before the next build."""
+    d − r_i < h_i + h_w (d the centre's distance from the wall, wall_geometry.wall_distance),
+    reach_radius[i] = r_i + h_i the sphere's radius plus the travel it may make, wall_travel = h_w
+    the walls' [m]. A (sphere, wall) pair that is no candidate cannot touch before the next build."""
     n, nw = pos.shape[0], wall_axis.shape[0]
     start = np.zeros(n + 1, dtype=np.int64)
     walls = np.empty(n * nw, dtype=np.int64)
     m = 0
     for i in range(n):
         for w in range(nw):
-            if wall_side[w] * (pos[i, wall_axis[w]] - wall_pos[w]) - reach_radius[i] < wall_travel:
+            d = wall_distance(i, w, pos, wall_kind, wall_axis, wall_side, wall_pos, wall_centre)[0]
+            if d - reach_radius[i] < wall_travel:
                 walls[m] = w
                 m += 1
         start[i + 1] = m
@@ -44,10 +47,10 @@ def wall_candidates(pos, reach_radius, wall_axis, wall_side, wall_pos, wall_trav
 
 
 @njit(cache=True, error_model="numpy")
-def carry_wall_history(new_slot, old_owner, old_list, old_shear, old_active, old_force, start, walls, shear, active,
-                       force):
+def carry_wall_history(new_slot, old_owner, old_list, old_shear, old_active, old_force, old_normal, start, walls,
+                       shear, active, force, normal):
     """Move each active sphere–wall contact of the old candidates to its place among the new ones
-    (start, walls: wall_candidates'): its shear force, flag and last force. new_slot[old] maps
+    (start, walls: wall_candidates'): its shear force, flag, last force and normal. new_slot[old] maps
     the spheres' old slots to new ones. Returns the number of active contacts that found no
     place (0 in practice: a sphere in contact with a wall is its candidate)."""
     lost = 0
@@ -67,6 +70,7 @@ def carry_wall_history(new_slot, old_owner, old_list, old_shear, old_active, old
         for a in range(3):
             shear[found, a] = old_shear[c, a]
             force[found, a] = old_force[c, a]
+            normal[found, a] = old_normal[c, a]
     return lost
 
 

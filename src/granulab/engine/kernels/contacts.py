@@ -5,8 +5,9 @@ Geometry follows Yade's ``ScGeom`` (``Ig2_Sphere_Sphere_ScGeom``, ``Ig2_Box_Sphe
 * sphere–sphere: n = (x2 − x1)/|x2 − x1|, un = r1 + r2 − |x2 − x1|, contact iff un ≥ 0. The
   relative velocity at the contact avoids "granular ratcheting":
   vrel = (v2 − v1)·α + ω2 × (−r2·n) − ω1 × (r1·n),  α = (r1 + r2)/(r1 + r2 − un).
-* sphere–wall: the wall is body 1, n is the wall normal towards the sphere, un = r − gap, the
-  contact point is halfway through the overlap and vrel = (v + ω × (c − x)) − v_wall.
+* sphere–wall: the wall (a plane, or the inside of a cylinder: wall_geometry) is body 1, n is
+  the wall normal towards the sphere, un = r − gap, the contact point is halfway through the
+  overlap and vrel = (v + ω × (c − x)) − v_wall.
 
 A contact's history (shear force, last normal, active flag) lives in arrays parallel to the pair
 list; a contact that opens (un < 0) forgets its shear force, as Yade erases the interaction.
@@ -22,6 +23,7 @@ from numba import njit, prange
 
 from . import FASTMATH
 from .laws import contact_constants, contact_force, cross, rolling_moment, rotate_shear, stiffness_at, twisting_moment
+from .wall_geometry import PLANE, wall_distance
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -202,39 +204,56 @@ def pair_forces(dt, materials, spheres, pairs, touching):
 # named tuple's field (see engine.kernels.bundles); inlined, its arguments cost nothing.
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def wall_contact(i, w, c, dt, pos, vel, angvel, radius, material, law, young, poisson, tan_friction,
-                 wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active):
-    """Contact of sphere i with wall w, (sphere, wall) candidate c of the list (its history is
-    wall_shear[c], wall_active[c]); updates the history and returns (on, F, T).
+                 wall_kind, wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_centre, wall_shear,
+                 wall_active, wall_normal):
+    """Contact of sphere i with wall w (a plane or the inside of a cylinder: wall_geometry),
+    (sphere, wall) candidate c of the list (its history is wall_shear[c], wall_active[c] and the
+    last normal wall_normal[c]); updates the history and returns (on, F, T).
 
-    F is the force on the wall (the sphere gets −F) and T the torque on the sphere [N·m].
+    F is the force on the wall (the sphere gets −F) and T the torque on the sphere [N·m]. The
+    contact point is halfway through the overlap, c − x = −(r − un/2)·n; the wall's velocity there
+    is v_w·e_a for a plane (v_w = wall_vel[w] along its axis) and −v_w·n for a cylinder (v_w = dR/dt,
+    its radius's rate). On a cylinder the normal turns as the sphere moves round the axis, and the
+    shear force turns with it, as between two spheres (laws.rotate_shear).
     (Arrays, not bundles: it runs inside a prange loop; see kernels.bundles.)
     """
     a = wall_axis[w]
-    s = wall_side[w]
     r = radius[i]
-    un = r - s * (pos[i, a] - wall_pos[w])
+    d, nx, ny, nz = wall_distance(i, w, pos, wall_kind, wall_axis, wall_side, wall_pos, wall_centre)
+    un = r - d
     if un < 0.0:
         wall_active[c] = 0
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    nx = s if a == 0 else 0.0
-    ny = s if a == 1 else 0.0
-    nz = s if a == 2 else 0.0
+    plane = wall_kind[w] == PLANE
     if wall_active[c]:
-        # the normal never turns (n0 × n = 0); only the twist about n rotates the shear force
-        theta = (dt * 0.5) * (s * angvel[i, a])
+        if plane:  # the normal never turns (n0 × n = 0); only the twist about n rotates the shear force
+            ox0, oy0, oz0 = nx, ny, nz
+        else:
+            ox0, oy0, oz0 = wall_normal[c, 0], wall_normal[c, 1], wall_normal[c, 2]
+        ax, ay, az = cross(ox0, oy0, oz0, nx, ny, nz)
+        theta = (dt * 0.5) * (ox0 * angvel[i, 0] + oy0 * angvel[i, 1] + oz0 * angvel[i, 2])
         fsx, fsy, fsz = rotate_shear(wall_shear[c, 0], wall_shear[c, 1], wall_shear[c, 2],
-                                     0.0, 0.0, 0.0, theta * nx, theta * ny, theta * nz)
+                                     ax, ay, az, theta * ox0, theta * oy0, theta * oz0)
     else:
         fsx, fsy, fsz = 0.0, 0.0, 0.0
-    # branch arm c − x from the sphere centre to the contact point, along the normal
-    arm = 0.5 * (wall_pos[w] + (pos[i, a] - s * r)) - pos[i, a]
-    cx = arm if a == 0 else 0.0
-    cy = arm if a == 1 else 0.0
-    cz = arm if a == 2 else 0.0
+    if plane:
+        # branch arm c − x from the sphere centre to the contact point, along the normal (written
+        # from the wall's position, as Yade computes it)
+        arm = 0.5 * (wall_pos[w] + (pos[i, a] - wall_side[w] * r)) - pos[i, a]
+        cx = arm if a == 0 else 0.0
+        cy = arm if a == 1 else 0.0
+        cz = arm if a == 2 else 0.0
+        wvx = wall_vel[w] if a == 0 else 0.0
+        wvy = wall_vel[w] if a == 1 else 0.0
+        wvz = wall_vel[w] if a == 2 else 0.0
+    else:
+        lever = -(r - 0.5 * un)
+        cx, cy, cz = lever * nx, lever * ny, lever * nz
+        wvx, wvy, wvz = -wall_vel[w] * nx, -wall_vel[w] * ny, -wall_vel[w] * nz
     bx, by, bz = cross(angvel[i, 0], angvel[i, 1], angvel[i, 2], cx, cy, cz)
-    vx = vel[i, 0] + bx - (wall_vel[w] if a == 0 else 0.0)
-    vy = vel[i, 1] + by - (wall_vel[w] if a == 1 else 0.0)
-    vz = vel[i, 2] + bz - (wall_vel[w] if a == 2 else 0.0)
+    vx = vel[i, 0] + bx - wvx
+    vy = vel[i, 1] + by - wvy
+    vz = vel[i, 2] + bz - wvz
     mw = wall_material[w]
     ms = material[i]
     c1, c2 = contact_constants(law, young[mw], r, poisson[mw], young[ms], r, poisson[ms])
@@ -242,6 +261,7 @@ def wall_contact(i, w, c, dt, pos, vel, angvel, radius, material, law, young, po
     fsx, fsy, fsz, fx, fy, fz = contact_force(fsx, fsy, fsz, nx, ny, nz, un, vx, vy, vz, kn, ks,
                                               tan_friction[mw, ms], dt)
     wall_shear[c, 0], wall_shear[c, 1], wall_shear[c, 2] = fsx, fsy, fsz
+    wall_normal[c, 0], wall_normal[c, 1], wall_normal[c, 2] = nx, ny, nz
     wall_active[c] = 1
     tx, ty, tz = cross(nx, ny, nz, fx, fy, fz)
     lever = pair_torque_lever(r, un)

@@ -5,6 +5,7 @@ import math
 from numba import njit
 
 from .laws import HERTZ_MINDLIN, contact_constants, stiffness_at
+from .wall_geometry import wall_distance
 
 
 @njit(cache=True)
@@ -92,13 +93,17 @@ def pair_elastic_energy(pair_force, pair_overlap, normal, stiffness, active, law
 
 
 @njit(cache=True)
-def wall_contact_stiffness(law, young, poisson, radius, material, pos, wall_axis, wall_side, wall_pos,
-                           wall_material, cand_owner, cand_list, wall_active, out):
+def wall_contact_stiffness(materials, spheres, walls, out):
     """Sum of the tangent normal stiffness dFn/dun of each wall's contacts [N/m] into ``out``: kn
     under the linear law, 3/2·kno·√un under Hertz–Mindlin, each sphere–wall contact with the
     sphere's radius on both sides (the wall as a sphere of the same size, as the step's law
-    takes it); un = r − side·(x_axis − wall position) [m]. Over the (sphere, wall) candidates of
-    the last build, which hold every contact."""
+    takes it); un = r − d, d the centre's distance from the wall (wall_geometry.wall_distance)
+    [m]. Over the (sphere, wall) candidates of the last build, which hold every contact.
+    materials, spheres, walls: the bundles (kernels.bundles) of the step loop."""
+    law, young, poisson = materials.law, materials.young, materials.poisson
+    radius, material, pos = spheres.radius, spheres.material, spheres.pos
+    wall_kind, wall_axis, wall_side, wall_pos, wall_centre = walls.kind, walls.axis, walls.side, walls.pos, walls.centre
+    wall_material, cand_owner, cand_list, wall_active = walls.material, walls.cand_owner, walls.cand_list, walls.active
     out[:] = 0.0
     for c in range(cand_list.shape[0]):
         i = cand_owner[c]
@@ -109,7 +114,7 @@ def wall_contact_stiffness(law, young, poisson, radius, material, pos, wall_axis
         r = radius[i]
         c1, _ = contact_constants(law, young[mw], r, poisson[mw], young[ms], r, poisson[ms])
         if law == HERTZ_MINDLIN:
-            un = r - wall_side[w] * (pos[i, wall_axis[w]] - wall_pos[w])
+            un = r - wall_distance(i, w, pos, wall_kind, wall_axis, wall_side, wall_pos, wall_centre)[0]
             out[w] += 1.5 * c1 * math.sqrt(max(un, 0.0))
         else:
             out[w] += c1

@@ -103,10 +103,10 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
     force, torque, external = spheres.force, spheres.torque, spheres.external
     young, poisson, tan_friction, law = materials.young, materials.poisson, materials.tan_friction, materials.law
     col_start, col_owner, col_force, col_torque = pairs.col_start, pairs.col_owner, pairs.col_force, pairs.col_torque
-    wall_axis, wall_side, wall_pos, wall_vel, wall_material = walls.axis, walls.side, walls.pos, walls.vel, \
-        walls.material
+    wall_kind, wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_centre = walls.kind, walls.axis, \
+        walls.side, walls.pos, walls.vel, walls.material, walls.centre
     wall_start, wall_list, wall_owner = walls.cand_start, walls.cand_list, walls.cand_owner
-    wall_shear, wall_active, wall_buffer = walls.shear, walls.active, walls.contact_force
+    wall_shear, wall_active, wall_buffer, wall_normal = walls.shear, walls.active, walls.contact_force, walls.normal
     pos_at_build, travel_sq = travel.sphere_pos_at_build, travel.sphere_sq
     node_pos, node_vel, tri, node_moved = sheet.node_pos, sheet.node_vel, sheet.tri, scratch.node_moved
     cand_start, cand_tri, cand_dist, cand_region = contacts.start, contacts.tri, contacts.dist, contacts.region
@@ -128,7 +128,8 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
             w = wall_list[c]
             on, wfx, wfy, wfz, wtx, wty, wtz = wall_contact(
                 i, w, c, dt, pos, vel, angvel, radius, material, law, young, poisson, tan_friction,
-                wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_shear, wall_active)
+                wall_kind, wall_axis, wall_side, wall_pos, wall_vel, wall_material, wall_centre, wall_shear,
+                wall_active, wall_normal)
             force[i, 0] -= wfx
             force[i, 1] -= wfy
             force[i, 2] -= wfz
@@ -209,19 +210,27 @@ def _is_far(i, pos, pos_at_build, travel_sq):
 
 @njit(cache=True)
 def wall_totals(walls):
-    """Total force of the spheres on each wall [N] and its contact count, summed in slot order.
+    """Total force of the spheres on each wall [N], its outward normal part Σ −F·n [N] (what
+    pushes a plane back, or a cylinder outwards: ≥ 0 in compression) and its contact count,
+    summed in slot order.
 
-    cand_list[c] is the wall of the c-th (sphere, wall) candidate, in sphere order, and
-    contact_force[c] the force of its sphere on it.
+    cand_list[c] is the wall of the c-th (sphere, wall) candidate, in sphere order,
+    contact_force[c] the force of its sphere on it and normal[c] the contact's normal (towards
+    the sphere; the force is 0 where it is not in contact).
     """
-    wall_list, wall_active, wall_buffer = walls.cand_list, walls.active, walls.contact_force
-    wall_force, wall_contacts = walls.force, walls.contacts
+    wall_list, wall_active, wall_buffer, wall_normal = walls.cand_list, walls.active, walls.contact_force, \
+        walls.normal
+    wall_force, wall_normal_force, wall_contacts = walls.force, walls.normal_force, walls.contacts
     for w in range(wall_force.shape[0]):
         wall_force[w, 0] = wall_force[w, 1] = wall_force[w, 2] = 0.0
+        wall_normal_force[w] = 0.0
         wall_contacts[w] = 0
     for c in range(wall_list.shape[0]):
         w = wall_list[c]
         wall_force[w, 0] += wall_buffer[c, 0]
         wall_force[w, 1] += wall_buffer[c, 1]
         wall_force[w, 2] += wall_buffer[c, 2]
+        if wall_active[c]:
+            wall_normal_force[w] -= (wall_buffer[c, 0] * wall_normal[c, 0] + wall_buffer[c, 1] * wall_normal[c, 1]
+                                     + wall_buffer[c, 2] * wall_normal[c, 2])
         wall_contacts[w] += wall_active[c]
