@@ -36,9 +36,11 @@ class Snapshot:
     contact_normal_force: np.ndarray | None = None  # (K,) [N]
     contact_shear_force: np.ndarray | None = None   # (K,) [N]
     contact_point: np.ndarray | None = None      # (K, 3) midway between the surfaces [m]
-    wall_pos: np.ndarray | None = None           # (6,) x−, x+, y−, y+, z−, z+ [m]
-    wall_force: np.ndarray | None = None         # (6, 3) force of the particles on each wall, last step [N]
-    wall_stress: np.ndarray | None = None        # (6,) normal stress on each wall, compression + [Pa]
+    wall_pos: np.ndarray | None = None           # (W,) x−, x+, y−, y+, z−, z+ [m]; a cylinder's: z−, z+, R
+    wall_kind: np.ndarray | None = None          # (W,) 0: a plane, 1: the inside of a cylinder (None: planes)
+    wall_centre: np.ndarray | None = None        # (W, 3) a point on a cylinder's axis [m]
+    wall_force: np.ndarray | None = None         # (W, 3) force of the particles on each wall, last step [N]
+    wall_stress: np.ndarray | None = None        # (W,) normal stress on each wall, compression + [Pa]
     membrane_pos: np.ndarray | None = None       # (M, 3) membrane nodes [m]
     membrane_tri: np.ndarray | None = None       # (T, 3) membrane triangles (node indices)
     membrane_force: np.ndarray | None = None     # (M, 3) total force on each node, last step [N]
@@ -59,13 +61,28 @@ class Snapshot:
         """(N,) clump of each sphere (−1: free-standing), all −1 without sphere_clump."""
         return self.sphere_clump if self.sphere_clump is not None else np.full(self.count, -1, dtype=np.int64)
 
+    @property
+    def cylinder(self) -> tuple[float, float, float, float, float] | None:
+        """(x, y of its axis, radius R, z of the platens z−, z+) [m] of a cylindrical sample's
+        walls, or None for a box."""
+        if self.wall_kind is None or not np.any(np.asarray(self.wall_kind) == 1):
+            return None
+        k = int(np.flatnonzero(np.asarray(self.wall_kind) == 1)[0])
+        platens = [float(p) for j, p in enumerate(self.wall_pos) if j != k]
+        return (float(self.wall_centre[k][0]), float(self.wall_centre[k][1]), float(self.wall_pos[k]),
+                min(platens), max(platens))
+
     def box(self) -> tuple[np.ndarray, np.ndarray]:
         """The sample's current box (lo, hi) [m]: on each of its six sides, the wall where there is
         one that bounds the sample (the spheres' extent, centre ± radius, within a mean diameter
-        of it), else the spheres' extent (a membrane sample, or walls that have been moved away)."""
+        of it), else the spheres' extent (a membrane sample, or walls that have been moved away).
+        A cylinder's box is the one it is inscribed in, centre ± R across its axis."""
         pos, r = self.sphere_pos, self.sphere_radius
         lo, hi = (pos - r[:, None]).min(axis=0), (pos + r[:, None]).max(axis=0)
         w = np.asarray(self.wall_pos if self.wall_pos is not None else (), dtype=np.float64)
+        if self.cylinder is not None:
+            cx, cy, radius, z0, z1 = self.cylinder
+            w = np.array([cx - radius, cx + radius, cy - radius, cy + radius, z0, z1])
         if w.shape == (6,):
             reach = 2.0 * float(np.mean(r))
             lo = np.where(np.abs(lo - w[0::2]) <= reach, w[0::2], lo)

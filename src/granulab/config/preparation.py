@@ -240,6 +240,10 @@ class CloudSpec(_Spec):
     box: tuple[Num(0, 1e3, lo_open=True, unit="m"), Num(0, 1e3, lo_open=True, unit="m"),
                Num(0, 1e3, lo_open=True, unit="m")] = Field(
         (0.1, 0.1, 0.2), description="width x, depth y, height z [m]; each side more than the largest diameter")
+    cylinder: Optional[tuple[Num(0, 1e3, lo_open=True, unit="m"), Num(0, 1e3, lo_open=True, unit="m")]] = Field(
+        None, description="a cylindrical sample instead of the box: [diameter, height] [m] (e.g. [0.05, 0.1]), "
+                          "its axis along z, prepared inside a rigid cylinder wall between two platens; each more "
+                          "than the largest diameter")
     r_mean: Num(0, 10, lo_open=True, unit="m") = Field(
         0.0022, description="mean cloud radius [m] (particles grow during compaction)")
     r_rel_fuzz: Num(0, 1, hi_open=True) = Field(0.4, description="radii uniform in r_mean·(1 ± fuzz) [-]")
@@ -263,18 +267,43 @@ class CloudSpec(_Spec):
             for key in ("r_mean", "r_rel_fuzz"):
                 if getattr(self, key) != type(self).model_fields[key].default:
                     raise SpecError(key, getattr(self, key), "no value with [cloud.grading] (the curve sets the sizes)")
+        if self.cylinder is not None and self.box != type(self).model_fields["box"].default:
+            raise SpecError("box", self.box, "no value with cloud.cylinder (give the box or the cylinder)")
         self._check_box()
         self._check_count()
         return self
 
     def _check_box(self) -> None:
-        """Every side of the box more than the largest diameter."""
+        """Every side of the box (the cylinder's diameter and height) more than the largest diameter."""
         largest = 2 * self.r_max()
-        if min(self.box) <= largest:
+        key, value, what = ("cylinder", self.cylinder, "a cylinder's diameter and height") if self.cylinder else \
+            ("box", self.box, "a box's every side")
+        if min(self.region_box()) <= largest:
             source = "the grading curve's largest size" if self.grading is not None else \
                 "2·cloud.r_mean·(1 + cloud.r_rel_fuzz)"
-            raise SpecError("box", self.box, f"a box wider than the largest sphere on every side: more than {largest:g} m "
-                                             f"({source}), or smaller particles")
+            raise SpecError(key, value, f"{what} larger than the largest sphere: more than {largest:g} m "
+                                        f"({source}), or smaller particles")
+
+    @property
+    def shape(self) -> str:
+        """'cylinder' or 'box': the sample's shape."""
+        return "cylinder" if self.cylinder is not None else "box"
+
+    def region_box(self) -> tuple[float, float, float]:
+        """The box the cloud lies in [m]: cloud.box, or the one a cylinder is inscribed in (D, D, H)."""
+        if self.cylinder is not None:
+            return (self.cylinder[0], self.cylinder[0], self.cylinder[1])
+        return tuple(self.box)
+
+    def volume(self) -> float:
+        """The sample's volume [m³]: the box's, or the cylinder's π·D²/4·H."""
+        if self.cylinder is not None:
+            return math.pi * self.cylinder[0] ** 2 / 4 * self.cylinder[1]
+        return math.prod(self.box)
+
+    def _where(self) -> str:
+        """The region in words for messages: 'cloud.box = [...]' or 'cloud.cylinder = [...]'."""
+        return f"cloud.{self.shape} = {list(self.cylinder or self.box)}"
 
     def _check_count(self) -> None:
         """At most MAX_BODIES bodies (with the memory they take), a cloud loose enough to place,
@@ -287,19 +316,19 @@ class CloudSpec(_Spec):
                                         f"max_count)")
         if count > MAX_BODIES:
             key, value = ("count", self.count) if self.count is not None else ("porosity", self.porosity)
-            need = cloud_memory(count, 1, self.box, self.r_max(), self.r_min())
+            need = cloud_memory(count, 1, self.region_box(), self.r_max(), self.r_min())
             raise SpecError(key, value, f"at most {MAX_BODIES:,} bodies (this cloud has {count:,}: about {_bytes(need)} "
                                         f"of memory at {BYTES_PER_SPHERE / 1e3:g} kB per sphere and more per clump)")
         if self.count is not None and self.cloud_porosity() < MIN_CLOUD_POROSITY:
             raise SpecError("count", self.count,
-                            f"a cloud loose enough to place at random: {self.count:,} bodies in cloud.box = "
-                            f"{list(self.box)} with cloud.r_mean = {self.r_mean:g} m give a cloud porosity of "
+                            f"a cloud loose enough to place at random: {self.count:,} bodies in {self._where()} "
+                            f"with cloud.r_mean = {self.r_mean:g} m give a cloud porosity of "
                             f"{self.cloud_porosity():.3g}, below {MIN_CLOUD_POROSITY} (fewer bodies, a larger box or "
                             f"a smaller r_mean)")
         if count < MIN_BODIES:
             raise SpecError("porosity", self.porosity,
                             f"a cloud of at least {MIN_BODIES} bodies: cloud.porosity = {self.porosity:g} gives {count} "
-                            f"in cloud.box = {list(self.box)} with cloud.r_mean = {self.r_mean:g} m (a larger box, a "
+                            f"in {self._where()} with cloud.r_mean = {self.r_mean:g} m (a larger box, a "
                             f"smaller r_mean or a lower porosity)")
 
     def size_curve(self):
@@ -327,13 +356,13 @@ class CloudSpec(_Spec):
         """The number of bodies: count, or the porosity's (1 − porosity)·box volume / mean body volume."""
         if self.count is not None:
             return self.count
-        return count_for_porosity(self.porosity, math.prod(self.box), self.r_mean, self.r_rel_fuzz, self.size_curve())
+        return count_for_porosity(self.porosity, self.volume(), self.r_mean, self.r_rel_fuzz, self.size_curve())
 
     def cloud_porosity(self) -> float:
         """The porosity of the cloud (as given, or that of count bodies of the mean volume) [-]."""
         if self.porosity is not None:
             return self.porosity
-        return 1 - self.count * self.mean_body_volume() / math.prod(self.box)
+        return 1 - self.count * self.mean_body_volume() / self.volume()
 
 
 class CompactionSpec(_Spec):
@@ -408,6 +437,10 @@ class PreparationSpec(_Spec):
         _stress_below_young("compaction.stress", self.compaction.stress, young, "material.young")
         for k, stress in enumerate(self.compaction.anisotropic_stress or ()):
             _stress_below_young(f"compaction.anisotropic_stress.{k}", stress, young, "material.young")
+        aniso = self.compaction.anisotropic_stress
+        if self.cloud.cylinder is not None and aniso is not None and aniso[0] != aniso[1]:
+            raise SpecError("compaction.anisotropic_stress", list(aniso),
+                            "σx = σy in a cylinder (its radial stress is both): [σr, σr, σz]")
         return self
 
     @property

@@ -8,7 +8,9 @@ step, time, axial_strain and the datasets (spheres in id order, clumps in index 
     sphere_contacts (N,) (particle and wall contacts),
     clump_pos, clump_ori, clump_vel, clump_angvel, clump_volume [m³],
     contact_pair (C, 2) sphere ids, contact_normal_force (C,) [N], contact_shear_force (C,) [N],
-    contact_point (C, 3) [m] (midway between the surfaces), wall_pos (W,) [m],
+    contact_point (C, 3) [m] (midway between the surfaces), wall_pos (W,) [m] (a plane's
+    coordinate, a cylinder's radius), wall_kind (W,) (0: a plane, 1: the inside of a cylinder),
+    wall_centre (W, 3) [m] (a point on a cylinder's axis),
     wall_force (W, 3) [N] (the force of the particles on each wall in the last step),
     wall_stress (W,) [Pa] (|F·n| / the wall's area, as the history measures it),
     membrane_pos (M, 3) [m] and membrane_tri (T, 3) (a membrane's nodes and triangles),
@@ -16,7 +18,7 @@ step, time, axial_strain and the datasets (spheres in id order, clumps in index 
     pressure and particle contacts) and membrane_grain_force (M, 3) [N] (the particles' part)
 
 read_snapshots gives them back as analysis.snapshot.Snapshot objects. Files written before
-wall_force, wall_stress, membrane_force and membrane_grain_force were stored read as well: those
+wall_kind (planes only), wall_force, wall_stress, membrane_force and membrane_grain_force were stored read as well: those
 fields are then None.
 
 The datasets are stored uncompressed (fast to write during the run and to read). Snapshots are
@@ -115,6 +117,8 @@ def write_snapshot(path: str | Path, sim: Simulation, index: int, step: int, tim
         g["contact_shear_force"] = fs
         g["contact_point"] = point
         g["wall_pos"] = sim.walls.pos
+        g["wall_kind"] = sim.walls.kind
+        g["wall_centre"] = sim.walls.centre
         g["wall_force"] = sim.walls.force
         g["wall_stress"] = np.asarray(wall_stress, dtype=np.float64)
         if sim.membrane.node_count:  # the deformed membrane
@@ -140,7 +144,7 @@ def drop_snapshots_after(path: str | Path, step: int) -> int:
 # velocities, the clumps' orientations and velocities, or the contact points
 FIELD_KEYS = ("sphere_pos", "sphere_radius", "sphere_clump", "sphere_ori", "sphere_vel", "sphere_contacts",
               "clump_pos", "clump_volume", "contact_pair", "contact_normal_force", "contact_shear_force", "wall_pos",
-              "wall_force", "wall_stress", "membrane_pos", "membrane_tri", "membrane_force", "membrane_grain_force")
+              "wall_kind", "wall_centre", "wall_force", "wall_stress", "membrane_pos", "membrane_tri", "membrane_force", "membrane_grain_force")
 
 
 def read_snapshots(path: str | Path, keys=None) -> list[Snapshot]:

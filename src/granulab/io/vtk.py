@@ -9,7 +9,9 @@ For each snapshot of a test, in ``vtk/`` of the results folder:
     contacts_NNNNN.vtu    one line per particle contact between the two centres, with the
                           normal and shear force magnitudes (force chains)
     walls_NNNNN.vtu       the six faces of the wall box (quads, in the order x−, x+, y−, y+, z−,
-                          z+), each with its wall_id, force and normal_stress
+                          z+), each with its wall_id, force and normal_stress; of a cylindrical
+                          sample, its two platens (polygons) and the cylinder wall (48 quads
+                          round it), each cell with its wall's data
     membrane_NNNNN.vtu    a membrane's triangles (flexible boundaries), with each node's
                           displacement, grain_force and total_force
     porosity_NNNNN.vti    the local porosity grid (an image over the sample's current box, one
@@ -36,7 +38,8 @@ forces [N], stresses [Pa], angles [rad]; counts, strains, porosities and ids are
                 the lab frame, a unit vector (for a clump its axis of least inertia, the long axis
                 of an elongated grain): the orientation array of ParaView's Glyph filter
     contacts    normal_force C 1 [N], shear_force C 1 [N] (magnitudes)
-    walls       wall_id C 1 (Int) [-]: 0 x−, 1 x+, 2 y−, 3 y+, 4 z−, 5 z+ (WALL_NAMES);
+    walls       wall_id C 1 (Int) [-]: 0 x−, 1 x+, 2 y−, 3 y+, 4 z−, 5 z+ (WALL_NAMES), in a
+                cylindrical sample 0 z−, 1 z+, 2 r (the cylinder, CYLINDER_WALL_NAMES);
                 force C 3 [N]: the force of the particles on the wall in the last step before the
                 snapshot; normal_stress C 1 [Pa]: |F·n| over the wall's area as the history
                 measures it (compression positive). A wall a flexible boundary replaced carries
@@ -51,7 +54,7 @@ Snapshots written before the walls' and the membrane's forces were stored give w
 wall_id alone and membrane files with the displacement alone.
 
 The files are written by pyevtk: its VtkFile for the unstructured grids (.vtu: VTK_VERTEX,
-VTK_LINE, VTK_QUAD, VTK_TRIANGLE and VTK_POLY_LINE cells; arrays of any number of components),
+VTK_LINE, VTK_QUAD, VTK_POLYGON, VTK_TRIANGLE and VTK_POLY_LINE cells; arrays of any number of components),
 pyevtk.hl.imageToVTK for the .vti images and pyevtk.vtk.VtkGroup for the .pvd collections: VTK
 XML with raw binary appended data. Positions and radii are Float64; the other fields Float32 (7
 digits, plenty for pictures; the exact values are in snapshots.h5 and fields.h5), ids and
@@ -64,7 +67,8 @@ from pathlib import Path
 
 import numpy as np
 from pyevtk.hl import imageToVTK
-from pyevtk.vtk import VtkFile, VtkGroup, VtkLine, VtkPolyLine, VtkQuad, VtkTriangle, VtkUnstructuredGrid, VtkVertex
+from pyevtk.vtk import (VtkFile, VtkGroup, VtkLine, VtkPolygon, VtkPolyLine, VtkQuad, VtkTriangle, VtkUnstructuredGrid,
+                        VtkVertex)
 
 from ..engine.state import rotation_matrix
 
@@ -118,17 +122,17 @@ def _data_section(w: VtkFile, kind: str, fields: dict[str, np.ndarray]) -> None:
     w.closeData(kind)
 
 
-def _grid(path: Path, positions: np.ndarray, connectivity: np.ndarray, offsets: np.ndarray, cell_type: int,
+def _grid(path: Path, positions: np.ndarray, connectivity: np.ndarray, offsets: np.ndarray, cell_type,
           cell_fields: dict[str, np.ndarray], point_fields: dict[str, np.ndarray] | None = None,
           exact: tuple = ()) -> Path:
-    """Cells of one type over the points as an unstructured grid (.vtu), with arrays of any
+    """Cells of one type (or of a type each: ``cell_type`` an array) over the points as an unstructured grid (.vtu), with arrays of any
     number of components per point and per cell (``exact``: the names kept as Float64). Written
     with pyevtk's VtkFile (its high-level writers take scalars and 3-vectors only, and leave out
     NumberOfCells when there are no cells, which VTK's reader refuses: the count goes as text)."""
     base = _base(path, VtkUnstructuredGrid.ext)
     x, y, z = _xyz(positions)
     offsets = np.asarray(offsets, dtype=np.int64)
-    types = np.full(len(offsets), cell_type, dtype=np.uint8)
+    types = np.broadcast_to(np.asarray(cell_type, dtype=np.uint8), (len(offsets),)).copy()  # one, or one per cell
     connectivity = _index(connectivity) if len(offsets) else np.zeros(0, dtype=np.int32)
     points, cells = _arrays(point_fields or {}, exact), _arrays(cell_fields, exact)
     w = VtkFile(base, VtkUnstructuredGrid)
@@ -184,6 +188,29 @@ def write_box(path: Path, lo: np.ndarray, hi: np.ndarray, cell_fields: dict[str,
     return _grid(path, corners, faces, np.arange(4, 25, 4), VtkQuad.tid, cell_fields or {})
 
 
+CYLINDER_FACETS = 48  # quads round a cylinder wall in the walls files
+
+
+def write_cylinder(path: Path, centre, radius: float, z0: float, z1: float,
+                   cell_fields: dict[str, np.ndarray] | None = None) -> Path:
+    """A cylindrical cell: its two platens (z = z0 and z1, polygons of CYLINDER_FACETS sides) and
+    its wall (CYLINDER_FACETS quads round the axis through ``centre`` (x, y) [m], radius [m]),
+    cells in the walls' order z−, z+, r; per-wall fields ((3,) or (3, k) arrays) are given to
+    each of the wall's cells (.vtu)."""
+    n = CYLINDER_FACETS
+    angle = 2.0 * np.pi * np.arange(n) / n
+    ring = np.stack([centre[0] + radius * np.cos(angle), centre[1] + radius * np.sin(angle)], axis=1)
+    points = np.concatenate([np.column_stack([ring, np.full(n, z0)]), np.column_stack([ring, np.full(n, z1)])])
+    k = np.arange(n)
+    quads = np.stack([k, (k + 1) % n, n + (k + 1) % n, n + k], axis=1)
+    connectivity = np.concatenate([k, n + k, quads.ravel()])
+    offsets = np.concatenate([[n, 2 * n], 2 * n + 4 * np.arange(1, n + 1)])
+    types = np.concatenate([[VtkPolygon.tid] * 2, [VtkQuad.tid] * n])
+    owner = np.concatenate([[0, 1], np.full(n, 2)])  # the cells' walls: z−, z+, r
+    fields = {name: np.asarray(values)[owner] for name, values in (cell_fields or {}).items()}
+    return _grid(path, points, connectivity, offsets, types, fields)
+
+
 def write_polylines(path: Path, tracks: np.ndarray) -> Path:
     """One polyline per track: tracks (T, N, 3) → N polylines of T points (.vtu)."""
     t, n = tracks.shape[0], tracks.shape[1]
@@ -215,6 +242,7 @@ def write_pvd(path: Path, entries: list[tuple[float, str]]) -> Path:
 
 
 WALL_NAMES = ("x-", "x+", "y-", "y+", "z-", "z+")  # wall_id 0 … 5 of the walls files
+CYLINDER_WALL_NAMES = ("z-", "z+", "r")  # wall_id 0 … 2 of a cylindrical sample's
 
 
 def body_fields(snap) -> dict[str, np.ndarray]:
@@ -233,9 +261,11 @@ def body_fields(snap) -> dict[str, np.ndarray]:
 
 
 def wall_fields(snap) -> dict[str, np.ndarray]:
-    """The faces' data of the walls file: wall_id (6,) (WALL_NAMES), and where the snapshot has
-    them force (6, 3) [N] (of the particles on each wall) and normal_stress (6,) [Pa]."""
-    out = {"wall_id": np.arange(len(WALL_NAMES), dtype=np.int64)}
+    """The faces' data of the walls file: wall_id (W,) (WALL_NAMES; a cylinder's CYLINDER_WALL_NAMES),
+    and where the snapshot has them force (W, 3) [N] (of the particles on each wall) and
+    normal_stress (W,) [Pa]."""
+    names = CYLINDER_WALL_NAMES if snap.cylinder is not None else WALL_NAMES
+    out = {"wall_id": np.arange(len(names), dtype=np.int64)}
     if snap.wall_force is not None:
         out["force"] = np.asarray(snap.wall_force, dtype=np.float64).reshape(-1, 3)
     if snap.wall_stress is not None:
@@ -293,7 +323,11 @@ def write_series(folder: Path, snapshots, fields, porosity=None) -> list[Path]:
                                     "shear_force": snap.contact_shear_force}))
         series["contacts"].append((t, name))
         name = f"walls_{k:05d}.vtu"
-        written.append(write_box(folder / name, *drawn_box(snap), wall_fields(snap)))
+        if snap.cylinder is not None:
+            cx, cy, radius, z0, z1 = snap.cylinder
+            written.append(write_cylinder(folder / name, (cx, cy), radius, z0, z1, wall_fields(snap)))
+        else:
+            written.append(write_box(folder / name, *drawn_box(snap), wall_fields(snap)))
         series["walls"].append((t, name))
         if snap.membrane_pos is not None:
             series.setdefault("membrane", [])

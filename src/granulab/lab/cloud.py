@@ -1,8 +1,8 @@
-"""Random loose clouds of non-overlapping spheres in a box (Yade's ``makeCloud``).
+"""Random loose clouds of non-overlapping spheres in a box or a cylinder (Yade's ``makeCloud``).
 
 Radii are uniform in [r_mean·(1 − fuzz), r_mean·(1 + fuzz)], or drawn from a grading curve; each sphere, the largest first, is
-put at random positions inside the box (fully inside: centre at least r from every face) until it
-overlaps none placed before. Random numbers come from ``numpy.random.default_rng(seed)``, so a
+put at random positions inside the box (fully inside: centre at least r from every face; in a
+cylinder, at least r from its surface too) until it overlaps none placed before. Random numbers come from ``numpy.random.default_rng(seed)``, so a
 seed reproduces the cloud on any machine.
 """
 
@@ -28,8 +28,11 @@ def cloud_radii(rng: np.random.Generator, count: int, r_mean: float, fuzz: float
 
 
 def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = None,
-               porosity: float | None = None, seed: int = 0, grading=None) -> tuple[np.ndarray, np.ndarray]:
-    """Centres (N, 3) [m] and radii (N,) [m] of a random cloud in the box [lo, hi].
+               porosity: float | None = None, seed: int = 0, grading=None,
+               cylinder: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (N, 3) [m] and radii (N,) [m] of a random cloud in the box [lo, hi], or with
+    ``cylinder`` in the cylinder inscribed in it (axis z, its diameter the box's equal x and y
+    sides: cylinder_region).
 
     Give either ``count`` (number of spheres) or ``porosity`` (the cloud's target porosity, which
     sets the count from the mean sphere volume). ``grading`` (a granulab.grading.GradingCurve of
@@ -46,7 +49,7 @@ def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = Non
         raise SpecError("r_rel_fuzz", fuzz, "a relative radius spread in [0, 1)")
     if (count is None) == (porosity is None):
         raise SpecError("count / porosity", (count, porosity), "exactly one of the two")
-    volume = float(np.prod(hi - lo))
+    disk, volume = cylinder_region(lo, hi, cylinder)
     if porosity is not None:
         if not (math.isfinite(porosity) and 0 < porosity < 1):
             raise SpecError("porosity", porosity, "a cloud porosity in (0, 1)")
@@ -65,7 +68,7 @@ def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = Non
     placed = 0
     while placed < count:
         pool = rng.random((min(count - placed, 256) * ATTEMPTS_PER_SPHERE, 3))
-        placed, failed = _place(positions, radii, lo, hi, cell, dims, grid, pool, placed, ATTEMPTS_PER_SPHERE)
+        placed, failed = _place(positions, radii, lo, hi, disk, cell, dims, grid, pool, placed, ATTEMPTS_PER_SPHERE)
         if failed:
             solid = float(np.sum(4.0 / 3.0 * math.pi * radii ** 3))
             raise SpecError("count", count, f"a cloud loose enough to place: sphere {placed + 1} of {count} found no "
@@ -75,9 +78,35 @@ def make_cloud(lo, hi, r_mean: float, fuzz: float = 0.0, count: int | None = Non
     return positions[order], radii[order]
 
 
+def cylinder_region(lo: np.ndarray, hi: np.ndarray, cylinder: bool) -> tuple[np.ndarray, float]:
+    """(disk, volume [m³]) of a cloud's region: disk = (centre x, centre y, radius R) [m] of the
+    cylinder inscribed in the box [lo, hi] (x and y sides equal, the diameter 2R), or R = 0 for
+    the box itself."""
+    size = hi - lo
+    if not cylinder:
+        return np.zeros(3), float(np.prod(size))
+    if not np.isclose(size[0], size[1], rtol=1e-12, atol=0.0):
+        raise SpecError("box", (lo.tolist(), hi.tolist()), "equal x and y sides round a cylinder (its diameter)")
+    radius = 0.5 * float(size[0])
+    disk = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), radius])
+    return disk, math.pi * radius ** 2 * float(size[2])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def outside_disk(x, y, reach, disk):
+    """True where a sphere or body centred at (x, y), reaching ``reach`` [m] from its centre,
+    sticks out of the cylinder disk = (cx, cy, R) (never for R = 0: a box)."""
+    if disk[2] <= 0.0:
+        return False
+    dx, dy = x - disk[0], y - disk[1]
+    room = disk[2] - reach
+    return room <= 0.0 or dx * dx + dy * dy > room * room
+
+
 @njit(cache=True, error_model="numpy")
-def _place(positions, radii, lo, hi, cell, dims, grid, pool, start, attempts):
-    """Place spheres start.. with the random numbers of ``pool`` (``attempts`` tries each).
+def _place(positions, radii, lo, hi, disk, cell, dims, grid, pool, start, attempts):
+    """Place spheres start.. with the random numbers of ``pool`` (``attempts`` tries each), inside
+    the box [lo, hi] and, where disk's radius is > 0, the cylinder of the disk (outside_disk).
 
     Returns (spheres placed in total, True if one failed all its tries)."""
     used = 0
@@ -91,6 +120,8 @@ def _place(positions, radii, lo, hi, cell, dims, grid, pool, start, attempts):
             y = lo[1] + r + pool[used, 1] * (hi[1] - lo[1] - 2 * r)
             z = lo[2] + r + pool[used, 2] * (hi[2] - lo[2] - 2 * r)
             used += 1
+            if outside_disk(x, y, r, disk):
+                continue
             if overlaps_none(x, y, z, r, lo, cell, dims, grid, positions, radii):
                 grid_insert(i, x, y, z, lo, cell, dims, grid)
                 positions[i, 0], positions[i, 1], positions[i, 2] = x, y, z

@@ -17,7 +17,7 @@ from numba import njit
 from ..engine.templates import ClumpTemplate
 from ..errors import SpecError
 from ..config import cell_capacity, count_for_porosity
-from .cloud import cloud_radii, grid_insert, overlaps_none
+from .cloud import cloud_radii, cylinder_region, grid_insert, outside_disk, overlaps_none
 
 ATTEMPTS_PER_BODY = 2000
 
@@ -33,14 +33,16 @@ def assign_templates(rng: np.random.Generator, count: int, fractions) -> np.ndar
 
 
 def make_clump_cloud(lo, hi, r_mean: float, fuzz: float, templates: list[ClumpTemplate], fractions,
-                     count: int | None = None, porosity: float | None = None, seed: int = 0, grading=None):
-    """Bodies of a random cloud in the box [lo, hi]: (centres (N, 3) [m], orientations (N, 4),
+                     count: int | None = None, porosity: float | None = None, seed: int = 0, grading=None,
+                     cylinder: bool = False):
+    """Bodies of a random cloud in the box [lo, hi] (with ``cylinder``: in the cylinder inscribed
+    in it, cloud.cylinder_region): (centres (N, 3) [m], orientations (N, 4),
     equivalent radii (N,) [m], template index (N,)). Give ``count`` or the cloud ``porosity``;
     ``grading`` (a granulab.grading.GradingCurve of the volume-equivalent diameters) draws the
     equivalent radii from it instead of r_mean·(1 ± fuzz)."""
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
-    volume = float(np.prod(hi - lo))
+    disk, volume = cylinder_region(lo, hi, cylinder)
     if (count is None) == (porosity is None):
         raise SpecError("count / porosity", (count, porosity), "exactly one of the two")
     if porosity is not None:
@@ -75,7 +77,8 @@ def make_clump_cloud(lo, hi, r_mean: float, fuzz: float, templates: list[ClumpTe
     while placed < count:
         pool = rng.random((min(count - placed, 256) * ATTEMPTS_PER_BODY, 6))
         placed, used_members, failed = _place_bodies(centres, quats, scales, kind, bound, t_start, t_radius, t_offset,
-                                                     lo, hi, cell, dims, grid, m_pos, m_rad, pool, placed, used_members,
+                                                     lo, hi, disk, cell, dims, grid, m_pos, m_rad, pool, placed,
+                                                     used_members,
                                                      ATTEMPTS_PER_BODY)
         if failed:
             raise SpecError("count", count, f"a cloud loose enough to place: body {placed + 1} of {count} found no free "
@@ -93,7 +96,7 @@ def _quaternion(u0, u1, u2):
 
 
 @njit(cache=True, error_model="numpy")
-def _place_bodies(centres, quats, scales, kind, bound, t_start, t_radius, t_offset, lo, hi, cell, dims, grid,
+def _place_bodies(centres, quats, scales, kind, bound, t_start, t_radius, t_offset, lo, hi, disk, cell, dims, grid,
                   m_pos, m_rad, pool, start, used_members, attempts):
     """Place bodies start.. with the random numbers of ``pool`` (``attempts`` tries each).
     Returns (bodies placed, members placed, True if one failed all its tries)."""
@@ -111,6 +114,8 @@ def _place_bodies(centres, quats, scales, kind, bound, t_start, t_radius, t_offs
             z = lo[2] + rb + pool[used, 2] * (hi[2] - lo[2] - 2 * rb)
             qw, qx, qy, qz = _quaternion(pool[used, 3], pool[used, 4], pool[used, 5])
             used += 1
+            if outside_disk(x, y, rb, disk):  # (a cylinder's: the body's bounding sphere inside it)
+                continue
             free = True
             for m in range(first, last):
                 vx, vy, vz = s * t_offset[m, 0], s * t_offset[m, 1], s * t_offset[m, 2]

@@ -1,8 +1,9 @@
-"""Internal compaction: grow the particles between six fixed, frictionless walls
-until the mean wall stress reaches the target and the sample is static.
+"""Internal compaction: grow the particles between fixed, frictionless walls (the six of a box, or
+a cylinder and its two platens) until the mean stress reaches the target and the sample is static.
 
-Every ``interval`` steps the mean wall stress σ = mean over the walls of |F·n| / A (A the face area
-between the other walls) is compared with the target σ*, and all radii are multiplied by
+Every ``interval`` steps the mean stress σ = (σx + σy + σz)/3, each axis's the mean over its
+walls of |F·n| / A (A the face area; a cylinder's radial stress counts across both of its
+cross axes, mean_stress), is compared with the target σ*, and all radii are multiplied by
 
     m = 1 + clip((σ* − σ)/σ*, −1, 1) · (max_multiplier − 1) · interval
 
@@ -23,21 +24,47 @@ import numpy as np
 
 from ..engine.bodies import solid_volume
 from ..engine.simulation import Simulation
+from ..engine.state import CYLINDER, WallState
 from ..errors import SimulationError, SpecError
 
 
+def wall_area(walls: WallState, w: int, extent: np.ndarray) -> float:
+    """Area of the sample's face on wall w [m²] for a sample of sizes ``extent`` (x, y, z) [m]: a
+    plane's is the product of the sizes along the other two axes; a cylinder's is its lateral
+    surface 2π·R·h, h the size along its axis and πR² the product of the other two (WallState.extent)."""
+    a = walls.axis[w]
+    across = float(np.prod([extent[b] for b in range(3) if b != a]))
+    if walls.kind[w] == CYLINDER:
+        return 2.0 * math.pi * math.sqrt(across / math.pi) * float(extent[a])
+    return across
+
+
 def wall_stresses(sim: Simulation, extent: np.ndarray | None = None) -> np.ndarray:
-    """Normal stress on each wall [Pa], compression positive: |F·n| / (area between the others);
-    ``extent``: the sample's sizes (x, y, z) [m] when the walls are not all rigid (default: the
-    distances between the walls)."""
+    """Normal stress on each wall [Pa], compression positive: |F·n| / (area between the others)
+    for a plane, the outward normal force over the lateral surface 2π·R·h for a cylinder
+    (wall_area); ``extent``: the sample's sizes (x, y, z) [m] when the walls are not all rigid
+    (default: the distances between the walls)."""
     w = sim.walls
     extent = w.extent() if extent is None else extent
     stresses = np.empty(w.count)
     for k in range(w.count):
-        a = w.axis[k]
-        area = np.prod([extent[b] for b in range(3) if b != a])
-        stresses[k] = abs(w.force[k, a]) / area
+        push = w.normal_force[k] if w.kind[k] == CYLINDER else abs(w.force[k, w.axis[k]])
+        stresses[k] = push / wall_area(w, k, extent)
     return stresses
+
+
+def mean_stress(sim: Simulation, stresses: np.ndarray | None = None) -> float:
+    """The sample's mean stress p = (σx + σy + σz)/3 [Pa] from its walls' stresses (default:
+    wall_stresses): each axis's stress is the mean of its walls'; a cylinder's radial stress σr
+    is both across its axis (p = (σz + 2σr)/3)."""
+    w = sim.walls
+    stresses = wall_stresses(sim) if stresses is None else stresses
+    per_axis = []
+    for a in range(3):
+        on = [k for k in range(w.count) if (w.kind[k] == CYLINDER and w.axis[k] != a) or
+              (w.kind[k] != CYLINDER and w.axis[k] == a)]
+        per_axis.append(float(np.mean(stresses[on])))
+    return float(np.mean(per_axis))
 
 
 @dataclass
@@ -58,9 +85,10 @@ REFD_TOLERANCE = 0.005
 
 
 def box_porosity(sim: Simulation) -> float:
-    """1 − (particle volume) / box volume [-]: free-standing spheres 4/3·π·r³ and clumps with
-    their members' overlaps counted once; overlaps between particles are ignored."""
-    volume = float(np.prod(sim.walls.extent()))
+    """1 − (particle volume) / volume between the walls [-] (a box, or a cylinder between its
+    platens): free-standing spheres 4/3·π·r³ and clumps with their members' overlaps counted
+    once; overlaps between particles are ignored."""
+    volume = sim.walls.enclosed_volume()
     return 1.0 - solid_volume(sim.spheres, sim.clumps) / volume
 
 
@@ -92,7 +120,7 @@ def compact(sim: Simulation, target_stress: float, unbalanced_max: float = 0.03,
     last_report = sim.step
     while True:
         sim.run(interval)
-        sigma = float(np.mean(wall_stresses(sim)))
+        sigma = mean_stress(sim)
         error = (target_stress - sigma) / target_stress
         if abs(error) < tolerance:
             unbalanced = sim.unbalanced_force()

@@ -30,10 +30,10 @@ from ..config import check_test_steps as check_steps
 from ..config import dt_factor_for
 from ..engine.model import GRAIN_MATERIAL, Material
 from ..engine.simulation import Simulation, critical_time_step
-from ..engine.state import first_non_finite
+from ..engine.state import first_non_finite, wall_distances
 from ..errors import SimulationError, SpecError
 from ..engine.bodies import solid_volume
-from .boundaries import Boundary, RigidBoundary, make_boundary
+from .boundaries import Boundary, RigidBoundary, lateral_walls, make_boundary
 from .compaction import wall_stresses
 from .servo import StiffnessServo, WallStressServo
 from .stages import StageControl
@@ -151,24 +151,28 @@ def platen_material(spec: TestSpec, particle_friction: float, walls: Material) -
 def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     """Turn a prepared sample into a compression test (see the module doc)."""
     w = sim.walls
-    if w.count != 6:
-        raise SpecError("sample", f"{w.count} walls", "a sample between six walls (x-, x+, y-, y+, z-, z+)")
+    cylinder = w.cylinder is not None
+    if not (w.count == 6 and not cylinder) and not (w.count == 3 and cylinder):
+        raise SpecError("sample", f"{w.count} walls", "a sample between six walls (x-, x+, y-, y+, z-, z+) or in a "
+                                                      "cylinder between two platens (r, z-, z+)")
+    check_cylinder_test(spec, cylinder)
     set_test_elasticity(sim, spec)
     check_stresses(sim, spec)
     stresses = wall_stresses(sim)
-    start_stress = 0.5 * float(stresses[w.index("x-")] + stresses[w.index("x+")])
+    sides = lateral_walls(w)
+    start_stress = float(np.mean([stresses[w.index(name)] for name in sides if name[0] in "xr"]))
     mats = sim.materials.materials
     if spec.particle_friction_deg is not None:
         sim.materials.set_friction(GRAIN_MATERIAL, spec.particle_friction_deg)
     if spec.rolling_friction is not None:
         sim.materials.rolling = dataclasses.replace(sim.materials.rolling, rolling_friction=spec.rolling_friction)
     particle_friction = sim.materials.materials[GRAIN_MATERIAL].friction_deg
-    wall_material = mats[int(w.material[w.index("x-")])]
+    wall_material = mats[int(w.material[w.index(sides[0])])]
     lateral = Material(wall_material.young, wall_material.poisson, 0.0, wall_material.density, "lateral walls")
     platens = platen_material(spec, particle_friction, wall_material)
     table = [mats[GRAIN_MATERIAL], lateral, platens]
     sim.materials = sim.materials.with_materials(table)
-    for name in ("x-", "x+", "y-", "y+"):
+    for name in sides:
         w.material[w.index(name)] = 1
     for name in ("z-", "z+"):
         w.material[w.index(name)] = 2
@@ -213,6 +217,22 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     check_test_steps(test)
     test.warnings = warnings + stress_warnings(test)
     return test
+
+
+def check_cylinder_test(spec: TestSpec, cylinder: bool) -> None:
+    """Refuse (SpecError) a test a cylindrical sample cannot run: only a single-stage triaxial test
+    (its radial stress is σ2 = σ3) with the rigid cylinder as its lateral boundary."""
+    if not cylinder:
+        return
+    if spec.type != "triaxial":
+        raise SpecError("test.type", spec.type, "'triaxial' on a cylindrical sample (its radial stress is both "
+                                                "σ2 and σ3: plane strain and true triaxial tests need a box)")
+    if spec.boundary != "rigid":
+        raise SpecError("test.boundary", spec.boundary, "'rigid' on a cylindrical sample (the rigid cylinder wall "
+                                                        "under the radial servo)")
+    if spec.stages:
+        raise SpecError("test.stages", f"{len(spec.stages)} stages", "none on a cylindrical sample (multi-stage "
+                                                                     "tests run on boxes)")
 
 
 def set_test_elasticity(sim: Simulation, spec: TestSpec) -> None:
@@ -429,12 +449,11 @@ def check_stability(test: CompressionTest) -> None:
     w = sim.walls
     s = sim.spheres
     for k in range(w.count):
-        gap = w.side[k] * (s.pos[:, w.axis[k]] - w.pos[k]) + s.radius
-        out = np.flatnonzero(gap < 0)
+        out = np.flatnonzero(wall_distances(s.pos, w, k) + s.radius < 0)
         if out.size:
-            raise SimulationError(f"sphere {s.ids[out[0]]} left the sample through wall "
-                                  f"{'xyz'[w.axis[k]]}{'-' if w.side[k] > 0 else '+'} (the run is unstable: "
-                                  f"{advice(test, 'or lower test.strain_rate')})", step=step)
+            name = "r (the cylinder)" if w.is_cylinder(k) else f"{'xyz'[w.axis[k]]}{'-' if w.side[k] > 0 else '+'}"
+            raise SimulationError(f"sphere {s.ids[out[0]]} left the sample through wall {name} (the run is "
+                                  f"unstable: {advice(test, 'or lower test.strain_rate')})", step=step)
     escaped = test.boundary.escaped(sim)
     if escaped:
         raise SimulationError(f"{escaped} sphere(s) passed through the membrane (the run is unstable: "

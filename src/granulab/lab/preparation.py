@@ -1,9 +1,9 @@
 """Sample preparation: cloud → internal compaction (→ REFD, friction lowered to a target porosity)
 → a sample ready for a test.
 
-``prepare(spec)`` does, in order: a seeded random cloud in the box (spheres, or randomly
-oriented clumps of the spec's templates with the volume of the cloud's spheres), six fixed
-frictionless walls at the box, growth to the target stress with the compaction friction (or down
+``prepare(spec)`` does, in order: a seeded random cloud in the box or the cylinder (spheres, or
+randomly oriented clumps of the spec's templates with the volume of the cloud's spheres), fixed
+frictionless walls round it (the box's six, or the cylinder and its two platens), growth to the target stress with the compaction friction (or down
 to a target porosity by REFD: friction lowered step by step at the same stress, see
 docs/reference_study.md), optionally the wall servo to anisotropic stresses, then the particle
 friction set to the test value.
@@ -29,7 +29,7 @@ from ..errors import SpecError
 from .cloud import make_cloud
 from .clump_cloud import make_clump_cloud
 from .compaction import (REFD_TOLERANCE, box_porosity, compact, densest_compaction,
-                         lower_friction_to_porosity)
+                         lower_friction_to_porosity, mean_stress)
 from .density import porosity_of, relative_density, void_ratio, void_ratio_at
 from .servo import servo_to_stresses
 
@@ -75,7 +75,7 @@ def check_memory(spec: PreparationSpec, templates: list[ClumpTemplate], fraction
         return
     count = cloud.body_count()
     members = float(np.dot([t.count for t in templates], fractions) / np.sum(fractions))
-    need = cloud_memory(count, members, cloud.box, cloud.r_max(), cloud.r_min())
+    need = cloud_memory(count, members, cloud.region_box(), cloud.r_max(), cloud.r_min())
     if need > available:
         key, value = ("cloud.count", cloud.count) if cloud.count is not None else ("cloud.porosity", cloud.porosity)
         bodies = count * members * BYTES_PER_SPHERE
@@ -95,7 +95,8 @@ def _gb(n: float) -> str:
 def initial_simulation(spec: PreparationSpec) -> Simulation:
     """The cloud of ``spec`` between its six walls, at rest, with the compaction friction."""
     m, cloud, comp = spec.material, spec.cloud, spec.compaction
-    lo, hi = np.zeros(3), np.array(cloud.box, dtype=np.float64)
+    lo, hi = np.zeros(3), np.array(cloud.region_box(), dtype=np.float64)
+    cylinder = cloud.cylinder is not None
     materials = MaterialTable([Material(m.young, m.poisson, comp.friction_deg, m.density, "grains"),
                                Material(m.young, m.poisson, 0.0, 0.0, "walls")], m.contact,
                               m.rolling_resistance())
@@ -106,19 +107,24 @@ def initial_simulation(spec: PreparationSpec) -> Simulation:
     try:
         if spheres_only:
             positions, radii = make_cloud(lo, hi, cloud.r_mean, cloud.r_rel_fuzz, count=cloud.count,
-                                          porosity=cloud.porosity, seed=cloud.seed, grading=cloud.size_curve())
+                                          porosity=cloud.porosity, seed=cloud.seed, grading=cloud.size_curve(),
+                                          cylinder=cylinder)
         else:
             centres, orientations, scales, kind = make_clump_cloud(lo, hi, cloud.r_mean, cloud.r_rel_fuzz, templates,
                                                                    fractions, count=cloud.count,
                                                                    porosity=cloud.porosity, seed=cloud.seed,
-                                                                   grading=cloud.size_curve())
+                                                                   grading=cloud.size_curve(), cylinder=cylinder)
     except SpecError as exc:  # the cloud's keys, named as the spec names them, and the spec file
         raise SpecError(f"cloud.{exc.key}", exc.value, exc.allowed, exc.where or spec.source) from None
     if spheres_only:
         spheres = SphereState.create(positions, radii, materials, material_index=GRAIN_MATERIAL)
     else:
         spheres, clumps = build_bodies(centres, orientations, scales, templates, kind, materials, GRAIN_MATERIAL)
-    walls = WallState.box(lo, hi, material_index=WALL_MATERIAL)
+    if cylinder:  # the cloud's cylinder, about the box's vertical centre line
+        walls = WallState.cylinder_cell(0.5 * hi[0], hi[2], centre=(0.5 * hi[0], 0.5 * hi[1]),
+                                        material_index=WALL_MATERIAL)
+    else:
+        walls = WallState.box(lo, hi, material_index=WALL_MATERIAL)
     dt = dt_factor_for(comp.dt_factor, m.contact) * critical_time_step(spheres, materials)
     return Simulation(spheres, walls, materials, dt=dt, damping=comp.damping, clumps=clumps)
 
@@ -188,7 +194,7 @@ def prepare(spec: PreparationSpec, progress: Callable[[dict], None] | None = Non
         meta["wall_stresses"] = servo["wall_stresses"]
         result.steps += servo["steps"]
         result.seconds += servo["seconds"]
-        result.mean_stress = float(np.mean(servo["wall_stresses"]))
+        result.mean_stress = mean_stress(sim, np.asarray(servo["wall_stresses"]))
         result.unbalanced_force = servo["unbalanced_force"]
         result.porosity = box_porosity(sim)
     meta["void_ratio"] = void_ratio(result.porosity)

@@ -147,6 +147,14 @@ def start_run(spec, folder: str | Path | None = None, progress: bool | None = No
         return _start_run(spec, folder, log, handle_signals, stop_when)
 
 
+def specimen_facts(sim, size0) -> dict:
+    """The specimen's shape at the start of the test: {"shape": "box", "width", "depth", "height"}
+    or {"shape": "cylinder", "diameter", "height"} [m]."""
+    if sim.walls.cylinder is not None:  # (size0 across the axis is √π·R: the square of the same area)
+        return dict(shape="cylinder", diameter=float(2 * size0[0] / math.sqrt(math.pi)), height=float(size0[2]))
+    return dict(shape="box", width=float(size0[0]), depth=float(size0[1]), height=float(size0[2]))
+
+
 def progress_enabled(spec: RunSpec, progress: bool | None) -> bool:
     """Whether a run shows its bars: ``progress`` where given, else output.progress on a terminal."""
     tty = sys.stderr is not None and sys.stderr.isatty()
@@ -178,7 +186,7 @@ def _start_run(spec: RunSpec, folder, log, handle_signals, stop_when) -> Results
                  particles=sim.body_count(), spheres=sim.spheres.count, clumps=sim.clumps.count,
                  seed=meta.get("seed"), sample_porosity=meta.get("porosity"), dt=sim.dt, dt_critical=sim.dt_critical,
                  density_scaling=spec.test.density_scaling, platen_speed=test.platen_speed,
-                 initial_size=test.size0.tolist(), warnings=list(test.warnings),
+                 initial_size=test.size0.tolist(), specimen=specimen_facts(sim, test.size0), warnings=list(test.warnings),
                  preparation_seconds=time.perf_counter() - t_start)
     for warning in test.warnings:
         log(f"warning: {warning}")

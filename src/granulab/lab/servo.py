@@ -1,12 +1,12 @@
 """Wall stress servo, as a Simulation updater.
 
-Each controlled wall moves along its axis at
+Each controlled wall moves along its axis (a cylinder: its radius) at
 
     v = (1 − σ/σ*) · v_control,   v_control,a = L_a / (L_x + L_y + L_z) · 10 · v_ref
 
 towards the sample when its stress σ is below the target σ* and away from it when above (L_a the
-sample's size along the wall's axis, v_ref a reference speed: the platen speed in a compression
-test). The walls' velocities are updated every ``every`` steps; the engine moves them each step.
+sample's size along the wall's axis, or across a cylinder's; v_ref a reference speed: the platen
+speed in a compression test). The walls' velocities are updated every ``every`` steps; the engine moves them each step.
 """
 
 from __future__ import annotations
@@ -18,7 +18,15 @@ import numpy as np
 
 from ..engine.simulation import Simulation
 from ..errors import SimulationError, SpecError
-from .compaction import wall_stresses
+from ..engine.state import CYLINDER, WallState
+from .compaction import wall_area, wall_stresses
+
+
+def normal_axis(walls: WallState, w: int) -> int:
+    """The axis along which wall w moves the sample's face: a plane's normal axis; for a
+    cylinder, the first axis across it (its radius moves both across axes alike)."""
+    a = int(walls.axis[w])
+    return (a + 1) % 3 if walls.kind[w] == CYLINDER else a
 
 
 class WallStressServo:
@@ -48,7 +56,7 @@ class WallStressServo:
         """Set the controlled walls' speeds from the sample's sizes [m] and the wall stresses [Pa]."""
         share = size / np.nansum(size)
         for w, target in self.targets.items():
-            a = sim.walls.axis[w]
+            a = normal_axis(sim.walls, w)
             v_control = share[a] * self.gain * self.reference_speed
             sim.walls.vel[w] = sim.walls.side[w] * (1.0 - stresses[w] / target) * v_control
 
@@ -93,9 +101,7 @@ class StiffnessServo:
             if stiffness[w] <= 0.0:  # no contact
                 self.integral[w] = 0.0
                 continue
-            a = sim.walls.axis[w]
-            area = size[(a + 1) % 3] * size[(a + 2) % 3]
-            gap = (stresses[w] - target) * area / float(stiffness[w])
+            gap = (stresses[w] - target) * wall_area(sim.walls, w, size) / float(stiffness[w])
             self.integral[w] = float(np.clip(self.integral[w] + self.ki * gap / period, -self.max_speed, self.max_speed))
             speed = float(np.clip(self.integral[w] + self.kp * gap / period, -self.max_speed, self.max_speed))
             sim.walls.vel[w] = -sim.walls.side[w] * speed
@@ -109,7 +115,9 @@ def servo_to_stresses(sim: Simulation, stresses, reference_speed: float = 0.1, t
     stresses = tuple(float(s) for s in stresses)
     if len(stresses) != 3:
         raise SpecError("stresses", stresses, "three stresses (x, y, z) in Pa")
-    targets = {w: stresses[sim.walls.axis[w]] for w in range(sim.walls.count)}
+    if sim.walls.cylinder is not None and stresses[0] != stresses[1]:
+        raise SpecError("stresses", stresses, "σx = σy in a cylinder (its radial stress is both)")
+    targets = {w: stresses[normal_axis(sim.walls, w)] for w in range(sim.walls.count)}
     servo = WallStressServo(targets, reference_speed)
     updater = sim.add_updater(servo, every=every, name="wall servo")
     t0, start = time.perf_counter(), sim.step

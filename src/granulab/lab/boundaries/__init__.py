@@ -1,6 +1,7 @@
 """Lateral boundaries of a compression test, each behind the one protocol ``Boundary``:
 
-* ``rigid``: the four lateral walls, servo-controlled (lab.servo) — rigid.RigidBoundary;
+* ``rigid``: the four lateral walls (or a cylindrical sample's cylinder), servo-controlled
+  (lab.servo) — rigid.RigidBoundary;
 * ``membrane``: membrane sheets on the two x faces, rigid frictionless y walls (the design of
   docs/reference_study.md) — membrane.MembraneBoundary(closed=False);
 * ``sleeve``: one closed membrane around the four lateral faces — membrane.MembraneBoundary(closed=True);
@@ -30,12 +31,12 @@ import numpy as np
 
 from ...config import TestSpec
 from ...engine.simulation import Simulation
-from .common import Lateral, mean_diameter, park_walls
+from .common import Lateral, lateral_walls, mean_diameter, park_walls
 from .equivalent_force import EquivalentForceBoundary
 from .membrane import MembraneBoundary, outside_membrane
 from .rigid import RigidBoundary
 
-__all__ = ["Boundary", "Lateral", "RigidBoundary", "MembraneBoundary", "EquivalentForceBoundary", "make_boundary",
+__all__ = ["Boundary", "Lateral", "lateral_walls", "RigidBoundary", "MembraneBoundary", "EquivalentForceBoundary", "make_boundary",
            "mean_diameter", "park_walls", "outside_membrane"]
 
 

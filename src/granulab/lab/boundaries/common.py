@@ -66,13 +66,19 @@ def mean_wall_stress(sim: Simulation, size: np.ndarray, axis: str) -> float:
     return 0.5 * (s[w.index(axis + "-")] + s[w.index(axis + "+")])
 
 
+def lateral_walls(walls) -> tuple[str, ...]:
+    """The names of the sample's lateral walls: ("r",), the cylinder, or the box's four x and y walls."""
+    return ("r",) if walls.cylinder is not None else ("x-", "x+", "y-", "y+")
+
+
 def servo_targets(sim: Simulation, spec: TestSpec, faces) -> dict[int, float]:
-    """{wall index: target stress [Pa]} of the lateral walls ``faces`` ("x-", …): σ3 on x, and on y
-    σ3 (triaxial) or σ2 (true triaxial); the y walls of a plane-strain test stay where they are."""
+    """{wall index: target stress [Pa]} of the lateral walls ``faces`` ("x-", …, or "r", the
+    cylinder): σ3 on x and on the cylinder, and on y σ3 (triaxial) or σ2 (true triaxial); the y
+    walls of a plane-strain test stay where they are."""
     w = sim.walls
     targets = {}
     for name in faces:
-        if name[0] == "x" or spec.type == "triaxial":
+        if name[0] in "xr" or spec.type == "triaxial":
             targets[w.index(name)] = spec.confining_stress
         elif spec.type == "true_triaxial":
             targets[w.index(name)] = spec.stress_y

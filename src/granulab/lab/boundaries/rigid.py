@@ -1,5 +1,9 @@
 """Rigid lateral walls: the four walls of the prepared sample stay, servo-controlled to their stresses
-(the y walls of a plane-strain test stay where they are, so that εy = 0)."""
+(the y walls of a plane-strain test stay where they are, so that εy = 0); on a cylindrical sample,
+the cylinder wall stays, its radius servo-controlled to σ3.
+
+In a cylinder of radius R the sample's sizes across the axis are both √π·R (engine.state.WallState.extent),
+so the history's εx = εy = (R0 − R)/R0 is the radial strain and stress_x = stress_y the radial stress."""
 
 from __future__ import annotations
 
@@ -9,11 +13,12 @@ import numpy as np
 
 from ...config import TestSpec
 from ...engine.simulation import Simulation
-from .common import Lateral, mean_wall_stress, servo_targets
+from ..compaction import wall_stresses
+from .common import Lateral, lateral_walls, mean_wall_stress, servo_targets
 
 
 class RigidBoundary:
-    """Four servo-controlled rigid lateral walls (y walls fixed in plane strain)."""
+    """Four servo-controlled rigid lateral walls (y walls fixed in plane strain), or the cylinder."""
 
     name = "rigid"
     volume0 = math.nan  # V at the start of the test [m³]: set by install and restore
@@ -22,7 +27,7 @@ class RigidBoundary:
         self.volume0 = float(np.prod(sim.walls.extent()))
 
     def servo_targets(self, sim: Simulation, spec: TestSpec) -> dict[int, float]:
-        return servo_targets(sim, spec, ("x-", "x+", "y-", "y+"))
+        return servo_targets(sim, spec, lateral_walls(sim.walls))
 
     def extent(self, sim: Simulation) -> np.ndarray:
         return sim.walls.extent()
@@ -32,6 +37,9 @@ class RigidBoundary:
 
     def lateral(self, sim: Simulation) -> Lateral:
         size = self.extent(sim)
+        if sim.walls.cylinder is not None:  # the radial stress, both across the axis
+            radial = float(wall_stresses(sim, size)[sim.walls.cylinder])
+            return Lateral(size=size, volume=float(np.prod(size)), stress_x=radial, stress_y=radial)
         return Lateral(size=size, volume=float(np.prod(size)), stress_x=mean_wall_stress(sim, size, "x"),
                        stress_y=mean_wall_stress(sim, size, "y"))
 

@@ -1,0 +1,119 @@
+"""Cylindrical samples end to end: prepared inside a rigid cylinder wall between two platens, then a
+triaxial test whose radial servo holds σ3 on the cylinder; the spec's errors; the ParaView cell."""
+
+import math
+
+import numpy as np
+import pytest
+
+import granulab
+from granulab.config import preparation_spec, run_spec
+from granulab.engine.state import wall_distances
+from granulab.errors import SpecError
+from granulab.io.samples import save_sample
+from granulab.lab.cloud import make_cloud
+from granulab.lab.compaction import box_porosity, wall_stresses
+from granulab.lab.preparation import prepare
+
+# about 300 spheres in a cylinder 4 cm across and 7 cm high, at 100 kPa
+CYLINDER = {"cloud": {"cylinder": [0.04, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8, "seed": 2},
+            "compaction": {"stress": 100e3, "friction_deg": 0.0}}
+
+
+@pytest.fixture(scope="module")
+def prepared(tmp_path_factory):
+    sim, meta = prepare(preparation_spec(CYLINDER))
+    path = tmp_path_factory.mktemp("cylinder") / "cylinder.h5"
+    save_sample(path, sim, meta)
+    return sim, meta, path
+
+
+def test_cloud_in_a_cylinder_lies_inside_it_and_counts_its_volume():
+    lo, hi = np.zeros(3), np.array([0.05, 0.05, 0.1])
+    pos, r = make_cloud(lo, hi, 0.002, 0.3, porosity=0.75, seed=5, cylinder=True)
+    rho = np.hypot(pos[:, 0] - 0.025, pos[:, 1] - 0.025)
+    assert np.all(rho + r <= 0.025 + 1e-15) and np.all(pos[:, 2] - r >= 0) and np.all(pos[:, 2] + r <= 0.1)
+    solid = np.sum(4 / 3 * math.pi * r ** 3)
+    assert 1 - solid / (math.pi * 0.025 ** 2 * 0.1) == pytest.approx(0.75, abs=0.01)
+    again, _ = make_cloud(lo, hi, 0.002, 0.3, porosity=0.75, seed=5, cylinder=True)
+    assert np.array_equal(pos, again)  # a seed reproduces it
+
+
+def test_prepared_cylinder_is_at_the_stress_inside_its_walls(prepared):
+    sim, meta, _ = prepared
+    w = sim.walls
+    assert w.count == 3 and w.cylinder == w.index("r")
+    stresses = wall_stresses(sim)
+    assert np.all(np.abs(stresses / 100e3 - 1) < 0.1)  # the platens and the cylinder alike
+    assert meta["stress"] == pytest.approx(100e3, rel=0.01)  # the mean stress (σz + 2σr)/3
+    # the porosity is that of the cylinder's volume πR²h
+    radius, height = w.pos[w.cylinder], w.pos[w.index("z+")] - w.pos[w.index("z-")]
+    assert w.enclosed_volume() == pytest.approx(math.pi * radius ** 2 * height, rel=1e-12)
+    assert meta["porosity"] == pytest.approx(box_porosity(sim), rel=1e-12) and 0.3 < meta["porosity"] < 0.45
+    for k in range(w.count):  # no centre outside, every grain within an overlap of the walls
+        assert np.all(wall_distances(sim.spheres.pos, w, k) > 0.9 * sim.spheres.radius)
+
+
+def test_triaxial_test_on_a_cylinder_holds_the_radial_stress(prepared, tmp_path):
+    _, _, path = prepared
+    res = granulab.run({"sample": {"file": str(path)},
+                        "test": {"confining_stress": 100e3, "max_axial_strain": 0.03},
+                        "record": {"every_steps": 500, "every_strain": 0.0025},
+                        "output": {"folder": str(tmp_path / "tx"), "plots": False}}, progress=False)
+    h, s = res.history, res.summary
+    assert s["status"] == "finished" and h["axial_strain"][-1] == pytest.approx(0.03, abs=1e-3)
+    assert s["specimen"]["shape"] == "cylinder"
+    assert s["specimen"]["diameter"] == pytest.approx(0.04, rel=0.1) and s["specimen"]["height"] > 0.06
+    late = h["axial_strain"] > 0.005
+    assert np.mean(h["sigma3"][late]) == pytest.approx(100e3, rel=0.03)  # the radial servo holds σ3
+    assert np.array_equal(h["stress_x"], h["stress_y"]) and np.array_equal(h["strain_x"], h["strain_y"])
+    # the volume is the cylinder's: εv = 1 − (R/R0)²·h/h0, with εx the radial strain (R0 − R)/R0
+    expected = 1 - (1 - h["strain_x"]) ** 2 * (1 - h["axial_strain"])
+    assert np.allclose(h["volumetric_strain"], expected, rtol=0, atol=1e-12)
+    assert s["peak_friction_deg"] > 10 and s["dilatancy_deg"] > 0  # a dense sample dilates
+    # the walls of the ParaView files: the two platens and 48 quads round the cylinder, at its radius
+    vtk = pytest.importorskip("vtk")
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    reader = vtk.vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(sorted((res.folder / "vtk").glob("walls_*.vtu"))[-1]))
+    reader.Update()
+    grid = reader.GetOutput()
+    types = [grid.GetCellType(i) for i in range(grid.GetNumberOfCells())]
+    assert types == [vtk.VTK_POLYGON] * 2 + [vtk.VTK_QUAD] * 48
+    assert list(vtk_to_numpy(grid.GetCellData().GetArray("wall_id"))) == [0, 1] + [2] * 48
+    points = vtk_to_numpy(grid.GetPoints().GetData())
+    centre = points[:, :2].mean(axis=0)
+    radius = np.hypot(*(points[:, :2] - centre).T)
+    assert np.allclose(radius, radius[0]) and radius[0] == pytest.approx(0.02, rel=0.1)
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"test": {"type": "plane_strain"}}, "test.type"),
+    ({"test": {"boundary": "sleeve"}}, "test.boundary"),
+])
+def test_a_test_a_cylinder_cannot_run_is_one_error(prepared, tmp_path, change, key):
+    _, _, path = prepared
+    spec = {"sample": {"file": str(path)}, "test": {"confining_stress": 100e3, **change["test"]},
+            "output": {"folder": str(tmp_path / "bad"), "plots": False}}
+    with pytest.raises(SpecError) as err:
+        granulab.run(spec, progress=False)
+    assert err.value.key == key
+
+
+@pytest.mark.parametrize("cloud, compaction, key", [
+    ({"box": [0.05, 0.05, 0.1]}, {}, "box"),
+    ({"cylinder": [0.003, 0.1]}, {}, "cylinder"),
+    ({}, {"anisotropic_stress": [100e3, 120e3, 200e3]}, "compaction.anisotropic_stress"),
+])
+def test_bad_cylinder_specs_name_their_key(cloud, compaction, key):
+    spec = {"cloud": dict(CYLINDER["cloud"], **cloud), "compaction": dict(CYLINDER["compaction"], **compaction)}
+    with pytest.raises(SpecError) as err:
+        preparation_spec(spec)
+    assert key in str(err.value)
+
+
+def test_a_run_spec_takes_a_cylinder_to_prepare():
+    spec = run_spec({"sample": {"prepare": CYLINDER}, "test": {"confining_stress": 100e3}})
+    assert spec.sample.prepare.cloud.shape == "cylinder"
+    assert spec.sample.prepare.cloud.volume() == pytest.approx(math.pi * 0.02 ** 2 * 0.07)
