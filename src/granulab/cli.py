@@ -124,6 +124,9 @@ def _print_summary(res) -> None:
         print(f"planar band in 3-D: dip {band['dip_deg']:.1f}° towards {band['dip_direction_deg']:.0f}°, "
               f"{band['thickness_diameters']:.1f} grain diameters thick"
               + (f" (onset at ε1 = {100 * onset:.2f} %)" if onset is not None else ""))
+    if s.get("bulging") is not None:
+        mode = f"; localisation: {s['localisation']}" if s.get("localisation") else ""
+        print(f"cylinder: bulging {100 * s['bulging']:+.1f} % (mid-height radius over the ends'){mode}")
     print(f"{s.get('steps')} steps in {fmt('seconds', ' s')} ({fmt('steps_per_s', ' steps/s', 1, 0)}); "
           f"results in {res.folder}/")
 

@@ -90,7 +90,8 @@ def test_triaxial_test_on_a_cylinder_holds_the_radial_stress(prepared, tmp_path)
 
 @pytest.mark.parametrize("change, key", [
     ({"test": {"type": "plane_strain"}}, "test.type"),
-    ({"test": {"boundary": "sleeve"}}, "test.boundary"),
+    ({"test": {"stages": [{"type": "drained", "until_axial_strain": 0.01}]}}, "test.stages"),
+    ({"test": {"boundary": "equivalent_force"}}, "test.boundary"),
 ])
 def test_a_test_a_cylinder_cannot_run_is_one_error(prepared, tmp_path, change, key):
     _, _, path = prepared
@@ -117,3 +118,38 @@ def test_a_run_spec_takes_a_cylinder_to_prepare():
     spec = run_spec({"sample": {"prepare": CYLINDER}, "test": {"confining_stress": 100e3}})
     assert spec.sample.prepare.cloud.shape == "cylinder"
     assert spec.sample.prepare.cloud.volume() == pytest.approx(math.pi * 0.02 ** 2 * 0.07)
+
+
+def test_a_membrane_test_on_a_cylinder_reports_its_bulging_and_draws_it(prepared, tmp_path):
+    _, _, path = prepared
+    res = granulab.run({"sample": {"file": str(path)},
+                        "test": {"boundary": "membrane", "confining_stress": 100e3, "max_axial_strain": 0.03,
+                                 "platen_friction": "rough",
+                                 "membrane": {"young": 1.4e6, "thickness": 3e-4, "seating_steps": 1000}},
+                        "record": {"every_steps": 500, "every_strain": 0.005},
+                        "output": {"folder": str(tmp_path / "m"), "plots": False, "bands": True,
+                                   "field_pictures": True, "animation": "none"}}, progress=False)
+    s = res.summary
+    assert s["status"] == "finished" and s["specimen"]["shape"] == "cylinder"
+    assert s["localisation"] in ("band", "bulging", "diffuse")
+    profile = s["radial_profile"]
+    assert len(profile["z"]) == len(profile["radius"]) == 12 and profile["bulging"] == s["bulging"]
+    assert all(0.015 < r < 0.03 for r in profile["radius"])
+    assert (res.folder / "plots" / "fields" / "deformed_specimen.png").is_file()
+    assert (res.folder / "vtk" / "membrane.pvd").is_file()
+    # the latex's E·t as the springs' k = √3/2·E·t
+    import h5py
+
+    with h5py.File(res.folder / "results.h5") as f:
+        assert "history" in f
+
+
+def test_membrane_stiffness_from_the_latex():
+    spec = run_spec({"sample": {"prepare": CYLINDER},
+                     "test": {"boundary": "membrane", "membrane": {"young": 1.4e6, "thickness": 3e-4}}})
+    assert spec.test.membrane.edge_stiffness() == pytest.approx(math.sqrt(3) / 2 * 1.4e6 * 3e-4)
+    with pytest.raises(SpecError, match="thickness"):
+        run_spec({"sample": {"prepare": CYLINDER}, "test": {"membrane": {"young": 1.4e6}}})
+    with pytest.raises(SpecError, match="stiffness"):
+        run_spec({"sample": {"prepare": CYLINDER},
+                  "test": {"membrane": {"young": 1.4e6, "thickness": 3e-4, "stiffness": 400.0}}})

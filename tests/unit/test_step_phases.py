@@ -37,7 +37,7 @@ def _kernel_arity() -> dict[str, int]:
 
 # per-element functions called inside prange loops take arrays, not bundles (kernels.bundles says why)
 IN_PARALLEL_LOOPS = {"contacts.wall_contact", "integrate.leapfrog_sphere", "integrate.leapfrog_clump",
-                     "membrane_contact.sphere_membrane", "membrane_nodes._move_node"}
+                     "membrane_contact.sphere_membrane", "membrane_nodes._move_node", "membrane_nodes._free_node"}
 
 
 def test_the_step_and_its_phases_take_bundles():

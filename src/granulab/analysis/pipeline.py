@@ -43,6 +43,7 @@ def _analyse(folder, vtk, pictures, slab_thickness, bands, animation, porosity_c
     from ..io.snapshots import FIELD_KEYS, read_snapshots, write_fields
     from .fields import ParticleFields
     from .porosity import LocalPorosity, default_cells
+    from .bulging import localisation, radial_profile
     from .planar_band import PlanarBands, PlanarBandSearch
     from .shearband import BandSearch, ShearBands
 
@@ -89,12 +90,18 @@ def _analyse(folder, vtk, pictures, slab_thickness, bands, animation, porosity_c
         lap("vtk", "pictures" if pictures else "")
     if pictures:
         from ..io.field_plots import plot_fields
+        from ..io.specimen_plots import plot_specimen
 
         plot_fields(snaps, fields, shear_bands, folder / "plots" / "fields", thickness, porosity=porosity,
                     animation=animation, planar=planar)
+        plot_specimen(snaps, folder / "plots" / "fields" / "deformed_specimen.png")
         lap("pictures")
+    profile = radial_profile(snaps[-1])
+    if profile is not None:
+        out.update(radial_profile=profile.as_dict(), bulging=profile.bulging)
     if bands:
         out.update(shear_bands=[b.as_dict() for b in shear_bands.last], band_onset_strain=shear_bands.onset_strain,
                    planar_band=planar.last.as_dict() if planar.last is not None else None,
-                   planar_band_onset_strain=planar.onset_strain, localisation=planar.mode)
+                   planar_band_onset_strain=planar.onset_strain,
+                   localisation=localisation(planar.mode == "band", profile))
     return out

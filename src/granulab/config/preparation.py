@@ -276,13 +276,12 @@ class CloudSpec(_Spec):
     def _check_box(self) -> None:
         """Every side of the box (the cylinder's diameter and height) more than the largest diameter."""
         largest = 2 * self.r_max()
-        key, value, what = ("cylinder", self.cylinder, "a cylinder's diameter and height") if self.cylinder else \
-            ("box", self.box, "a box's every side")
+        key, value, what = ("cylinder", self.cylinder, "a cylinder wider and higher than the largest sphere") \
+            if self.cylinder else ("box", self.box, "a box wider than the largest sphere on every side")
         if min(self.region_box()) <= largest:
             source = "the grading curve's largest size" if self.grading is not None else \
                 "2·cloud.r_mean·(1 + cloud.r_rel_fuzz)"
-            raise SpecError(key, value, f"{what} larger than the largest sphere: more than {largest:g} m "
-                                        f"({source}), or smaller particles")
+            raise SpecError(key, value, f"{what}: more than {largest:g} m ({source}), or smaller particles")
 
     @property
     def shape(self) -> str:

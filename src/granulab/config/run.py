@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Literal, Optional, Union
 
@@ -11,6 +12,7 @@ from .base import (Angle, DT_FACTOR_HELP, Damping, DtFactor, Fraction, Int, MAX_
                    STRESS_PER_YOUNG, Steps, Stress, _Spec, _fmt, _stress_below_young, _validate, check_test_steps,
                    dt_factor_for, load_toml)
 from ..engine.model import critical_step
+from ..errors import SpecError
 from .preparation import MaterialSpec, PreparationSpec
 from .stages import StageSpec
 
@@ -42,7 +44,12 @@ class MembraneSpec(_Spec):
     (engine/membrane.py)."""
 
     stiffness: Positive = Field(400.0, description="axial stiffness k of every edge spring [N/m] (the sheet's 2-D "
-                                                   "Young modulus is 2k/√3)")
+                                                   "Young modulus is 2k/√3); or give young and thickness")
+    young: Optional[Num(1e3, 1e11, unit="Pa")] = Field(
+        None, description="the membrane's Young modulus E [Pa] (latex: about 1.4e6), with thickness: the edge springs' "
+                          "k = √3/2·E·t, the sheet's 2-D modulus E·t (instead of stiffness)")
+    thickness: Optional[Num(0, 0.1, lo_open=True, unit="m")] = Field(
+        None, description="the membrane's thickness t [m] (latex: about 3e-4), with young")
     tension_only: StrictBool = Field(False, description="springs that resist only stretching")
     pressure: Optional[Literal["fixed", "follower"]] = Field(
         None, description="fixed: σ3 × the area projected on the face plane along the face normal (the "
@@ -71,6 +78,23 @@ class MembraneSpec(_Spec):
     def pressure_mode(self, closed: bool) -> str:
         """The pressure mode of an x-face membrane (closed False) or of the sleeve."""
         return self.pressure or ("follower" if closed else "fixed")
+
+    @model_validator(mode="after")
+    def _stiffness_or_latex(self):
+        given = [key for key in ("young", "thickness") if getattr(self, key) is not None]
+        if len(given) == 1:
+            other = "thickness" if given[0] == "young" else "young"
+            raise SpecError(given[0], getattr(self, given[0]), f"a value with {other} too (the springs' k = √3/2·E·t)")
+        if given and "stiffness" in self.model_fields_set:
+            raise SpecError("stiffness", self.stiffness, "no value with young and thickness (give one or the other)")
+        return self
+
+    def edge_stiffness(self) -> float:
+        """The edge springs' stiffness k [N/m]: stiffness, or √3/2·E·t of the membrane's young and
+        thickness (an equilateral lattice of springs k is a sheet of 2-D modulus 2k/√3 = E·t)."""
+        if self.young is not None:
+            return math.sqrt(3.0) / 2.0 * self.young * self.thickness
+        return self.stiffness
 
 
 class EquivalentForceSpec(_Spec):

@@ -5,7 +5,8 @@ A sheet is made of rows of nodes, every other row offset by half an edge (so tha
 are nearly equilateral and the mesh nearly isotropic); the rows are joined into triangles whose
 edges are axial springs. A planar sheet covers one face; a sleeve is a closed tube around the four
 lateral faces, with a column of nodes on every vertical corner in every row, so that no triangle
-cuts a corner of the sample. The triangles are oriented with their normal (b − a) × (c − a)
+cuts a corner of the sample; a tube is the closed membrane of a cylindrical sample, its nodes on
+the cylinder. The triangles are oriented with their normal (b − a) × (c − a)
 pointing out of the sample.
 
 The loads and the contact law are in kernels/membrane_*.py; this module holds the state, builds the
@@ -162,6 +163,18 @@ class MembraneState:
             self.node_hold_axis[rim] = a
             self.node_hold_at[rim] = coord[rim]
 
+    def clamp_rims(self, z_bottom: float, z_top: float) -> None:
+        """Clamp the lowest and highest rows of nodes to the bottom and top platen (at z_bottom and
+        z_top [m] now), as a laboratory membrane's ends are clamped to the pedestal and the cap
+        with O-rings: they keep their x, y and move with their platen
+        (kernels.membrane_nodes.CLAMP_BOTTOM, CLAMP_TOP)."""
+        from .kernels.membrane_nodes import CLAMP_BOTTOM, CLAMP_TOP
+
+        z = self.node_pos[:, 2]
+        for rim, axis, platen in ((z == z.min(), CLAMP_BOTTOM, z_bottom), (z == z.max(), CLAMP_TOP, z_top)):
+            self.node_hold_axis[rim] = axis
+            self.node_hold_at[rim] = z[rim] - platen
+
     def enclosed_volume(self, lo, hi, use_y: bool) -> float:
         """Volume enclosed with the region's walls [m³] (kernels.membrane_geometry.enclosed_volume)."""
         from .kernels.membrane_geometry import enclosed_volume
@@ -310,6 +323,20 @@ def sleeve(lo, hi, height, edge: float) -> Sheet:
     normal[:, 1] += np.where(np.abs(y - hi[1]) < tol, 1.0, 0.0) - np.where(np.abs(y - lo[1]) < tol, 1.0, 0.0)
     normal /= np.linalg.norm(normal, axis=1)[:, None]
     return Sheet("sleeve", pos, tri, normal)
+
+
+def tube(centre, radius: float, height, edge: float) -> Sheet:
+    """A closed tube round the z axis through ``centre`` (x, y) [m] of ``radius`` [m] (its nodes on
+    the circle, its triangles chords of it), z from height[0] to height[-1] with rows at the
+    heights in between: a cylindrical sample's membrane. The mesh is the sleeve's (strip_mesh,
+    closed) on the circumference 2πR, mapped onto the circle counter-clockwise (seen from +z), so
+    that the triangles' normals point outwards; each node's face normal is its outward radius."""
+    circumference = 2.0 * math.pi * radius
+    uv, tri, _ = strip_mesh(np.array([0.0, circumference]), height, edge, closed=True)
+    angle = uv[:, 0] / radius
+    normal = np.column_stack([np.cos(angle), np.sin(angle), np.zeros(len(uv))])
+    pos = np.column_stack([centre[0] + radius * normal[:, 0], centre[1] + radius * normal[:, 1], uv[:, 1]])
+    return Sheet("tube", pos, tri, normal)
 
 
 def assemble(sheets: list[Sheet], node_mass: float, **options) -> MembraneState:

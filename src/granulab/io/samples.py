@@ -296,7 +296,7 @@ LAYOUT = {
 INDEX_RANGES = (("spheres", "material", 0, "m"), ("spheres", "clump", -1, "c"), ("spheres", "ids", 0, "n"),
                 ("walls", "axis", 0, 3), ("walls", "material", 0, "m"), ("walls", "kind", 0, 2), ("pairs", "neighbor", 0, "n"),
                 ("neighbors", "wall_list", 0, "w"), ("neighbors", "wall_owner", 0, "n"), ("membrane", "tri", 0, "M"),
-                ("membrane", "node_hold_axis", -1, 3), ("membrane", "region", -1, "w"),
+                ("membrane", "node_hold_axis", -1, 5), ("membrane", "region", -1, "w"),
                 ("membrane", "contact_sphere_id", 0, "n"), ("membrane", "contact_tri", 0, "T"))
 # (group, offsets, what they index): CSR offsets, n + 1 of them from 0 to that count
 OFFSETS = (("pairs", "row_start", "p"), ("neighbors", "wall_start", "q"))

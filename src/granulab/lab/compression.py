@@ -221,15 +221,17 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
 
 def check_cylinder_test(spec: TestSpec, cylinder: bool) -> None:
     """Refuse (SpecError) a test a cylindrical sample cannot run: only a single-stage triaxial test
-    (its radial stress is σ2 = σ3) with the rigid cylinder as its lateral boundary."""
+    (its radial stress is σ2 = σ3) with the rigid cylinder or the membrane tube as its lateral
+    boundary."""
     if not cylinder:
         return
     if spec.type != "triaxial":
         raise SpecError("test.type", spec.type, "'triaxial' on a cylindrical sample (its radial stress is both "
                                                 "σ2 and σ3: plane strain and true triaxial tests need a box)")
-    if spec.boundary != "rigid":
-        raise SpecError("test.boundary", spec.boundary, "'rigid' on a cylindrical sample (the rigid cylinder wall "
-                                                        "under the radial servo)")
+    if spec.boundary == "equivalent_force":
+        raise SpecError("test.boundary", spec.boundary, "'rigid' (the rigid cylinder wall under the radial servo) or "
+                                                        "'membrane' (the closed tube; 'sleeve' is the same) on a "
+                                                        "cylindrical sample")
     if spec.stages:
         raise SpecError("test.stages", f"{len(spec.stages)} stages", "none on a cylindrical sample (multi-stage "
                                                                      "tests run on boxes)")

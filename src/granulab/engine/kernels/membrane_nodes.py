@@ -10,6 +10,9 @@ Per node n (SI units):
   n·x ≥ plane − c·max(0, 1 − u/c) (position projected back, inward velocity removed), c the
   chamfer [m]; the plates are the face plane, chamfered at 45° over c along the region's border;
 * a node with a hold axis keeps that coordinate fixed (zero velocity along it);
+* a node clamped to a platen (hold axis CLAMP_BOTTOM or CLAMP_TOP: a membrane's end under its
+  O-ring) keeps its x and y and moves with the platen: z = z_platen + hold_at (z_platen the
+  region's bound at the step's start), at rest;
 * node_moved[n] = |x − x_build| [m], the distance from its place at the last candidate build
   (for the contact kernel's skip test), and a count of the nodes beyond their travel limits
   (travel_sq [m²]) to trigger a rebuild.
@@ -25,6 +28,10 @@ from . import FASTMATH
 from .laws import damp
 from .membrane_geometry import _scalar_bounds
 from .membrane_loads import _add_reactions
+
+
+# hold axes of the nodes clamped to the bottom (z−) and top (z+) platen (0, 1, 2 hold a coordinate)
+CLAMP_BOTTOM, CLAMP_TOP = 3, 4
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
@@ -46,8 +53,26 @@ def _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, no
     plane, chamfered at 45° over c along the region's border: a node sunk into the sample's surface
     voids by up to c is pushed out gradually as a platen sweeps past it, not in one jump, and the
     border nodes rest on the sample whichever side of the border round-off puts them. Returns
-    the squared distance of the node from its place at the last candidate build [m²]. (Arrays,
-    not bundles: it runs inside a prange loop; see kernels.bundles.)"""
+    the squared distance of the node from its place at the last candidate build [m²]. A node
+    clamped to a platen (CLAMP_BOTTOM, CLAMP_TOP) only follows it (module doc). (Arrays, not
+    bundles: it runs inside a prange loop; see kernels.bundles.)"""
+    a = node_hold_axis[n]
+    if a == CLAMP_BOTTOM or a == CLAMP_TOP:
+        node_pos[n, 2] = (zlo if a == CLAMP_BOTTOM else zhi) + node_hold_at[n]
+        node_vel[n, 0] = node_vel[n, 1] = node_vel[n, 2] = 0.0
+    else:
+        _free_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, node_normal, node_plane, chamfer,
+                   a, node_hold_at, ylo, yhi, zlo, zhi)
+    ex = node_pos[n, 0] - node_pos_at_build[n, 0]
+    ey = node_pos[n, 1] - node_pos_at_build[n, 1]
+    ez = node_pos[n, 2] - node_pos_at_build[n, 2]
+    return ex * ex + ey * ey + ez * ez
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _free_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, node_normal, node_plane, chamfer, a,
+               node_hold_at, ylo, yhi, zlo, zhi):
+    """The leapfrog, cover plates and hold axis ``a`` of a node that is not clamped (_move_node)."""
     im = node_inv_mass[n]
     node_vel[n, 0] += dt * damp(fx * im, node_vel[n, 0], dt, damping)
     node_vel[n, 1] += dt * damp(fy * im, node_vel[n, 1], dt, damping)
@@ -69,14 +94,9 @@ def _move_node(n, dt, damping, fx, fy, fz, node_pos, node_vel, node_inv_mass, no
                 node_vel[n, 0] -= vn * nx
                 node_vel[n, 1] -= vn * ny
                 node_vel[n, 2] -= vn * nz
-    a = node_hold_axis[n]
     if a >= 0:
         node_pos[n, a] = node_hold_at[n]
         node_vel[n, a] = 0.0
-    ex = node_pos[n, 0] - node_pos_at_build[n, 0]
-    ey = node_pos[n, 1] - node_pos_at_build[n, 1]
-    ez = node_pos[n, 2] - node_pos_at_build[n, 2]
-    return ex * ex + ey * ey + ez * ez
 
 
 @njit(cache=True, inline="always")

@@ -2,7 +2,9 @@
 
 * membrane: two planar sheets on the x faces, rigid frictionless y walls servo-controlled as rigid
   walls are (plane strain: fixed);
-* sleeve: one closed sleeve around the four lateral faces.
+* sleeve: one closed sleeve around the four lateral faces;
+* on a cylindrical sample, either name is the closed tube round the cylinder (engine.membrane.tube),
+  which replaces the rigid cylinder wall.
 
 The sheets extend a margin beyond the platens, their rims held on the platens' lines; before the
 test they are seated under the pressure (common.seat). V is the volume they enclose with the
@@ -16,7 +18,7 @@ import math
 import numpy as np
 
 from ...config import TestSpec
-from ...engine.membrane import assemble, planar_sheet, sleeve
+from ...engine.membrane import assemble, planar_sheet, sleeve, tube
 from ...engine.model import Material
 from ...engine.simulation import Simulation
 from ...errors import SpecError
@@ -41,15 +43,26 @@ class MembraneBoundary:
     def install(self, sim: Simulation, spec: TestSpec) -> None:
         ms = spec.membrane
         w = sim.walls
-        lo = np.array([w.pos[w.index(a + "-")] for a in "xyz"])
-        hi = np.array([w.pos[w.index(a + "+")] for a in "xyz"])
+        cylinder = w.cylinder
+        if cylinder is not None:  # the box the cylinder is inscribed in; the membrane is a closed tube
+            self.closed = True
+            centre, radius = w.centre[cylinder, :2].copy(), float(w.pos[cylinder])
+            extent = w.extent()  # (√π·R across it, WallState.extent: before the cylinder is parked)
+            lo = np.array([centre[0] - radius, centre[1] - radius, w.pos[w.index("z-")]])
+            hi = np.array([centre[0] + radius, centre[1] + radius, w.pos[w.index("z+")]])
+        else:
+            lo = np.array([w.pos[w.index(a + "-")] for a in "xyz"])
+            hi = np.array([w.pos[w.index(a + "+")] for a in "xyz"])
         size = hi - lo
         edge = ms.edge_length or mean_diameter(sim)
         if edge > min(size):
             raise SpecError("test.membrane.edge_length", edge, f"at most the sample's smallest size ({min(size):.4g} m)")
         margin = ms.margin if ms.margin is not None else 0.1 * size[2]
         height = (lo[2] - margin, lo[2], hi[2], hi[2] + margin)  # rows on the platens' lines
-        if self.closed:
+        if cylinder is not None:
+            sheets = [tube(centre, radius, height, edge)]
+            park_walls(sim, ("r",))
+        elif self.closed:
             sheets = [sleeve(lo[:2], hi[:2], height, edge)]
             park_walls(sim, ("x-", "x+", "y-", "y+"))
         else:
@@ -62,19 +75,22 @@ class MembraneBoundary:
         # the stiffest sphere contact: Hertz–Mindlin's at an overlap of 5 % of the radius, far more
         # than any test reaches (the linear law's kn does not depend on it)
         kn_max = float(m_table.normal_stiffness(material, r_max, 0, r_max, 0.05 * r_max))
-        self.node_mass = (NODE_MASS_FACTOR * (3 * kn_max + 6 * ms.stiffness) * (sim.dt / 0.5) ** 2
+        self.node_mass = (NODE_MASS_FACTOR * (3 * kn_max + 6 * ms.edge_stiffness()) * (sim.dt / 0.5) ** 2
                           if ms.node_mass == "auto" else ms.node_mass)
         follower = ms.pressure_mode(self.closed) == "follower"
         region = [-1, -1] if self.closed else [w.index("y-"), w.index("y+")]
         region += [w.index("z-"), w.index("z+")]
-        membrane = assemble(sheets, self.node_mass, stiffness=ms.stiffness, tension_only=ms.tension_only,
+        membrane = assemble(sheets, self.node_mass, stiffness=ms.edge_stiffness(), tension_only=ms.tension_only,
                             pressure=spec.confining_stress, follower=follower, material=material,
                             damping=ms.damping, chamfer=0.5 * edge,
                             inward_only=follower, update_every=ms.update_every,
                             region=np.array(region, dtype=np.int64))
-        membrane.hold_rims((2,) if self.closed else (1, 2))
+        if cylinder is not None:  # its ends clamped to the platens, as O-rings clamp a latex membrane
+            membrane.clamp_rims(lo[2], hi[2])
+        else:
+            membrane.hold_rims((2,) if self.closed else (1, 2))
         sim.attach_membrane(membrane)
-        self.size0 = size
+        self.size0 = extent if cylinder is not None else size
         seat(sim, ms.seating_steps)
         self.volume0 = self.volume(sim)
 
