@@ -11,8 +11,8 @@ The pages follow three conventions, which the tests hold them to:
 - ```console blocks are shown, not run (commands for another machine, e.g. a cluster).
 
 "Tiny": before anything runs, every TOML file in the folder (the page's and the copied examples)
-is cut down so that a page runs in seconds: a cloud of at most TINY_BODIES bodies (its box shrunk
-with it, so the cloud's porosity stays), tests to at most TINY_STRAIN axial strain, seating of at
+is cut down so that a page runs in seconds: a cloud of at most TINY_BODIES bodies (its box or
+cylinder shrunk with it, so the cloud's porosity stays), tests to at most TINY_STRAIN axial strain, seating of at
 most TINY_SEATING steps, a test stage's strains at most TINY_STRAIN (its strain amplitude a
 quarter of it) and its cycles at most TINY_CYCLES, a calibration's budget at most TINY_TRIALS
 parameter sets; `granulab run` alone (the built-in demo) runs the same spec from the
@@ -51,20 +51,22 @@ def blocks(page: str | Path) -> list[tuple[str, str]]:
 
 
 def _tiny_cloud(cloud: dict) -> None:
-    box = cloud.get("box")
-    if box is None or "grading" in cloud:
+    key = "cylinder" if "cylinder" in cloud else "box"
+    sizes = cloud.get(key)
+    if sizes is None or "grading" in cloud:
         return
+    volume = math.pi / 4 * sizes[0] ** 2 * sizes[1] if key == "cylinder" else math.prod(sizes)
     if "count" in cloud:
         count = cloud["count"]
     elif "porosity" in cloud and "r_mean" in cloud:
         fuzz = cloud.get("r_rel_fuzz", 0.0)
-        count = (1 - cloud["porosity"]) * math.prod(box) / (4 / 3 * math.pi * cloud["r_mean"] ** 3 * (1 + 3 * fuzz ** 2))
+        count = (1 - cloud["porosity"]) * volume / (4 / 3 * math.pi * cloud["r_mean"] ** 3 * (1 + 3 * fuzz ** 2))
     else:
         return
     if count <= TINY_BODIES:
         return
     scale = (TINY_BODIES / count) ** (1 / 3)
-    cloud["box"] = [b * scale for b in box]
+    cloud[key] = [b * scale for b in sizes]
     if "count" in cloud:
         cloud["count"] = TINY_BODIES
 

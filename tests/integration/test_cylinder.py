@@ -91,7 +91,6 @@ def test_triaxial_test_on_a_cylinder_holds_the_radial_stress(prepared, tmp_path)
 @pytest.mark.parametrize("change, key", [
     ({"test": {"type": "plane_strain"}}, "test.type"),
     ({"test": {"stages": [{"type": "drained", "until_axial_strain": 0.01}]}}, "test.stages"),
-    ({"test": {"boundary": "equivalent_force"}}, "test.boundary"),
 ])
 def test_a_test_a_cylinder_cannot_run_is_one_error(prepared, tmp_path, change, key):
     _, _, path = prepared
@@ -153,3 +152,41 @@ def test_membrane_stiffness_from_the_latex():
     with pytest.raises(SpecError, match="stiffness"):
         run_spec({"sample": {"prepare": CYLINDER},
                   "test": {"membrane": {"young": 1.4e6, "thickness": 3e-4, "stiffness": 400.0}}})
+
+
+def test_equivalent_force_on_a_cylinder_loads_its_surface_with_the_cell_pressure(prepared):
+    import copy
+
+    from granulab.lab.boundaries import CylinderEquivalentForceBoundary
+
+    sim = copy.deepcopy(prepared[0])
+    spec = run_spec({"sample": {"file": "unused.h5"},
+                     "test": {"boundary": "equivalent_force", "confining_stress": 100e3,
+                              "equivalent_force": {"seating_steps": 500}}}).test
+    boundary = CylinderEquivalentForceBoundary()
+    size0 = sim.walls.extent()
+    boundary.install(sim, spec)
+    cell, reach, outward, outer, dz = boundary.cells(sim)
+    # the loads push inwards along each grain's radius and sum to σ3 × the rows' area 2π·R_k·h
+    radial = np.sum(sim.spheres.external[:, :2] * outward, axis=1)
+    assert np.all(radial <= 0) and np.all(sim.spheres.external[:, 2] == 0)
+    grid = outer.reshape(boundary.nz, boundary.ntheta)
+    rows = [np.median(r[r > 0]) for r in grid]
+    assert -radial.sum() == pytest.approx(100e3 * 2 * math.pi * np.sum(rows) * dz, rel=1e-9)
+    # only grains within δ of their cell's outermost surface carry load
+    assert np.all(reach[radial < 0] >= outer[cell[radial < 0]] - boundary.depth)
+    # the sector volume, scaled to start at the cylinder's: after seating, near it
+    assert boundary.volume0 == pytest.approx(np.prod(size0), rel=0.02)
+    lateral = boundary.lateral(sim)
+    assert lateral.stress_x == lateral.stress_y == 100e3
+
+
+def test_sector_volume_of_a_cylinder_of_touching_rings_is_exact():
+    from granulab.lab.boundaries import CylinderEquivalentForceBoundary
+    from tests.physics.test_cylinder_membrane import rigid_cylinder
+
+    sim = rigid_cylinder(0.02, 0.06, 0.0005)
+    boundary = CylinderEquivalentForceBoundary()
+    boundary.axis_xy, boundary.nz, boundary.ntheta, boundary.scale = np.zeros(2), 20, 60, 1.0
+    size = boundary.raw_size(sim)
+    assert size[0] * size[1] * size[2] == pytest.approx(math.pi * 0.02 ** 2 * 0.06, rel=1e-9)

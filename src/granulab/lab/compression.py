@@ -191,7 +191,7 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
     warnings = time_step_warnings(sim, spec)
     sim.damping = spec.damping
     box = w.extent()  # (before install, which parks the walls a flexible boundary replaces)
-    boundary = make_boundary(spec)
+    boundary = make_boundary(spec, cylinder=sim.walls.cylinder is not None)
     boundary.install(sim, spec)
     size0 = boundary.start_size(sim, box)
     v = spec.strain_rate * size0[2]
@@ -221,17 +221,12 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
 
 def check_cylinder_test(spec: TestSpec, cylinder: bool) -> None:
     """Refuse (SpecError) a test a cylindrical sample cannot run: only a single-stage triaxial test
-    (its radial stress is σ2 = σ3) with the rigid cylinder or the membrane tube as its lateral
-    boundary."""
+    (its radial stress is σ2 = σ3)."""
     if not cylinder:
         return
     if spec.type != "triaxial":
         raise SpecError("test.type", spec.type, "'triaxial' on a cylindrical sample (its radial stress is both "
                                                 "σ2 and σ3: plane strain and true triaxial tests need a box)")
-    if spec.boundary == "equivalent_force":
-        raise SpecError("test.boundary", spec.boundary, "'rigid' (the rigid cylinder wall under the radial servo) or "
-                                                        "'membrane' (the closed tube; 'sleeve' is the same) on a "
-                                                        "cylindrical sample")
     if spec.stages:
         raise SpecError("test.stages", f"{len(spec.stages)} stages", "none on a cylindrical sample (multi-stage "
                                                                      "tests run on boxes)")
@@ -402,7 +397,7 @@ def resume_test(sim: Simulation, spec: TestSpec, state: dict, every_steps: int, 
     """The test of a checkpoint: ``sim`` restored by load_state, ``state`` from checkpoint_state, the
     recorders at the original run's intervals (``every_steps``, ``every_strain``)."""
     size0 = np.array(state["size0"])
-    boundary = make_boundary(spec)
+    boundary = make_boundary(spec, cylinder=sim.walls.cylinder is not None)
     boundary.restore(sim, spec, state.get("boundary", dict(volume0=float(np.prod(size0)))))
     servo = _servo(sim, spec, state["platen_speed"], boundary)
     if isinstance(servo, StiffnessServo) and state["servo"]:

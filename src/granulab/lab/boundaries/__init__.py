@@ -6,7 +6,9 @@
   docs/reference_study.md) — membrane.MembraneBoundary(closed=False);
 * ``sleeve``: one closed membrane around the four lateral faces — membrane.MembraneBoundary(closed=True);
 * ``equivalent_force``: no boundary bodies; σ3 on the outermost particles of the free lateral
-  faces — equivalent_force.EquivalentForceBoundary (its grid kernels in face_grid).
+  faces — equivalent_force.EquivalentForceBoundary (its grid kernels in face_grid); on a
+  cylindrical sample, of the cells of a grid round its surface —
+  equivalent_force_cylinder.CylinderEquivalentForceBoundary.
 
 A boundary installs itself on the prepared sample (the walls it replaces are parked out of reach,
 common.park_walls), says which walls the servo drives, and measures the sample's lateral state
@@ -33,10 +35,12 @@ from ...config import TestSpec
 from ...engine.simulation import Simulation
 from .common import Lateral, lateral_walls, mean_diameter, park_walls
 from .equivalent_force import EquivalentForceBoundary
+from .equivalent_force_cylinder import CylinderEquivalentForceBoundary
 from .membrane import MembraneBoundary, outside_membrane
 from .rigid import RigidBoundary
 
-__all__ = ["Boundary", "Lateral", "lateral_walls", "RigidBoundary", "MembraneBoundary", "EquivalentForceBoundary", "make_boundary",
+__all__ = ["Boundary", "Lateral", "lateral_walls", "RigidBoundary", "MembraneBoundary", "EquivalentForceBoundary",
+           "CylinderEquivalentForceBoundary", "make_boundary",
            "mean_diameter", "park_walls", "outside_membrane"]
 
 
@@ -74,10 +78,11 @@ class Boundary(Protocol):
         """How many particles have left the boundary (0 where the stability check covers it)."""
 
 
-def make_boundary(spec: TestSpec) -> Boundary:
-    """The boundary object of ``spec.boundary`` (not installed yet)."""
+def make_boundary(spec: TestSpec, cylinder: bool = False) -> Boundary:
+    """The boundary object of ``spec.boundary`` (not installed yet) for a box or, with
+    ``cylinder``, a cylindrical sample."""
     if spec.boundary == "rigid":
         return RigidBoundary()
     if spec.boundary in ("membrane", "sleeve"):
-        return MembraneBoundary(closed=spec.boundary == "sleeve")
-    return EquivalentForceBoundary()
+        return MembraneBoundary(closed=spec.boundary == "sleeve" or cylinder)  # a cylinder's: the closed tube
+    return CylinderEquivalentForceBoundary() if cylinder else EquivalentForceBoundary()
