@@ -43,7 +43,7 @@ def main() -> None:
     print("|---" * (len(KEYS) + 3) + "|")
     for seed, s in zip(args.seeds, rows):
         print(f"| {seed} | " + " | ".join(f"{s[k] * f:.3g}" for _, k, f in KEYS) +
-              f" | {s['sample_porosity']:.4f} | {s['total_seconds']:.0f} |")
+              f" | {s['sample_porosity']:.4f} | {s['preparation_seconds'] + s['seconds']:.0f} |")
     for name, fn in (("mean", np.mean), ("s.d.", lambda v: np.std(v, ddof=1))):
         print(f"| {name} | " + " | ".join(f"{fn([s[k] * f for s in rows]):.3g}" for _, k, f in KEYS) + " | | |")
 

@@ -190,3 +190,24 @@ def test_sector_volume_of_a_cylinder_of_touching_rings_is_exact():
     boundary.axis_xy, boundary.nz, boundary.ntheta, boundary.scale = np.zeros(2), 20, 60, 1.0
     size = boundary.raw_size(sim)
     assert size[0] * size[1] * size[2] == pytest.approx(math.pi * 0.02 ** 2 * 0.06, rel=1e-9)
+
+
+@pytest.mark.parametrize("extra", [
+    {"particles": {"shape": "B"}},
+    {"cloud": {"grading": {"distribution": "uniform", "d_min": 0.003, "d_max": 0.006}}},
+])
+def test_clumps_and_grading_curves_in_a_cylinder(extra):
+    cloud = dict(CYLINDER["cloud"], porosity=0.85, **extra.get("cloud", {}))
+    if "grading" in cloud:
+        cloud.pop("r_mean"), cloud.pop("r_rel_fuzz")
+    spec = preparation_spec({"cloud": cloud, "compaction": CYLINDER["compaction"], **{k: v for k, v in extra.items()
+                                                                                     if k != "cloud"}})
+    sim, meta = prepare(spec)
+    w = sim.walls
+    assert w.cylinder is not None and meta["stress"] == pytest.approx(100e3, rel=0.01)
+    inside = wall_distances(sim.spheres.pos, w, w.cylinder) + 0.1 * sim.spheres.radius > sim.spheres.radius
+    assert np.all(inside)  # every grain (a clump's members too) within an overlap of the cylinder
+    if "particles" in extra:
+        assert sim.clumps.count > 0 and sim.spheres.count == 2 * sim.clumps.count
+    else:
+        assert meta["grading"]["sample"]["d50"] > 0

@@ -9,8 +9,9 @@ grains, less the few that stick out of it). The bulging is
 
 R_middle the mean radius of the middle third of the layers and R_ends that of the outer sixth at
 each end. A specimen sheared between frictionless platens stays a cylinder (b ≈ 0); rough
-platens hold its ends while its middle swells (b > 0, barrelling). A test whose planar band search
-finds no band and whose bulging is at least BULGING_MIN is reported as bulging.
+platens hold its ends while its middle swells (b > 0, barrelling). A test that ends without a
+planar band dipping at least MIN_BAND_DIP_DEG and whose bulging is at least BULGING_MIN is
+reported as bulging.
 """
 
 from __future__ import annotations
@@ -21,6 +22,10 @@ import numpy as np
 
 PERCENTILE = 90.0
 BULGING_MIN = 0.02  # b above which a specimen without a band is said to bulge
+# a planar band flatter than this is no shear band of a compression test (Mohr–Coulomb's dip is
+# 45° + φ/2): it is the horizontal layer of high strain between the cones a bulging specimen's
+# rough platens hold
+MIN_BAND_DIP_DEG = 30.0
 
 
 @dataclass(frozen=True)
@@ -58,9 +63,11 @@ def radial_profile(snapshot, layers: int = 12) -> RadialProfile | None:
     return RadialProfile(0.5 * (edges[:-1] + edges[1:]), radius, float(np.mean(radius[middle]) / np.mean(ends) - 1.0))
 
 
-def localisation(band_found: bool, profile: RadialProfile | None) -> str:
-    """'band' (a planar band), 'bulging' (none, and a cylinder bulging by at least BULGING_MIN) or 'diffuse'."""
-    if band_found:
+def localisation(band, profile: RadialProfile | None) -> str:
+    """'band' (``band``, the planar band the test ends with (analysis.planar_band.PlanarBand, or
+    None), dips at least MIN_BAND_DIP_DEG), 'bulging' (no such band, and a cylinder bulging by
+    at least BULGING_MIN) or 'diffuse'."""
+    if band is not None and band.dip_deg >= MIN_BAND_DIP_DEG:
         return "band"
     if profile is not None and profile.bulging >= BULGING_MIN:
         return "bulging"

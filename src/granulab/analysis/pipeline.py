@@ -103,5 +103,5 @@ def _analyse(folder, vtk, pictures, slab_thickness, bands, animation, porosity_c
         out.update(shear_bands=[b.as_dict() for b in shear_bands.last], band_onset_strain=shear_bands.onset_strain,
                    planar_band=planar.last.as_dict() if planar.last is not None else None,
                    planar_band_onset_strain=planar.onset_strain,
-                   localisation=localisation(planar.mode == "band", profile))
+                   localisation=localisation(planar.found[-1] if planar.found else None, profile))
     return out
