@@ -414,3 +414,24 @@ def test_a_missing_or_foreign_sample_file_leaves_no_results_folder(tmp_path, con
     with pytest.raises(SpecError, match="sample"):
         granulab.run(spec, progress=False, log=lambda m: None)
     assert not (tmp_path / "r").exists() and not (tmp_path / "r-2").exists()
+
+
+def test_a_field_analysis_that_fails_keeps_the_summary_and_the_history(sample, tmp_path, monkeypatch):
+    """A bug or a bad state in the field output after the test finished: the history, summary and
+    results are written all the same, and the run ends with one error line that says how to retry."""
+    from granulab.lab import run as lab_run
+
+    def broken(*args, **kwargs):
+        raise AttributeError("'bool' object has no attribute 'dip_deg'")
+
+    monkeypatch.setattr(lab_run, "analyse_fields", broken)
+    spec = dict(spec_of(sample), record={"every_steps": 100, "snapshots": True})
+    folder = tmp_path / "run"
+    with pytest.raises(SimulationError, match=r"the field output failed \(AttributeError: .*granulab report .* "
+                                              r"--fields` retries it") as info:
+        granulab.run(spec, folder=folder, progress=False, log=lambda m: None)
+    assert "\n" not in str(info.value)
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["status"] == "finished" and "AttributeError" in summary["field_output_error"]
+    assert "peak_friction_deg" in summary and len(rio.read_history(folder)["step"]) >= 2
+    assert (folder / "results.h5").is_file()

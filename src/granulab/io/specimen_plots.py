@@ -16,6 +16,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from ..analysis.bulging import radial_profile  # noqa: E402
@@ -66,6 +67,9 @@ def plot_specimen(snapshots, path: Path) -> Path | None:
     ax.set_zlim(z0, z1)
     ax.set_box_aspect((2 * span, 2 * span, z1 - z0))
     ax.view_init(elev=10, azim=-60)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(3))
+    ax.tick_params(labelsize=7)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")

@@ -358,9 +358,17 @@ def _write_outputs(spec: RunSpec, out: Path, history: dict, facts: dict, error, 
     finished = error is None and not interrupted
     if spec.record.snapshots and finished:
         t_out = time.perf_counter()
-        summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
-                                      slab_thickness=spec.output.slab_thickness, bands=spec.output.bands,
-                                      animation=spec.output.animation, porosity_cells=spec.output.porosity_cells))
+        try:
+            summary.update(analyse_fields(out, vtk=spec.output.vtk, pictures=spec.output.field_pictures,
+                                          slab_thickness=spec.output.slab_thickness, bands=spec.output.bands,
+                                          animation=spec.output.animation, porosity_cells=spec.output.porosity_cells))
+        except Exception as exc:  # noqa: BLE001 (whatever failed, the summary, results and plots are still written)
+            failed = SimulationError(f"the field output failed ({type(exc).__name__}: {exc}); the history, summary "
+                                     f"and plots are written, and `granulab report {out} --fields` retries it")
+            summary["field_output_error"] = str(failed)
+            error = failed if error is None else error
+            if error is not failed:
+                log(f"also: {failed}")
         summary["field_output_seconds"] = time.perf_counter() - t_out
     error = _keep_writing(error, log, rio.write_summary, out, summary)
     error = _keep_writing(error, log, rio.write_results_h5, out, history, UNITS, summary, spec_as_toml_dict(spec))
