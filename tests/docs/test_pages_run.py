@@ -118,3 +118,16 @@ def test_stages_tutorial(tmp_path):
     campaign = results / "critical_state_campaign"
     assert (campaign / "critical_states.md").is_file() and (campaign / "plots" / "critical_state_line.png").is_file()
     assert "φcs = " in done["python block 1"].stdout
+
+
+def test_cylinder(tmp_path):
+    done = run_page("tutorial_cylinder.md", tmp_path)
+    for name in ("cylinder_rigid", "cylinder_membrane", "cylinder_rough"):
+        s = summary(tmp_path / "results" / name)
+        assert s["status"] == "finished" and s["specimen"]["shape"] == "cylinder", name
+    for name in ("cylinder_membrane", "cylinder_rough"):
+        folder = tmp_path / "results" / name
+        assert (folder / "plots" / "fields" / "deformed_specimen.png").is_file()
+        assert (folder / "vtk" / "membrane.pvd").is_file()
+        assert summary(folder)["localisation"] in ("band", "bulging", "diffuse")
+    assert "localisation" in done["python block 0"].stdout
