@@ -1,5 +1,5 @@
-"""Every example spec runs end to end at a tiny size (fewer particles in a box shrunk to keep the
-cloud porosity, a short test), so that none of them rots."""
+"""Every example spec runs end to end at a tiny size (fewer particles in a box or cylinder shrunk to
+keep the cloud porosity, a short test), so that none of them rots."""
 
 import copy
 from pathlib import Path
@@ -21,7 +21,8 @@ def shrink_preparation(prep: dict) -> dict:
     count = cloud.get("count")
     if count is not None and count > TINY:
         factor = (TINY / count) ** (1 / 3)
-        cloud["box"] = [b * factor for b in cloud.get("box", [0.1, 0.1, 0.2])]
+        key = "cylinder" if "cylinder" in cloud else "box"  # [diameter, height] or the box's sides
+        cloud[key] = [b * factor for b in cloud.get(key, [0.1, 0.1, 0.2])]
         cloud["count"] = TINY
     return prep
 
