@@ -323,7 +323,7 @@ class Simulation:
         (kernels.measure.wall_contact_stiffness), what a stress servo sizes its wall's move by."""
         nb, s, w, m = self.neighbors, self.spheres, self.walls, self.materials
         out = np.zeros(w.count)
-        wall_contact_stiffness(m.kernel_arrays(), s.kernel_arrays(), nb.wall_arrays(w), out)
+        wall_contact_stiffness(m.kernel_arrays(), s.radius, s.material, s.pos, nb.wall_arrays(w), out)
         return out
 
     def kinetic_energy(self) -> float:

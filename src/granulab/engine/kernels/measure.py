@@ -93,15 +93,15 @@ def pair_elastic_energy(pair_force, pair_overlap, normal, stiffness, active, law
 
 
 @njit(cache=True)
-def wall_contact_stiffness(materials, spheres, walls, out):
+def wall_contact_stiffness(materials, radius, material, pos, walls, out):
     """Sum of the tangent normal stiffness dFn/dun of each wall's contacts [N/m] into ``out``: kn
     under the linear law, 3/2·kno·√un under Hertz–Mindlin, each sphere–wall contact with the
     sphere's radius on both sides (the wall as a sphere of the same size, as the step's law
     takes it); un = r − d, d the centre's distance from the wall (wall_geometry.wall_distance)
     [m]. Over the (sphere, wall) candidates of the last build, which hold every contact.
-    materials, spheres, walls: the bundles (kernels.bundles) of the step loop."""
+    materials, walls: the bundles (kernels.bundles) of the step loop; radius, material, pos: the
+    spheres' (per slot)."""
     law, young, poisson = materials.law, materials.young, materials.poisson
-    radius, material, pos = spheres.radius, spheres.material, spheres.pos
     wall_kind, wall_axis, wall_side, wall_pos, wall_centre = walls.kind, walls.axis, walls.side, walls.pos, walls.centre
     wall_material, cand_owner, cand_list, wall_active = walls.material, walls.cand_owner, walls.cand_list, walls.active
     out[:] = 0.0

@@ -58,6 +58,18 @@ from .face_grid import cell_reach, column_volume, face_cells, face_median, row_m
 COLUMN = 2
 
 
+def configure_loads(boundary, sim: Simulation, spec: TestSpec) -> None:
+    """Set what every equivalent-force boundary takes from test.equivalent_force on ``boundary``:
+    ``every`` (steps between updates), ``cell`` and ``depth`` δ [m] (cell_diameters and
+    depth_diameters times the mean grain diameter) and ``seating_steps``."""
+    ef = spec.equivalent_force
+    diameter = mean_diameter(sim)
+    boundary.every = ef.every_steps
+    boundary.cell = ef.cell_diameters * diameter
+    boundary.depth = ef.depth_diameters * diameter
+    boundary.seating_steps = ef.seating_steps
+
+
 class EquivalentForceBoundary:
     """σ3 shared by the outer particles of each cell of the free lateral faces, every k steps."""
 
@@ -66,12 +78,7 @@ class EquivalentForceBoundary:
 
     def _configure(self, sim: Simulation, spec: TestSpec) -> None:
         """The axes it loads, their stresses, the cell size, the depth δ and the update interval."""
-        ef = spec.equivalent_force
-        diameter = mean_diameter(sim)
-        self.every = ef.every_steps
-        self.cell = ef.cell_diameters * diameter
-        self.depth = ef.depth_diameters * diameter
-        self.seating_steps = ef.seating_steps
+        configure_loads(self, sim, spec)
         self.axes = (0,) if spec.type == "plane_strain" else (0, 1)
         self.stress = {0: spec.confining_stress, 1: spec.stress_y if spec.type == "true_triaxial"
                        else spec.confining_stress}

@@ -31,7 +31,8 @@ import numpy as np
 
 from ...config import TestSpec
 from ...engine.simulation import Simulation
-from .common import Lateral, mean_diameter, park_walls, seat
+from .common import Lateral, park_walls, seat
+from .equivalent_force import configure_loads
 
 
 class CylinderEquivalentForceBoundary:
@@ -41,12 +42,7 @@ class CylinderEquivalentForceBoundary:
     volume0 = math.nan  # V at the start of the test [m³]: set by install and restore
 
     def _configure(self, sim: Simulation, spec: TestSpec) -> None:
-        ef = spec.equivalent_force
-        diameter = mean_diameter(sim)
-        self.every = ef.every_steps
-        self.cell = ef.cell_diameters * diameter
-        self.depth = ef.depth_diameters * diameter
-        self.seating_steps = ef.seating_steps
+        configure_loads(self, sim, spec)
         self.stress = spec.confining_stress
 
     def install(self, sim: Simulation, spec: TestSpec) -> None:
