@@ -105,6 +105,12 @@ def sphere_mass(radius, density):
     return 4.0 / 3.0 * math.pi * radius ** 3 * density
 
 
+# A small cylindrical sample (about 340 spheres in a cylinder 4 cm across and 7 cm high, 100 kPa),
+# for the tests of cylinders.
+CYLINDER_SAMPLE = {"cloud": {"cylinder": [0.04, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8,
+                             "seed": 2},
+                   "compaction": {"stress": 100e3, "friction_deg": 0.0}}
+
 # A small sample (331 spheres in 3.5 × 3.5 × 7 cm, 200 kPa) for the tests of lateral boundaries.
 SMALL_SAMPLE = {"material": {"young": 2e8, "poisson": 0.3, "density": 2800.0, "friction_deg": 30.0},
                 "cloud": {"box": [0.035, 0.035, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8,

@@ -10,22 +10,20 @@ import granulab
 from granulab.config import preparation_spec, run_spec
 from granulab.engine.state import wall_distances
 from granulab.errors import SpecError
-from granulab.io.samples import save_sample
+from granulab.io.samples import load_sample
 from granulab.lab.cloud import make_cloud
 from granulab.lab.compaction import box_porosity, wall_stresses
 from granulab.lab.preparation import prepare
+from tests.helpers import CYLINDER_SAMPLE
 
-# about 300 spheres in a cylinder 4 cm across and 7 cm high, at 100 kPa
-CYLINDER = {"cloud": {"cylinder": [0.04, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8, "seed": 2},
-            "compaction": {"stress": 100e3, "friction_deg": 0.0}}
+CYLINDER = CYLINDER_SAMPLE
 
 
 @pytest.fixture(scope="module")
-def prepared(tmp_path_factory):
-    sim, meta = prepare(preparation_spec(CYLINDER))
-    path = tmp_path_factory.mktemp("cylinder") / "cylinder.h5"
-    save_sample(path, sim, meta)
-    return sim, meta, path
+def prepared(cylinder_sample):
+    """(simulation, metadata, file) of the small cylindrical sample."""
+    sim, meta = load_sample(cylinder_sample)
+    return sim, meta, cylinder_sample
 
 
 def test_cloud_in_a_cylinder_lies_inside_it_and_counts_its_volume():

@@ -15,18 +15,13 @@ import numpy as np
 import pytest
 
 import granulab
-from granulab.config import preparation_spec, run_spec
+from granulab.config import run_spec
 from granulab.engine.model import Material, MaterialTable
 from granulab.engine.simulation import Simulation, critical_time_step
 from granulab.engine.state import SphereState, WallState
 from granulab.engine.kernels.membrane_nodes import CLAMP_BOTTOM, CLAMP_TOP
 from granulab.engine.membrane import assemble, tube
-from granulab.io.samples import save_sample
 from granulab.lab.boundaries import MembraneBoundary
-from granulab.lab.preparation import prepare
-
-CYLINDER = {"cloud": {"cylinder": [0.04, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8, "seed": 2},
-            "compaction": {"stress": 100e3, "friction_deg": 0.0}}
 
 
 @pytest.mark.parametrize("barrel", [0.0, 0.08])
@@ -50,14 +45,6 @@ def test_tube_encloses_the_solid_of_revolution(barrel):
     centroid = m.node_pos[m.tri].mean(axis=1)
     outward = np.column_stack([centroid[:, 0] - 0.01, centroid[:, 1] + 0.02])
     assert np.all(np.einsum("ij,ij->i", area[:, :2], outward) > 0)
-
-
-@pytest.fixture(scope="module")
-def cylinder_sample(tmp_path_factory):
-    sim, meta = prepare(preparation_spec(CYLINDER))
-    path = tmp_path_factory.mktemp("cylinder_membrane") / "cylinder.h5"
-    save_sample(path, sim, meta)
-    return path
 
 
 def rigid_cylinder(radius=0.02, height=0.06, r=0.0005):
