@@ -72,8 +72,7 @@ def profile_phases(sim, steps: int) -> dict:
         t0 = clock()
         kernels.pair_forces(control.dt, materials, spheres, pairs, scratch.touching)
         t1 = clock()
-        far = kernels.sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet, contacts,
-                                    scratch, False)
+        far = kernels.sphere_motion(control, materials, spheres, walls, pairs, travel, contacts, False)
         t2 = clock()
         if has_clumps:
             far += kernels.clump_motion(control, spheres, clumps, travel)

@@ -70,7 +70,7 @@ def test_the_phase_profile_steps_as_the_loop_does(tmp_path):
     loop, phases = protocol_simulation(packing), protocol_simulation(packing)
     loop.run(400)
     out = profile.profile_phases(phases, 400)
-    assert out["builds"] >= 1 and set(out["seconds"]) >= set(step.PHASES) - {"membrane_loads", "node_motion"}
+    assert out["builds"] >= 1 and set(out["seconds"]) >= set(step.PHASES) - {"membrane_loads", "membrane_contacts", "node_motion"}
     for name in ("pos", "vel", "angvel", "ori"):
         assert np.array_equal(getattr(loop.spheres, name), getattr(phases.spheres, name)), name
     assert np.array_equal(loop.walls.force, phases.walls.force)

@@ -396,6 +396,7 @@ class MembraneContacts:
         self.node_pos_at_build = np.zeros((m, 3))
         self.node_reach = np.zeros(m)  # travel allowance g_n of each node until the next build [m]
         self.node_moved = np.zeros(m)  # distance of each node from node_pos_at_build [m], kept by the step loop
+        self._owners()
 
     def _allocate(self, c: int):
         self.tri = np.zeros(c, dtype=np.int64)
@@ -442,12 +443,19 @@ class MembraneContacts:
         self.node_pos_at_build = membrane.node_pos.copy()
         self.node_moved = np.zeros(m)
         self.dist[:] = candidate_distances(sphere_pos_at_build, membrane.node_pos, membrane.tri, first, second)
+        self._owners()
+
+    def _owners(self):
+        """The spheres with candidates, in slot order, and the force and torque the membrane puts
+        on each in a step (set by the step loop)."""
+        self.owners = np.flatnonzero(np.diff(self.start))
+        self.load = np.zeros((self.owners.size, 6))
 
     def kernel_arrays(self) -> bundles.MembraneContacts:
         """The candidates and their contact history for the step loop (node_moved: bundles.Scratch)."""
-        return bundles.MembraneContacts(self.node_pos_at_build, self.start, self.tri, self.dist, self.region,
-                                        self.node_start, self.node_slot, self.node_corner, self.geom, self.shear,
-                                        self.normal, self.active, self.react)
+        return bundles.MembraneContacts(self.node_pos_at_build, self.start, self.owners, self.tri, self.dist,
+                                        self.region, self.node_start, self.node_slot, self.node_corner, self.geom,
+                                        self.shear, self.normal, self.active, self.react, self.load)
 
     def contact_count(self) -> int:
         return int(np.count_nonzero(self.active))

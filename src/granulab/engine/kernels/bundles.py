@@ -89,13 +89,15 @@ bounding the active region. Per step: node positions [m], velocities [m/s], tota
 the slow force (springs and pressure) [N] and the step it was computed at (slow_at[0], -1: not
 yet), and each triangle's pressure force [N]."""
 
-MembraneContacts = namedtuple("MembraneContacts", "node_pos_at_build start tri dist region node_start node_slot "
-                                                  "node_corner geom shear normal active react")
+MembraneContacts = namedtuple("MembraneContacts", "node_pos_at_build start owners tri dist region node_start "
+                                                  "node_slot node_corner geom shear normal active react load")
 MembraneContacts.__doc__ = """The (sphere, triangle) candidates of the last candidate build. Static:
 each node's place at the build [m]; sphere i's candidates are slots start[i]:start[i + 1] with
-their triangle, centre-to-triangle distance at the build [m] and closest region; each node's
-slots (node_start, node_slot, node_corner). Per step: the contact's geometry, shear force [N],
-normal, active flag and the reaction on the triangle's three nodes [N]."""
+their triangle, centre-to-triangle distance at the build [m] and closest region; owners, the
+spheres with candidates (ascending); each node's slots (node_start, node_slot, node_corner). Per
+step: the contact's geometry, shear force [N], normal, active flag and the reaction on the
+triangle's three nodes [N]; per owner k, the force [N] and torque [N·m] of the membrane on
+sphere owners[k], load[k] = (Fx, Fy, Fz, Tx, Ty, Tz)."""
 
 Scratch = namedtuple("Scratch", "touching clip node_moved")
 Scratch.__doc__ = """Scratch of one step: touching (per pair, the pair loop's packed list of

@@ -130,10 +130,11 @@ PLANE_MARGIN = 1.0 + 1e-9  # the cheap rejections keep this relative margin over
 
 # Takes arrays, not bundles: it runs inside a prange loop, where numba loses writes made through a
 # named tuple's field (see engine.kernels.bundles). Its 100 lines are the contact law's own: one
-# candidate loop with its early exits, kept in one piece. Not inlined into the step (a call per
-# sphere near the membrane, which measured no slower): inlined, it doubled the compile time of
-# the sphere phase (38 s against 23 s, paid by every fresh install's first run).
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+# candidate loop with its early exits, kept in one piece. Inlined into its own phase
+# (step.membrane_contacts), not into the sphere phase, whose compile time it would double: a call
+# per sphere cost about 150 ns (each of its 17 arrays is passed with its reference count taken and
+# given back), 300 µs a step for the 2,000 spheres along a 10,000-sphere cylinder's membrane.
+@njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def sphere_membrane(i, dt, pos, pos_at_build, vel, angvel, radius, material, law, young, poisson, tan_friction,
                     node_pos, node_moved, node_vel, tri, mem_material, cand_start, cand_tri, cand_dist, cand_region,
                     cand_geom, cand_shear, cand_normal, cand_active, cand_react):

@@ -4,21 +4,24 @@
 phases in this order (PHASES; tests/unit/test_step_phases.py checks the loop against it):
 
 1. ``membrane_loads``: the membrane nodes' slow force (edge springs and pressure), when due;
-2. ``pair_forces``: the sphere–sphere contact forces from the positions of the step; the owner of
+2. ``membrane_contacts``: the membrane's force and torque on each sphere near it, and the
+   reactions on the triangles' nodes;
+3. ``pair_forces``: the sphere–sphere contact forces from the positions of the step; the owner of
    each pair row sets its sphere's force and torque to the row's sum;
-3. ``sphere_motion``: each sphere adds what it gets as the second sphere of a pair, its wall
-   contacts, the lab's external force and its membrane contacts, always in the same order (so
+4. ``sphere_motion``: each sphere adds what it gets as the second sphere of a pair, its wall
+   contacts, the lab's external force and its membrane force, always in the same order (so
    the result does not depend on the thread count); then the leapfrog update of every sphere
    that is not a clump member;
-4. ``clump_motion``: each clump sums its members' forces, moves, and puts its members in place;
-5. ``node_motion``: the membrane nodes move under their slow force and this step's reactions;
-6. ``wall_totals``: the force of the spheres on each wall, summed in slot order;
-7. ``wall_motion``: the walls move by their velocities.
+5. ``clump_motion``: each clump sums its members' forces, moves, and puts its members in place;
+6. ``node_motion``: the membrane nodes move under their slow force and this step's reactions;
+7. ``wall_totals``: the force of the spheres on each wall, summed in slot order;
+8. ``wall_motion``: the walls move by their velocities.
 
 The loop returns early when a sphere, a wall or a membrane node has moved beyond its travel
 allowance since the last build (bundles.Travel).
 """
 
+import numpy as np
 from numba import njit, prange
 
 from . import FASTMATH
@@ -29,7 +32,7 @@ from .membrane_geometry import region_bounds
 from .membrane_loads import pressure_loads, slow_forces
 from .membrane_nodes import node_displacements, node_motion
 
-PHASES = ("membrane_loads", "pair_forces", "sphere_motion", "clump_motion", "node_motion", "wall_totals",
+PHASES = ("membrane_loads", "membrane_contacts", "pair_forces", "sphere_motion", "clump_motion", "node_motion", "wall_totals",
           "wall_motion")
 
 # what a call of ``advance`` leaves to rebuild (engine.simulation.Rebuild names them)
@@ -56,9 +59,9 @@ def advance(control, materials, spheres, clumps, walls, pairs, travel, law, shee
         if has_membrane:
             lo, hi, use_y = region_bounds(walls.pos, sheet.region)  # the active region at the step's start
             membrane_loads(control.step0 + step, control.mem_update_every, law, sheet, lo, hi, use_y, scratch.clip)
+            membrane_contacts(control.dt, materials, spheres, travel, law, sheet, contacts, scratch)
         pair_forces(control.dt, materials, spheres, pairs, scratch.touching)
-        moved_far = sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet, contacts, scratch,
-                                  has_membrane)
+        moved_far = sphere_motion(control, materials, spheres, walls, pairs, travel, contacts, has_membrane)
         if clumps.pos.shape[0] > 0:  # no parallel region to open for a sample of spheres
             moved_far += clump_motion(control, spheres, clumps, travel)
         if has_membrane:
@@ -87,16 +90,39 @@ def membrane_loads(step, update_every, law, sheet, lo, hi, use_y, clip):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
-def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet, contacts, scratch, has_membrane):
+def membrane_contacts(dt, materials, spheres, travel, law, sheet, contacts, scratch):
+    """The membrane contacts of every sphere with candidates (membrane_contact.sphere_membrane):
+    the force and torque of the membrane on sphere contacts.owners[k] into contacts.load[k], the
+    reactions on the triangles' nodes into contacts.react. A sphere's contacts read only the
+    positions and velocities at the step's start and write only its own candidates' slots, so the
+    spheres are independent of each other and of the thread count."""
+    # arrays out of their bundles before the prange loop (see sphere_motion)
+    pos, vel, angvel, radius, material = spheres.pos, spheres.vel, spheres.angvel, spheres.radius, spheres.material
+    young, poisson, tan_friction, contact_law = materials.young, materials.poisson, materials.tan_friction, materials.law
+    pos_at_build, mem_material = travel.sphere_pos_at_build, law.material
+    node_pos, node_vel, tri, node_moved = sheet.node_pos, sheet.node_vel, sheet.tri, scratch.node_moved
+    owners, load = contacts.owners, contacts.load
+    cand_start, cand_tri, cand_dist, cand_region = contacts.start, contacts.tri, contacts.dist, contacts.region
+    cand_geom, cand_shear, cand_normal = contacts.geom, contacts.shear, contacts.normal
+    cand_active, cand_react = contacts.active, contacts.react
+    for k in prange(owners.shape[0]):
+        fx, fy, fz, tx, ty, tz = sphere_membrane(
+            owners[k], dt, pos, pos_at_build, vel, angvel, radius, material, contact_law, young, poisson,
+            tan_friction, node_pos, node_moved, node_vel, tri, mem_material, cand_start, cand_tri, cand_dist,
+            cand_region, cand_geom, cand_shear, cand_normal, cand_active, cand_react)
+        load[k, 0], load[k, 1], load[k, 2], load[k, 3], load[k, 4], load[k, 5] = fx, fy, fz, tx, ty, tz
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH, error_model="numpy")
+def sphere_motion(control, materials, spheres, walls, pairs, travel, contacts, has_membrane):
     """Gather each sphere's remaining forces (second-sphere pair shares, wall contacts, external
-    force, membrane contacts) and advance the spheres that are not clump members. Returns how many
-    moved beyond their travel allowance. Sphere i is checked only against its candidate walls
+    force, the membrane's force from membrane_contacts) and advance the spheres that are not clump
+    members. Returns how many moved beyond their travel allowance. Sphere i is checked only against its candidate walls
     walls.cand_list[cand_start[i]:cand_start[i + 1]]; the force of the sphere on the wall of
     candidate c is kept in walls.contact_force[c] for wall_totals."""
     # every array the loop uses is taken out of its bundle here, before the prange loop: numba
     # loses writes made through a named tuple's field inside one (numba issues 5872 and 7135)
-    dt, damping, gx, gy, gz, mem_material = control.dt, control.damping, control.gx, control.gy, control.gz, \
-        law.material
+    dt, damping, gx, gy, gz = control.dt, control.damping, control.gx, control.gy, control.gz
     pos, vel, angvel, ori, radius, material = spheres.pos, spheres.vel, spheres.angvel, spheres.ori, spheres.radius, \
         spheres.material
     inv_mass, inv_inertia, fixed, clump = spheres.inv_mass, spheres.inv_inertia, spheres.fixed, spheres.clump
@@ -108,11 +134,8 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
     wall_start, wall_list, wall_owner = walls.cand_start, walls.cand_list, walls.cand_owner
     wall_shear, wall_active, wall_buffer, wall_normal = walls.shear, walls.active, walls.contact_force, walls.normal
     pos_at_build, travel_sq = travel.sphere_pos_at_build, travel.sphere_sq
-    node_pos, node_vel, tri, node_moved = sheet.node_pos, sheet.node_vel, sheet.tri, scratch.node_moved
-    cand_start, cand_tri, cand_dist, cand_region = contacts.start, contacts.tri, contacts.dist, contacts.region
-    cand_geom, cand_shear, cand_normal = contacts.geom, contacts.shear, contacts.normal
-    cand_active, cand_react = contacts.active, contacts.react
-    n = pos.shape[0]
+    owners, membrane_load = contacts.owners, contacts.load
+    n, n_owners = pos.shape[0], owners.shape[0]
     moved_far = 0
     for chunk in prange((n + CHUNK - 1) // CHUNK):
         a = chunk * CHUNK
@@ -137,20 +160,15 @@ def sphere_motion(control, materials, spheres, walls, pairs, travel, law, sheet,
             torque[i, 1] += wty
             torque[i, 2] += wtz
             wall_buffer[c, 0], wall_buffer[c, 1], wall_buffer[c, 2] = wfx, wfy, wfz
+        k = np.searchsorted(owners, a) if has_membrane else n_owners  # the chunk's first sphere near the membrane
         for i in range(a, b):
             for d in range(3):
                 force[i, d] += external[i, d]
-            if has_membrane and cand_start[i] != cand_start[i + 1]:  # most spheres have no candidate
-                mfx, mfy, mfz, mtx, mty, mtz = sphere_membrane(
-                    i, dt, pos, pos_at_build, vel, angvel, radius, material, law, young, poisson, tan_friction,
-                    node_pos, node_moved, node_vel, tri, mem_material, cand_start, cand_tri, cand_dist,
-                    cand_region, cand_geom, cand_shear, cand_normal, cand_active, cand_react)
-                force[i, 0] += mfx
-                force[i, 1] += mfy
-                force[i, 2] += mfz
-                torque[i, 0] += mtx
-                torque[i, 1] += mty
-                torque[i, 2] += mtz
+            if k < n_owners and owners[k] == i:
+                for d in range(3):
+                    force[i, d] += membrane_load[k, d]
+                    torque[i, d] += membrane_load[k, 3 + d]
+                k += 1
         far = 0
         for i in range(a, b):
             if clump[i] >= 0:
