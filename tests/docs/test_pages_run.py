@@ -131,3 +131,5 @@ def test_cylinder(tmp_path):
         assert (folder / "vtk" / "membrane.pvd").is_file()
         assert summary(folder)["localisation"] in ("band", "bulging", "diffuse")
     assert "localisation" in done["python block 0"].stdout
+    ciu = summary(tmp_path / "results" / "cylinder_ciu")
+    assert ciu["status"] == "finished" and [st["type"] for st in ciu["stages"]] == ["isotropic", "undrained"]

@@ -86,9 +86,34 @@ def test_triaxial_test_on_a_cylinder_holds_the_radial_stress(prepared, tmp_path)
     assert np.allclose(radius, radius[0]) and radius[0] == pytest.approx(0.02, rel=0.1)
 
 
+def test_consolidated_undrained_stages_on_a_cylinder_keep_its_volume(prepared, tmp_path):
+    """An isotropic stage to 150 kPa, then undrained compression: the cylinder's radius keeps
+    πR²h at the undrained stage's start, and u = σ3,0 − σ3 with σ3 the radial stress."""
+    _, _, path = prepared
+    res = granulab.run({"sample": {"file": str(path)},
+                        "test": {"strain_rate": 0.5, "stages": [{"type": "isotropic", "mean_stress": 150e3},
+                                                                {"type": "undrained", "until_axial_strain": 0.006}]},
+                        "record": {"every_steps": 100, "snapshots": False},
+                        "output": {"folder": str(tmp_path / "ciu"), "plots": False, "vtk": False}}, progress=False)
+    h, s = res.history, res.summary
+    assert s["status"] == "finished" and [st["end_reason"] for st in s["stages"]] == ["target stress reached",
+                                                                                      "axial strain"]
+    assert np.array_equal(h["stress_x"], h["stress_y"])  # the radial stress, both across the axis
+    undrained = np.flatnonzero(h["stage"] == 2)
+    before = undrained[0] - 1  # the isotropic stage's last row
+    assert h["stress_axial"][before] == pytest.approx(150e3, rel=0.02)
+    assert h["sigma3"][before] == pytest.approx(150e3, rel=0.02)
+    volume = 1 - h["volumetric_strain"]  # V/V0 of the cylinder πR²h
+    assert undrained.size > 5 and np.max(np.abs(volume[undrained] / volume[before] - 1)) < 1e-6
+    assert np.ptp(h["strain_x"][undrained]) > 1e-4  # the radius moved to keep it
+    assert h["pore_pressure"][undrained] == pytest.approx(h["sigma3"][before] - h["sigma3"][undrained], rel=1e-9,
+                                                          abs=1e-6)
+    assert s["stages"][1]["end_axial_strain"] - s["stages"][1]["start_axial_strain"] == pytest.approx(0.006, abs=1e-9)
+
+
 @pytest.mark.parametrize("change, key", [
     ({"test": {"type": "plane_strain"}}, "test.type"),
-    ({"test": {"stages": [{"type": "drained", "until_axial_strain": 0.01}]}}, "test.stages"),
+    ({"test": {"type": "true_triaxial", "stress_y": 150e3}}, "test.type"),
 ])
 def test_a_test_a_cylinder_cannot_run_is_one_error(prepared, tmp_path, change, key):
     _, _, path = prepared

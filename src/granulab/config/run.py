@@ -178,8 +178,8 @@ class TestSpec(_Spec):
     @model_validator(mode="after")
     def _staged(self):
         if self.stages and self.boundary != "rigid":
-            raise ValueError(f"test.stages need test.boundary = 'rigid' (a staged test controls all six walls; "
-                             f"{self.boundary!r} is for single-stage tests)")
+            raise ValueError(f"test.stages need test.boundary = 'rigid' (a staged test drives all the walls, a "
+                             f"box's six or a cylinder's three; {self.boundary!r} is for single-stage tests)")
         undrained = [k + 1 for k, st in enumerate(self.stages)
                      if st.type == "undrained" or (st.type == "cyclic" and st.drainage == "undrained")]
         if undrained and self.type == "true_triaxial":

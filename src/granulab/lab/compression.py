@@ -220,16 +220,11 @@ def setup_test(sim: Simulation, spec: TestSpec) -> CompressionTest:
 
 
 def check_cylinder_test(spec: TestSpec, cylinder: bool) -> None:
-    """Refuse (SpecError) a test a cylindrical sample cannot run: only a single-stage triaxial test
-    (its radial stress is σ2 = σ3)."""
-    if not cylinder:
-        return
-    if spec.type != "triaxial":
+    """Refuse (SpecError) a test a cylindrical sample cannot run: only a triaxial test (its radial
+    stress is σ2 = σ3), single- or multi-stage."""
+    if cylinder and spec.type != "triaxial":
         raise SpecError("test.type", spec.type, "'triaxial' on a cylindrical sample (its radial stress is both "
                                                 "σ2 and σ3: plane strain and true triaxial tests need a box)")
-    if spec.stages:
-        raise SpecError("test.stages", f"{len(spec.stages)} stages", "none on a cylindrical sample (multi-stage "
-                                                                     "tests run on boxes)")
 
 
 def set_test_elasticity(sim: Simulation, spec: TestSpec) -> None:

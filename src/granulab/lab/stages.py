@@ -1,4 +1,4 @@
-"""The controller of a multi-stage test: the six walls' speeds in each stage, and its end.
+"""The controller of a multi-stage test: the walls' speeds in each stage, and its end.
 
 ``StageControl`` is one updater of the simulation, run every ``every`` steps for the whole test.
 At each call it measures the walls (compression positive, the axial axis z):
@@ -11,7 +11,7 @@ and sets the walls' speeds for the next ``every`` steps by the stage's control
 plus ``until_axial_strain``: the last interval's speed is the one that reaches it) or servo-controlled to a stress; lateral
 walls servo-controlled to a stress, fixed, or moved with the platens at constant volume:
 
-    undrained:  w'·d'·h' = V0  with  w'/d' = w/d  (plane strain: d' = d)
+    undrained:  w'·d'·h' = V0  with  w'/d' = w/d  (plane strain: d' = d; a cylinder: π·R'²·h' = V0)
 
 where h' is the height the platens give after the next ``every`` steps, so that the box volume is
 V0 again at each call (between calls it departs from V0 by the square of an interval's strain).
@@ -21,6 +21,10 @@ stage started at), and ru = u/p0; an undrained stage whose p falls below LIQUEFI
 has liquefied and ends. A cyclic stage reverses its platens at q0 ± the q amplitude (slowing down
 over the last Q_APPROACH of it, and to no more than brings q there at the next call) or at
 ε0 ± the strain amplitude (landing on it as on ``until_axial_strain``); each reversal is a row.
+
+On a cylindrical sample the cylinder wall stands for both lateral axes: σx = σy = its radial
+stress, and its radius is what the servo or the constant volume moves (the box's w and d are
+both √π·R, the side of the square of the same cross-section).
 
 When the stage's end is reached the controller stops the run (sim.halt); the test then records
 a row and starts the next stage (``next_stage``), between two pieces of steps, so that a
@@ -47,6 +51,18 @@ Q_TURN = 0.005  # a cyclic stage turns when q is within this fraction of its amp
 Q_APPROACH = 0.1  # the platens slow down over this last fraction of a cyclic stage's q amplitude
 Q_SLOWEST = 0.1  # the least fraction of the platens' speed while q lands on a turning point
 STRESS_CONTROL_SPEED = 2.0  # a stress-controlled stage's walls move at most this × the platen speed of test.strain_rate
+
+
+def axis_walls(walls, axis: str) -> tuple[int, ...]:
+    """Indices of the walls that carry the stress along ``axis`` ('x', 'y' or 'z'): the two
+    planes across it, or for 'x' and 'y' the cylinder wall of a cylindrical sample."""
+    if axis in "xy" and walls.cylinder is not None:
+        return (walls.cylinder,)
+    return tuple(walls.index(name) for name in AXIS_WALLS[axis])
+
+
+def _mean_of(stresses: np.ndarray, walls: tuple[int, ...]) -> float:
+    return sum(stresses[k] for k in walls) / len(walls)
 
 
 class StageControl:
@@ -77,9 +93,7 @@ class StageControl:
         w = sim.walls
         size = w.extent()
         s = wall_stresses(sim, size)
-        sx = 0.5 * (s[w.index("x-")] + s[w.index("x+")])
-        sy = 0.5 * (s[w.index("y-")] + s[w.index("y+")])
-        s1 = 0.5 * (s[w.index("z-")] + s[w.index("z+")])
+        sx, sy, s1 = (_mean_of(s, axis_walls(w, a)) for a in "xyz")
         s3 = 0.5 * (sx + sy) if self.test.spec.type == "triaxial" else sx
         h0 = self.test.size0[2]
         return dict(sx=sx, sy=sy, s1=s1, s3=s3, q=s1 - s3, p=(s1 + 2 * s3) / 3, strain=(h0 - size[2]) / h0,
@@ -146,7 +160,7 @@ class StageControl:
         # servo drives the platens, no wall moves faster than the test's strain rate allows
         # (STRESS_CONTROL_SPEED), so that the sample is loaded as quasi-statically as by strain
         fast = self._is_strain_controlled()
-        return StiffnessServo({w.index(n): 1.0 for a in axes for n in AXIS_WALLS[a]},
+        return StiffnessServo({k: 1.0 for a in axes for k in axis_walls(w, a)},
                               reference_speed=self.test.platen_speed,
                               max_speed_factor=10.0 if fast else STRESS_CONTROL_SPEED)
 
@@ -320,8 +334,7 @@ class StageControl:
     def _apply_servo(self, sim: Simulation, axes: dict[str, float]) -> None:
         w = sim.walls
         for a, target in axes.items():
-            for name in AXIS_WALLS[a]:
-                k = w.index(name)
+            for k in axis_walls(w, a):
                 if k in self.servo.targets:
                     self.servo.targets[k] = target
         self.servo(sim)
@@ -365,6 +378,9 @@ class StageControl:
         w, span = sim.walls, self.every * sim.dt
         h_next = m["h"] - v * span
         area = self.start["volume"] / h_next
+        if w.cylinder is not None:
+            w.vel[w.cylinder] = (math.sqrt(area / math.pi) - w.pos[w.cylinder]) / span
+            return
         if self.test.spec.type == "plane_strain":
             sizes = dict(x=area / m["d"], y=m["d"])
         else:
