@@ -239,6 +239,9 @@ def test_the_tests_young_needs_a_consolidation_stage():
 
     with pytest.raises(Exception, match="test.young changes the grains' stiffness"):
         TestSpec.model_validate({"young": 1e8})
+    with pytest.raises(SpecError) as err:  # from a spec: one line naming the key and its value
+        granulab.config.run_spec({"sample": {"file": "x.h5"}, "test": {"young": 1e8}})
+    assert err.value.key == "test.young" and err.value.value == 1e8
     with pytest.raises(Exception, match="test.poisson"):
         TestSpec.model_validate({"poisson": 0.2, "stages": [{"type": "drained", "until_axial_strain": 0.01}]})
 
@@ -280,9 +283,10 @@ def test_bad_stage_names_its_key(stages, key, words):
 
 
 def test_stages_need_rigid_walls():
-    with pytest.raises(SpecError, match="rigid"):
+    with pytest.raises(SpecError, match="rigid") as err:
         granulab.config.run_spec({"sample": {"file": "x.h5"}, "test": {
             "boundary": "membrane", "stages": [{"type": "isotropic", "mean_stress": 1e5}]}})
+    assert err.value.key == "test.boundary" and err.value.value == "membrane"  # one line: the key, not the table
 
 
 @pytest.fixture(scope="module")

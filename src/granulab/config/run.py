@@ -178,33 +178,38 @@ class TestSpec(_Spec):
     @model_validator(mode="after")
     def _staged(self):
         if self.stages and self.boundary != "rigid":
-            raise ValueError(f"test.stages need test.boundary = 'rigid' (a staged test drives all the walls, a "
-                             f"box's six or a cylinder's three; {self.boundary!r} is for single-stage tests)")
+            raise SpecError("boundary", self.boundary, "'rigid' in a test with test.stages (a staged test drives "
+                                                       "all the walls, a box's six or a cylinder's three; the other "
+                                                       "boundaries are for single-stage tests)")
         undrained = [k + 1 for k, st in enumerate(self.stages)
                      if st.type == "undrained" or (st.type == "cyclic" and st.drainage == "undrained")]
         if undrained and self.type == "true_triaxial":
-            raise ValueError(f"test.stages[{undrained[0]}] is undrained, which needs test.type 'triaxial' or "
-                             f"'plane_strain' (its lateral walls keep the ratio w/d, or d in plane strain)")
+            raise SpecError("type", self.type, f"'triaxial' or 'plane_strain' with the undrained "
+                                               f"test.stages[{undrained[0]}] (its lateral walls keep the ratio w/d, "
+                                               f"or d in plane strain)")
         elastic = [k for k in ("young", "poisson") if getattr(self, k) is not None]
         if elastic and not (self.stages and self.stages[0].type in ("isotropic", "anisotropic")):
-            raise ValueError(f"test.{elastic[0]} changes the grains' stiffness, which puts a prepared sample out of "
-                             f"its stress: give a first [[test.stages]] of type 'isotropic' (or 'anisotropic') that "
-                             f"brings it back before the shearing stage")
+            raise SpecError(elastic[0], getattr(self, elastic[0]),
+                            f"only with a first [[test.stages]] of type 'isotropic' (or 'anisotropic'): test."
+                            f"{elastic[0]} changes the grains' stiffness, which puts a prepared sample out of its "
+                            f"stress, and that stage brings it back before the shearing")
         if self.stages and self.stop_peak_drop is not None:
-            raise ValueError("test.stop_peak_drop is for a single-stage test: end a stage with its until_q")
+            raise SpecError("stop_peak_drop", self.stop_peak_drop, "none in a test with test.stages (it is for a "
+                                                                   "single-stage test): end a stage with its until_q")
         return self
 
     @model_validator(mode="after")
     def _stresses(self):
         if (self.type == "true_triaxial") != (self.stress_y is not None):
-            raise ValueError("give test.stress_y exactly for type = 'true_triaxial'")
+            raise SpecError("stress_y", self.stress_y, "a stress [Pa]: test.type = 'true_triaxial' needs it"
+                            if self.stress_y is None else f"none unless test.type = 'true_triaxial' (here {self.type!r})")
         if self.boundary == "sleeve" and self.type != "triaxial":
-            raise ValueError(f"test.boundary = 'sleeve' needs test.type = 'triaxial' (the sleeve confines the y faces "
-                             f"at σ3; {self.type!r} needs rigid y walls: use 'membrane')")
+            raise SpecError("type", self.type, "'triaxial' with test.boundary = 'sleeve' (the sleeve confines the "
+                                               "y faces at σ3; another type needs rigid y walls: use 'membrane')")
         if self.boundary == "sleeve" and self.membrane.pressure == "fixed":
-            raise ValueError("test.membrane.pressure = 'fixed' is invalid for test.boundary = 'sleeve': the sleeve takes "
-                             "the follower pressure (a fixed direction per face is not defined round its corners, "
-                             "where the sleeve wraps from one face to the next)")
+            raise SpecError("membrane.pressure", "fixed", "'follower' with test.boundary = 'sleeve' (a fixed "
+                                                          "direction per face is not defined round its corners, "
+                                                          "where the sleeve wraps from one face to the next)")
         return self
 
 
