@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.helpers import CYLINDER_SAMPLE, SMALL_SAMPLE
+from tests.helpers import CYLINDER_SAMPLE, SMALL_SAMPLE, prepared_sample_file
 
 
 @pytest.fixture
@@ -23,24 +23,10 @@ def restore_threads():
 @pytest.fixture(scope="session")
 def sample(tmp_path_factory):
     """The file of the small sample, prepared once for the whole test run."""
-    from granulab.config import PreparationSpec
-    from granulab.io.samples import save_sample
-    from granulab.lab.preparation import prepare
-
-    sim, meta = prepare(PreparationSpec.model_validate(SMALL_SAMPLE))
-    path = tmp_path_factory.mktemp("small_sample") / "small.h5"
-    save_sample(path, sim, meta)
-    return path
+    return prepared_sample_file(SMALL_SAMPLE, tmp_path_factory.mktemp("small_sample"), "small.h5")
 
 
 @pytest.fixture(scope="session")
 def cylinder_sample(tmp_path_factory):
     """The file of the small cylindrical sample (helpers.CYLINDER_SAMPLE), prepared once."""
-    from granulab.config import preparation_spec
-    from granulab.io.samples import save_sample
-    from granulab.lab.preparation import prepare
-
-    sim, meta = prepare(preparation_spec(CYLINDER_SAMPLE))
-    path = tmp_path_factory.mktemp("cylinder_sample") / "cylinder.h5"
-    save_sample(path, sim, meta)
-    return path
+    return prepared_sample_file(CYLINDER_SAMPLE, tmp_path_factory.mktemp("cylinder_sample"), "cylinder.h5")

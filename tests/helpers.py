@@ -119,6 +119,19 @@ SMALL_SAMPLE = {"material": {"young": 2e8, "poisson": 0.3, "density": 2800.0, "f
 
 
 
+def prepared_sample_file(spec: dict, folder, name: str):
+    """Prepare a sample from the preparation spec ``spec`` (a dict, as in a TOML file) and save it
+    as folder/name; returns the file's path."""
+    from granulab.config import preparation_spec
+    from granulab.io.samples import save_sample
+    from granulab.lab.preparation import prepare
+
+    sim, meta = prepare(preparation_spec(spec))
+    path = folder / name
+    save_sample(path, sim, meta)
+    return path
+
+
 def load_sim(path) -> Simulation:
     """The simulation of a sample file."""
     from granulab.io.samples import load_sample

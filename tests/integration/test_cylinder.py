@@ -16,8 +16,6 @@ from granulab.lab.compaction import box_porosity, wall_stresses
 from granulab.lab.preparation import prepare
 from tests.helpers import CYLINDER_SAMPLE
 
-CYLINDER = CYLINDER_SAMPLE
-
 
 @pytest.fixture(scope="module")
 def prepared(cylinder_sample):
@@ -130,14 +128,15 @@ def test_a_test_a_cylinder_cannot_run_is_one_error(prepared, tmp_path, change, k
     ({}, {"anisotropic_stress": [100e3, 120e3, 200e3]}, "compaction.anisotropic_stress"),
 ])
 def test_bad_cylinder_specs_name_their_key(cloud, compaction, key):
-    spec = {"cloud": dict(CYLINDER["cloud"], **cloud), "compaction": dict(CYLINDER["compaction"], **compaction)}
+    spec = {"cloud": dict(CYLINDER_SAMPLE["cloud"], **cloud),
+            "compaction": dict(CYLINDER_SAMPLE["compaction"], **compaction)}
     with pytest.raises(SpecError) as err:
         preparation_spec(spec)
     assert key in str(err.value)
 
 
 def test_a_run_spec_takes_a_cylinder_to_prepare():
-    spec = run_spec({"sample": {"prepare": CYLINDER}, "test": {"confining_stress": 100e3}})
+    spec = run_spec({"sample": {"prepare": CYLINDER_SAMPLE}, "test": {"confining_stress": 100e3}})
     assert spec.sample.prepare.cloud.shape == "cylinder"
     assert spec.sample.prepare.cloud.volume() == pytest.approx(math.pi * 0.02 ** 2 * 0.07)
 
@@ -167,13 +166,13 @@ def test_a_membrane_test_on_a_cylinder_reports_its_bulging_and_draws_it(prepared
 
 
 def test_membrane_stiffness_from_the_latex():
-    spec = run_spec({"sample": {"prepare": CYLINDER},
+    spec = run_spec({"sample": {"prepare": CYLINDER_SAMPLE},
                      "test": {"boundary": "membrane", "membrane": {"young": 1.4e6, "thickness": 3e-4}}})
     assert spec.test.membrane.edge_stiffness() == pytest.approx(math.sqrt(3) / 2 * 1.4e6 * 3e-4)
     with pytest.raises(SpecError, match="thickness"):
-        run_spec({"sample": {"prepare": CYLINDER}, "test": {"membrane": {"young": 1.4e6}}})
+        run_spec({"sample": {"prepare": CYLINDER_SAMPLE}, "test": {"membrane": {"young": 1.4e6}}})
     with pytest.raises(SpecError, match="stiffness"):
-        run_spec({"sample": {"prepare": CYLINDER},
+        run_spec({"sample": {"prepare": CYLINDER_SAMPLE},
                   "test": {"membrane": {"young": 1.4e6, "thickness": 3e-4, "stiffness": 400.0}}})
 
 
@@ -220,11 +219,11 @@ def test_sector_volume_of_a_cylinder_of_touching_rings_is_exact():
     {"cloud": {"grading": {"distribution": "uniform", "d_min": 0.003, "d_max": 0.006}}},
 ])
 def test_clumps_and_grading_curves_in_a_cylinder(extra):
-    cloud = dict(CYLINDER["cloud"], porosity=0.85, **extra.get("cloud", {}))
+    cloud = dict(CYLINDER_SAMPLE["cloud"], porosity=0.85, **extra.get("cloud", {}))
     if "grading" in cloud:
         cloud.pop("r_mean"), cloud.pop("r_rel_fuzz")
-    spec = preparation_spec({"cloud": cloud, "compaction": CYLINDER["compaction"], **{k: v for k, v in extra.items()
-                                                                                     if k != "cloud"}})
+    others = {k: v for k, v in extra.items() if k != "cloud"}
+    spec = preparation_spec({"cloud": cloud, "compaction": CYLINDER_SAMPLE["compaction"], **others})
     sim, meta = prepare(spec)
     w = sim.walls
     assert w.cylinder is not None and meta["stress"] == pytest.approx(100e3, rel=0.01)

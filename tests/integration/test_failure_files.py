@@ -19,7 +19,7 @@ from granulab import api, cli
 from granulab.errors import SimulationError, SpecError
 from granulab.io import results as rio
 from granulab.io import samples
-from granulab.io.samples import load_sample, load_state, save_sample
+from granulab.io.samples import load_sample, load_state
 
 MAX_STRAIN = 0.01
 CHECKPOINT_EVERY = 200
@@ -62,17 +62,11 @@ def folder_bytes(folder: Path) -> dict:
 @pytest.fixture(scope="module")
 def smaller_sample(tmp_path_factory):
     """A sample of fewer spheres than the session's small one (SMALL_SAMPLE in a smaller box)."""
-    from granulab.config import PreparationSpec
-    from granulab.lab.preparation import prepare
-
-    from tests.helpers import SMALL_SAMPLE
+    from tests.helpers import SMALL_SAMPLE, prepared_sample_file
 
     spec = json.loads(json.dumps(SMALL_SAMPLE))
     spec["cloud"]["box"] = [0.03, 0.03, 0.06]
-    sim, meta = prepare(PreparationSpec.model_validate(spec))
-    path = tmp_path_factory.mktemp("smaller") / "smaller.h5"
-    save_sample(path, sim, meta)
-    return path
+    return prepared_sample_file(spec, tmp_path_factory.mktemp("smaller"), "smaller.h5")
 
 
 @pytest.fixture(scope="module")

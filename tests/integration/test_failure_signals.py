@@ -24,6 +24,7 @@ from granulab.config import campaign_spec
 from granulab.engine.simulation import Simulation
 from granulab.lab import campaign as campaign_module
 from granulab.lab.campaign import INTERRUPTED
+from tests.helpers import prepared_sample_file
 
 PREPARE = {"cloud": {"box": [0.035, 0.035, 0.07], "porosity": 0.8, "seed": 2}, "compaction": {"friction_deg": 0.0}}
 TIMEOUT = 300  # s: generous, for a busy machine
@@ -33,14 +34,7 @@ ENV = {**os.environ, "NUMBA_NUM_THREADS": "1"}  # the subprocesses share the cor
 @pytest.fixture(scope="module")
 def sample_file(tmp_path_factory):
     """A small sample (about 330 spheres), prepared once for this module."""
-    from granulab.config import preparation_spec
-    from granulab.io.samples import save_sample
-    from granulab.lab.preparation import prepare
-
-    sim, meta = prepare(preparation_spec(PREPARE))
-    path = tmp_path_factory.mktemp("signals_sample") / "sample.h5"
-    save_sample(path, sim, meta)
-    return path
+    return prepared_sample_file(PREPARE, tmp_path_factory.mktemp("signals_sample"), "sample.h5")
 
 
 def run_spec(sample_file, folder, strain=0.006, **output):

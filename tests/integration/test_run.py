@@ -8,10 +8,8 @@ import numpy as np
 import pytest
 
 import granulab
-from granulab.config import preparation_spec
 from granulab.errors import SpecError
-from granulab.io.samples import save_sample
-from granulab.lab.preparation import prepare
+from tests.helpers import prepared_sample_file
 
 SMALL = {"cloud": {"box": [0.035, 0.035, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 0.4, "porosity": 0.8, "seed": 2},
          "compaction": {"stress": 100e3, "friction_deg": 0.0}}
@@ -19,10 +17,7 @@ SMALL = {"cloud": {"box": [0.035, 0.035, 0.07], "r_mean": 0.0022, "r_rel_fuzz": 
 
 @pytest.fixture(scope="module")
 def sample_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("sample") / "small.h5"
-    sim, meta = prepare(preparation_spec(SMALL))
-    save_sample(path, sim, meta)
-    return path
+    return prepared_sample_file(SMALL, tmp_path_factory.mktemp("sample"), "small.h5")
 
 
 def run_small(sample_file, folder, **test):

@@ -294,17 +294,11 @@ def dense_sample(tmp_path_factory):
     """The small sample compacted without friction: its densest state."""
     import json
 
-    from granulab.config import PreparationSpec
-    from granulab.io.samples import save_sample
-    from granulab.lab.preparation import prepare
-    from tests.helpers import SMALL_SAMPLE
+    from tests.helpers import SMALL_SAMPLE, prepared_sample_file
 
     spec = json.loads(json.dumps(SMALL_SAMPLE))
     spec["compaction"]["friction_deg"] = 0.0
-    sim, meta = prepare(PreparationSpec.model_validate(spec))
-    path = tmp_path_factory.mktemp("dense") / "dense.h5"
-    save_sample(path, sim, meta)
-    return path
+    return prepared_sample_file(spec, tmp_path_factory.mktemp("dense"), "dense.h5")
 
 
 @pytest.mark.slow
