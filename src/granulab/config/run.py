@@ -201,8 +201,9 @@ class TestSpec(_Spec):
     @model_validator(mode="after")
     def _stresses(self):
         if (self.type == "true_triaxial") != (self.stress_y is not None):
-            raise SpecError("stress_y", self.stress_y, "a stress [Pa]: test.type = 'true_triaxial' needs it"
-                            if self.stress_y is None else f"none unless test.type = 'true_triaxial' (here {self.type!r})")
+            allowed = "a stress [Pa]: test.type = 'true_triaxial' needs it" if self.stress_y is None else \
+                f"none unless test.type = 'true_triaxial' (here {self.type!r})"
+            raise SpecError("stress_y", self.stress_y, allowed)
         if self.boundary == "sleeve" and self.type != "triaxial":
             raise SpecError("type", self.type, "'triaxial' with test.boundary = 'sleeve' (the sleeve confines the "
                                                "y faces at σ3; another type needs rigid y walls: use 'membrane')")

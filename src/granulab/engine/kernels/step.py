@@ -32,8 +32,8 @@ from .membrane_geometry import region_bounds
 from .membrane_loads import pressure_loads, slow_forces
 from .membrane_nodes import node_displacements, node_motion
 
-PHASES = ("membrane_loads", "membrane_contacts", "pair_forces", "sphere_motion", "clump_motion", "node_motion", "wall_totals",
-          "wall_motion")
+PHASES = ("membrane_loads", "membrane_contacts", "pair_forces", "sphere_motion", "clump_motion", "node_motion",
+          "wall_totals", "wall_motion")
 
 # what a call of ``advance`` leaves to rebuild (engine.simulation.Rebuild names them)
 REBUILD_NOTHING = 0
@@ -117,9 +117,9 @@ def membrane_contacts(dt, materials, spheres, travel, law, sheet, contacts, scra
 def sphere_motion(control, materials, spheres, walls, pairs, travel, contacts, has_membrane):
     """Gather each sphere's remaining forces (second-sphere pair shares, wall contacts, external
     force, the membrane's force from membrane_contacts) and advance the spheres that are not clump
-    members. Returns how many moved beyond their travel allowance. Sphere i is checked only against its candidate walls
-    walls.cand_list[cand_start[i]:cand_start[i + 1]]; the force of the sphere on the wall of
-    candidate c is kept in walls.contact_force[c] for wall_totals."""
+    members. Returns how many moved beyond their travel allowance. Sphere i is checked only
+    against its candidate walls walls.cand_list[cand_start[i]:cand_start[i + 1]]; the force of the
+    sphere on the wall of candidate c is kept in walls.contact_force[c] for wall_totals."""
     # every array the loop uses is taken out of its bundle here, before the prange loop: numba
     # loses writes made through a named tuple's field inside one (numba issues 5872 and 7135)
     dt, damping, gx, gy, gz = control.dt, control.damping, control.gx, control.gy, control.gz
